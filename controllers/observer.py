@@ -1,0 +1,122 @@
+"""Distributed leader-state observer of Eq. 5-7 (stability in Appendix B).
+
+Each follower runs ``xhat_0i' = A xhat_0i + K_c [sum_j a*_ij (xhat_0j - xhat_0i)
++ g_i (x_0 - xhat_0i)]`` where ``K_c`` is the correction gain: the canonical scalar design
+``K_c = c K_eps I`` on the full state (the paper's ``K_eps = 10``), or the Appendix B LQR design
+``K_c = c B K_eps`` with ``K_eps = R^-1 B^T P`` from the ARE (Eq. A10-A11) and
+``c >= 1 / (2 min Re lambda(L + G))`` (Eq. A13).
+The gains are isotropic over the axes, so everything runs per axis on 2x2 blocks.
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+from scipy.linalg import expm
+
+from controllers.model import axis_matrices
+from controllers.topology import Topology
+
+
+def scalar_correction(gain: float) -> np.ndarray:
+    """Per-axis correction ``K_c = (c K_eps) I2`` of the canonical design (Eq. 7, Sec. 5).
+
+    Parameters
+    ----------
+    gain : float
+        The product ``c K_eps`` (10 in Sec. 5).
+
+    Returns
+    -------
+    numpy.ndarray
+        2x2 correction gain acting on the per-axis ``(p, v)`` error.
+    """
+    return gain * np.eye(2)
+
+
+def lqr_correction(
+    topology: Topology,
+    q_position: float,
+    q_velocity: float,
+    r: float,
+    c_factor: float = 1.0,
+) -> tuple[np.ndarray, float]:
+    """Per-axis correction ``K_c = c b K_eps`` of the Appendix B LQR design (Eq. A10-A13).
+
+    Parameters
+    ----------
+    topology : Topology
+        Communication graph; its ``L + G`` sets the coupling gain ``c``.
+    q_position, q_velocity : float
+        Diagonal state weights of the ARE (Eq. A10), per axis.
+    r : float
+        Input weight of the ARE.
+    c_factor : float, optional
+        ``c = c_factor / (2 min Re lambda(L + G))``; Eq. A13 needs ``c_factor >= 1``.
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, float)
+        The 2x2 correction gain and the coupling gain ``c`` used.
+    """
+    a2, b2 = axis_matrices()
+    k_eps, _, _ = control.lqr(a2, b2, np.diag([q_position, q_velocity]), np.array([[r]]))
+    alpha_min = float(np.min(np.linalg.eigvals(topology.observer_matrix()).real))
+    c = c_factor / (2.0 * alpha_min)
+    return c * b2 @ np.asarray(k_eps), c
+
+
+class DiscreteObserver:
+    """Exact discretisation of the observer network of Eq. 5-7 on the control grid.
+
+    The observers and the leader are stacked per axis, ``z = [xhat_01 .. xhat_0N, x_0]``, and
+    ``z' = A_z z`` is integrated exactly over one step: the leader moves as ``x_0' = A x_0``
+    between samples (exact for the ideal leader, and a first-order-accurate hold otherwise).
+
+    Parameters
+    ----------
+    topology : Topology
+        The graph (``a*_ij`` are the follower links of Lambda; pinning ``g_i`` plus leader links).
+    correction : numpy.ndarray
+        2x2 per-axis correction gain ``K_c``.
+    dt_s : float
+        Control period in s.
+    """
+
+    def __init__(self, topology: Topology, correction: np.ndarray, dt_s: float) -> None:
+        topology.require_spanning_tree()
+        n = topology.n_followers
+        a2, _ = axis_matrices()
+        h = topology.observer_matrix()
+        pin = topology.pinning + topology.leader_links
+        a_z = np.zeros((2 * n + 2, 2 * n + 2))
+        a_z[: 2 * n, : 2 * n] = np.kron(np.eye(n), a2) - np.kron(h, correction)
+        a_z[: 2 * n, 2 * n :] = np.kron(pin[:, None], correction)
+        a_z[2 * n :, 2 * n :] = a2
+        # kron(., I3) maps the per-axis (agent, p|v) ordering onto [p(3), v(3)] per agent.
+        phi = np.kron(expm(a_z * dt_s), np.eye(3))
+        self._n = n
+        self._phi_hat_t = np.ascontiguousarray(phi[: 6 * n, : 6 * n].T)
+        self._phi_leader_t = np.ascontiguousarray(phi[: 6 * n, 6 * n :].T)
+
+    def step(self, xhat: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """Advance every observer one control period (Eq. 5 with Eq. 7).
+
+        Parameters
+        ----------
+        xhat : numpy.ndarray
+            ``(R, N, 6)`` current estimates of the leader state, one per follower and run.
+        x0 : numpy.ndarray
+            ``(R, 6)`` leader state at the start of the step.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(R, N, 6)`` estimates one step later.
+        """
+        runs = xhat.shape[0]
+        # One (1 x 6N) product per run, so a run's result does not depend on the batch size
+        # (a single (R x 6N) product switches BLAS kernels between R = 1 and R > 1).
+        nxt = xhat.reshape(runs, 1, 6 * self._n) @ self._phi_hat_t
+        nxt += x0[:, None, :] @ self._phi_leader_t
+        return nxt.reshape(runs, self._n, 6)

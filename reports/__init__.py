@@ -1,0 +1,1 @@
+"""HTML reports built from runs and metrics (generated output goes under out/)."""

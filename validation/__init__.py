@@ -1,0 +1,1 @@
+"""Scenarios, the simulation loop with swappable plants, metrics and the ``wingman`` CLI."""

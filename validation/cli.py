@@ -1,0 +1,220 @@
+"""The ``wingman`` command line: thin wrappers over functions that tests call directly.
+
+Exit codes: 0 ok, 1 a check failed, 2 bad input (one line on stderr, no traceback).
+``--json`` prints exactly one JSON object on stdout; progress goes to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from validation import metrics
+from validation.scenario import (
+    Scenario,
+    ScenarioError,
+    builtin_names,
+    load_scenario,
+    parse_override,
+)
+from validation.simulate import simulate
+
+# Table 4 of the paper (IAE, ITAE per axis), for the side-by-side comparison.
+PAPER_TABLE4 = {
+    "traditional": {
+        "iae": {"x": 2947.45, "y": 3733.19, "z": 2593.72},
+        "itae": {"x": 25278.20, "y": 21745.97, "z": 13259.36},
+    },
+    "proposed": {
+        "iae": {"x": 1848.44, "y": 3469.69, "z": 2321.50},
+        "itae": {"x": 7806.41, "y": 16323.34, "z": 10846.91},
+    },
+}
+
+
+def ideal_result(scenario: Scenario) -> dict[str, Any]:
+    """Run a scenario on the ideal model and return its JSON summary (``wingman ideal``)."""
+    run = simulate(scenario)[0]
+    return {
+        "scenario": scenario.name,
+        "plant": run.plant,
+        "coupling_gain": scenario.controller.coupling_gain,
+        "coupling_form": scenario.controller.coupling_form,
+        "law": scenario.controller.law,
+        "delay_kind": scenario.delay.kind,
+        "tau_s": scenario.nominal_tau_s(),
+        **metrics.summary(
+            run, scenario.metrics.settling_fraction, scenario.metrics.observer_fraction
+        ),
+    }
+
+
+def table4(overrides: dict[str, Any]) -> dict[str, Any]:
+    """Table 4: traditional (a = 0) vs proposed controller on the ideal model, and the paper's."""
+    rows = {}
+    for method, name in (("traditional", "traditional"), ("proposed", "paper")):
+        run = simulate(load_scenario(name, overrides))[0]
+        rows[method] = {"iae": metrics.iae(run), "itae": metrics.itae(run)}
+    return {"paper": PAPER_TABLE4, "ideal": rows}
+
+
+def parse_sweep(text: str) -> tuple[str, list[Any]]:
+    """Parse ``section.key=v1,v2,...`` or ``section.key=start:stop:step`` (stop included)."""
+    key, _ = parse_override(text)
+    raw = text.partition("=")[2].strip()
+    try:
+        if ":" in raw:
+            start, stop, step = (float(v) for v in raw.split(":"))
+            if step <= 0 or stop < start:
+                raise ValueError
+            count = int(np.floor((stop - start) / step + 1e-9)) + 1
+            return key, [round(start + i * step, 12) for i in range(count)]
+        return key, [parse_override(f"{key}={v}")[1] for v in raw.split(",")]
+    except ValueError:
+        raise ScenarioError(
+            f"--sweep expects key=v1,v2,... or key=start:stop:step, got {text!r}"
+        ) from None
+
+
+def _overrides(pairs: Sequence[str]) -> dict[str, Any]:
+    return dict(parse_override(p) for p in pairs)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, dict):
+        return " ".join(f"{k}={_fmt(x)}" for k, x in v.items())
+    return "-" if v is None else str(v)
+
+
+def _emit(result: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(result, allow_nan=False))
+        return
+    for key, value in result.items():
+        print(f"{key:24s} {_fmt(value)}")
+
+
+def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[str, Any]]) -> int:
+    overrides = _overrides(args.set)
+    if not args.sweep:
+        _emit(fn(load_scenario(args.scenario, overrides)), args.json)
+        return 0
+    key, values = parse_sweep(args.sweep)
+    results = []
+    for i, value in enumerate(values):
+        print(f"[{i + 1}/{len(values)}] {key}={value}", file=sys.stderr)
+        results.append(fn(load_scenario(args.scenario, {**overrides, key: value})))
+    if args.json:
+        print(
+            json.dumps(
+                {"scenario": args.scenario, "sweep": key, "values": values, "results": results},
+                allow_nan=False,
+            )
+        )
+    else:
+        cols = [k for k, v in results[0].items() if not isinstance(v, list | dict)]
+        print("  ".join(f"{c:>14.14s}" for c in [key.split(".")[-1], *cols]))
+        for value, res in zip(values, results, strict=True):
+            print("  ".join(f"{_fmt(v):>14.14s}" for v in [value, *(res[c] for c in cols)]))
+    return 0
+
+
+def _cmd_ideal(args: argparse.Namespace) -> int:
+    return _run_one_or_sweep(args, ideal_result)
+
+
+def _cmd_table4(args: argparse.Namespace) -> int:
+    result = table4(_overrides(args.set))
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(
+        f"{'metric':8s} {'method':12s} {'axis':4s} {'paper':>10s} {'ideal':>10s} "
+        f"{'ideal/paper':>11s}"
+    )
+    for kind in ("iae", "itae"):
+        for method in ("traditional", "proposed"):
+            for axis in ("x", "y", "z"):
+                p = result["paper"][method][kind][axis]
+                o = result["ideal"][method][kind][axis]
+                print(f"{kind:8s} {method:12s} {axis:4s} {p:10.1f} {o:10.1f} {o / p:11.3f}")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    names = args.scenarios or builtin_names()
+    out = Path(args.out)
+    rows = []
+    for i, name in enumerate(names):
+        print(f"[{i + 1}/{len(names)}] ideal {name}", file=sys.stderr)
+        rows.append(ideal_result(load_scenario(name)))
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps({"ideal": rows, "table4": table4({})}, indent=2))
+    tmp.replace(out / "summary.json")
+    cols = ("scenario", "coupling_gain", "tau_s", "iae", "settling_time_s", "final_error_m")
+    print("  ".join(f"{c:>16s}" for c in cols))
+    for row in rows:
+        print("  ".join(f"{_fmt(row[c]):>16.16s}" for c in cols))
+    print(f"summary written to {out / 'summary.json'}", file=sys.stderr)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser of ``wingman`` (on call, never at import)."""
+    parser = argparse.ArgumentParser(prog="wingman", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def scenario_cmd(name: str, help_text: str, sweep: bool = True) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text)
+        p.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+        p.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="SECTION.KEY=VALUE",
+            help="override a scenario key (repeatable)",
+        )
+        if sweep:
+            p.add_argument(
+                "--sweep",
+                metavar="KEY=V1,V2|START:STOP:STEP",
+                help="run once per value of a scenario key",
+            )
+        return p
+
+    scenario_cmd("ideal", "ideal-model run of a scenario").set_defaults(func=_cmd_ideal)
+    t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
+    t4.add_argument("--json", action="store_true")
+    t4.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    t4.set_defaults(func=_cmd_table4)
+    val = sub.add_parser("validate", help="run the built-in scenarios and write summary.json")
+    val.add_argument("scenarios", nargs="*", help="scenario names (default: all built-in)")
+    val.add_argument("--out", default="out/report", help="output directory")
+    val.add_argument("--quick", action="store_true", help="the CI-sized set")
+    val.set_defaults(func=_cmd_validate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``wingman`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as exc:
+        print(f"wingman: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def console() -> None:
+    """Console-script wrapper: exit with :func:`main`'s code."""
+    sys.exit(main())

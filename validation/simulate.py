@@ -1,0 +1,233 @@
+"""The simulation loop: observer + controller + delay lines around any plant.
+
+One loop drives every plant: at each control step it measures the plant, transmits the
+follower messages, reads them back through the delay lines, computes Eq. 11 and advances the
+plant and the observers (Eq. 5-7). The run is recorded as a typed :class:`Run`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.delay import DelayLine, delay_steps, random_delay_steps
+from controllers.laws import coupled_command, formation_errors
+from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
+from validation.metrics import SummaryAccumulator
+from validation.plants import IdealPlant, Plant
+from validation.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Run:
+    """Time series of one run on the control grid (``K + 1`` samples, ``t = k dt``).
+
+    Attributes
+    ----------
+    scenario, plant : str
+        Names of the scenario and the plant that produced it.
+    t_s : numpy.ndarray
+        ``(K+1,)`` time in s.
+    x : numpy.ndarray
+        ``(K+1, N, 6)`` follower states (ENU position m, velocity m/s).
+    x0 : numpy.ndarray
+        ``(K+1, 6)`` leader state.
+    xhat : numpy.ndarray
+        ``(K+1, N, 6)`` observer estimates of the leader state.
+    u_mps2 : numpy.ndarray
+        ``(K+1, N, 3)`` commanded accelerations (held from each sample to the next).
+    tau_s : numpy.ndarray
+        ``(K+1,)`` delay in effect at each step (Fig. 18a).
+    offsets : numpy.ndarray
+        ``(N, 6)`` desired relative states ``f_i``.
+    """
+
+    scenario: str
+    plant: str
+    t_s: np.ndarray
+    x: np.ndarray
+    x0: np.ndarray
+    xhat: np.ndarray
+    u_mps2: np.ndarray
+    tau_s: np.ndarray
+    offsets: np.ndarray
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """``(K+1, N, 6)`` errors against the true leader ``sigma_i = x_i - x_0 - f_i`` (Eq. 10)."""
+        return self.x - self.x0[:, None, :] - self.offsets
+
+
+def _delay_table(scenario: Scenario, n_runs: int, seeds: list[int]) -> np.ndarray:
+    """``(K+1, R)`` delay in control steps at every step of every run."""
+    d, rate, n = scenario.delay, scenario.simulation.rate_hz, scenario.n_steps + 1
+    if d.kind == "none":
+        return np.zeros((n, n_runs), dtype=np.int64)
+    if d.kind == "fixed":
+        return np.full((n, n_runs), delay_steps(d.tau_s, rate), dtype=np.int64)
+    rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(1)[0]) for s in seeds]
+    return random_delay_steps(rngs, d.min_s, d.max_s, delay_steps(d.period_s, rate), n, rate)
+
+
+def _observer(scenario: Scenario) -> DiscreteObserver:
+    o = scenario.observer
+    topology = scenario.build_topology()
+    if o.design == "scalar":
+        correction = scalar_correction(o.gain)
+    else:
+        correction, _ = lqr_correction(
+            topology, o.lqr_q_position, o.lqr_q_velocity, o.lqr_r, o.lqr_c_factor
+        )
+    return DiscreteObserver(topology, correction, scenario.dt_s)
+
+
+class _Recorder:
+    """Loop sink that keeps every sample (for :func:`simulate`)."""
+
+    def __init__(self, n_samples: int, n_runs: int, n: int) -> None:
+        shape = (n_samples, n_runs)
+        self.x, self.xhat = np.empty((*shape, n, 6)), np.empty((*shape, n, 6))
+        self.x0, self.u = np.empty((*shape, 6)), np.empty((*shape, n, 3))
+
+    def __call__(self, k: int, x: np.ndarray, x0: np.ndarray, xhat: np.ndarray, u: np.ndarray):
+        self.x[k], self.x0[k], self.xhat[k], self.u[k] = x, x0, xhat, u
+
+
+class _Summariser:
+    """Loop sink that feeds :class:`~validation.metrics.SummaryAccumulator` in time chunks."""
+
+    def __init__(self, scenario: Scenario, n_runs: int, chunk: int) -> None:
+        m = scenario.metrics
+        self.acc = SummaryAccumulator(n_runs, m.settling_fraction, m.observer_fraction)
+        self._dt, self._n, self._chunk = scenario.dt_s, scenario.n_steps + 1, chunk
+        n = scenario.n_followers
+        self._sigma = np.empty((chunk, n_runs, n, 6))
+        self._obs = np.empty((chunk, n_runs, n, 6))
+        self._offsets = scenario.offsets()
+        self._start = 0
+
+    def __call__(self, k: int, x: np.ndarray, x0: np.ndarray, xhat: np.ndarray, u: np.ndarray):
+        j = k - self._start
+        np.subtract(x, x0[:, None, :], out=self._sigma[j])
+        self._sigma[j] -= self._offsets
+        np.subtract(xhat, x0[:, None, :], out=self._obs[j])
+        if j + 1 == self._chunk or k + 1 == self._n:
+            t = (self._start + np.arange(j + 1)) * self._dt
+            obs = self._obs[: j + 1]
+            err = np.sqrt(np.einsum("krni,krni->krn", obs, obs))
+            self.acc.update(t, self._sigma[: j + 1], err)
+            self._start = k + 1
+
+
+def _loop(
+    scenario: Scenario,
+    plant_factory: Callable[[Scenario, int], Plant],
+    seeds: list[int],
+    sink: Callable[..., None],
+) -> tuple[str, np.ndarray]:
+    """Step observer + Eq. 11 + delay lines around a plant; hand every sample to ``sink``.
+
+    Returns the plant's name and the ``(K+1, R)`` delay table in steps.
+    """
+    n_runs, n, k_max = len(seeds), scenario.n_followers, scenario.n_steps
+    c = scenario.controller
+    pi = scenario.build_topology().coupling_matrix(
+        np.array(c.feedback_gains), c.coupling_gain, c.coupling_form
+    )
+    offsets = scenario.offsets()
+    observer = _observer(scenario)
+    delays = _delay_table(scenario, n_runs, seeds)
+    unaware = c.law == "delay_unaware"
+    # A message is the sender's rho (Eq. 8); the delay-unaware law also needs its state x.
+    width = 12 if unaware else 6
+    line = DelayLine(n_runs, n, width, int(delays.max()), scenario.delay.prehistory == "initial")
+
+    plant = plant_factory(scenario, n_runs)
+    x, x0 = plant.measure()
+    if scenario.observer.init == "leader":
+        xhat = x0[:, None, :].repeat(n, axis=1)
+    else:
+        xhat = np.zeros((n_runs, n, 6))
+    for k in range(k_max + 1):
+        if k:
+            x, x0 = plant.measure()
+        rho = formation_errors(x, xhat, offsets)
+        line.push(k, np.concatenate([rho, x], axis=-1) if unaware else rho)
+        received, available = line.read(k, delays[k])
+        own = None
+        if unaware:
+            # Own state now, leader information tau late (Fig. 14): rho(t-tau) + x(t) - x(t-tau).
+            own = received[..., :6] + x - received[..., 6:]
+        u = coupled_command(pi, c.position_gain, c.velocity_gain, received[..., :6], available, own)
+        sink(k, x, x0, xhat, u)
+        if k < k_max:
+            plant.advance(u)
+            xhat = observer.step(xhat, x0)
+    return plant.name, delays
+
+
+def simulate(
+    scenario: Scenario,
+    plant_factory: Callable[[Scenario, int], Plant] = IdealPlant,
+    seeds: list[int] | None = None,
+) -> list[Run]:
+    """Run a scenario on a plant, one run per seed, all runs stepped together.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The experiment.
+    plant_factory : callable, optional
+        ``(scenario, n_runs) -> Plant``; the ideal double integrator by default.
+    seeds : list of int, optional
+        One seed per run (random delays are drawn from ``SeedSequence(seed)``); defaults to
+        the scenario's seed, giving one run.
+
+    Returns
+    -------
+    list of Run
+        One recorded :class:`Run` per seed, in order.
+    """
+    seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
+    rec = _Recorder(scenario.n_steps + 1, len(seeds), scenario.n_followers)
+    plant_name, delays = _loop(scenario, plant_factory, seeds, rec)
+    t_s = np.arange(scenario.n_steps + 1) * scenario.dt_s
+    offsets = scenario.offsets()
+    return [
+        Run(
+            scenario=scenario.name,
+            plant=plant_name,
+            t_s=t_s,
+            x=rec.x[:, r],
+            x0=rec.x0[:, r],
+            xhat=rec.xhat[:, r],
+            u_mps2=rec.u[:, r],
+            tau_s=delays[:, r] * scenario.dt_s,
+            offsets=offsets,
+        )
+        for r in range(len(seeds))
+    ]
+
+
+def simulate_summaries(
+    scenario: Scenario,
+    plant_factory: Callable[[Scenario, int], Plant] = IdealPlant,
+    seeds: list[int] | None = None,
+    chunk_steps: int = 256,
+) -> list[dict]:
+    """Like :func:`simulate`, but keep only the scalar metrics (for large batches).
+
+    Memory stays at ``chunk_steps`` samples whatever the horizon; the metrics equal
+    :func:`validation.metrics.summary` of the recorded runs.
+
+    Returns
+    -------
+    list of dict
+        One :meth:`~validation.metrics.SummaryAccumulator.results` entry per seed.
+    """
+    seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
+    sink = _Summariser(scenario, len(seeds), chunk_steps)
+    _loop(scenario, plant_factory, seeds, sink)
+    return sink.acc.results()
