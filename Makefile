@@ -25,6 +25,7 @@ test-all: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_ideal.py
+	$(BIN)/python benchmarks/bench_stability.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

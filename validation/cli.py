@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from validation import metrics
+from validation.certify import stability_result
 from validation.scenario import (
     Scenario,
     ScenarioError,
@@ -131,6 +132,10 @@ def _cmd_ideal(args: argparse.Namespace) -> int:
     return _run_one_or_sweep(args, ideal_result)
 
 
+def _cmd_stability(args: argparse.Namespace) -> int:
+    return _run_one_or_sweep(args, lambda s: stability_result(s, not args.no_simulate))
+
+
 def _cmd_table4(args: argparse.Namespace) -> int:
     result = table4(_overrides(args.set))
     if args.json:
@@ -152,18 +157,43 @@ def _cmd_table4(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     names = args.scenarios or builtin_names()
     out = Path(args.out)
-    rows = []
+    rows, stability = [], {}
     for i, name in enumerate(names):
-        print(f"[{i + 1}/{len(names)}] ideal {name}", file=sys.stderr)
-        rows.append(ideal_result(load_scenario(name)))
+        print(f"[{i + 1}/{len(names)}] ideal + stability {name}", file=sys.stderr)
+        scenario = load_scenario(name)
+        rows.append(ideal_result(scenario))
+        stability[name] = stability_result(scenario, simulate_checks=not args.quick)
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps({"ideal": rows, "table4": table4({})}, indent=2))
+    summary = {"ideal": rows, "stability": stability, "table4": table4({})}
+    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False))
     tmp.replace(out / "summary.json")
-    cols = ("scenario", "coupling_gain", "tau_s", "iae", "settling_time_s", "final_error_m")
-    print("  ".join(f"{c:>16s}" for c in cols))
+    head = (
+        "scenario",
+        "a",
+        "tau_s",
+        "IAE x",
+        "IAE y",
+        "IAE z",
+        "settle_s",
+        "final_m",
+        "margin_s",
+        "lmi_tau_s",
+    )
+    print("  ".join(f"{c:>13s}" for c in head))
     for row in rows:
-        print("  ".join(f"{_fmt(row[c]):>16.16s}" for c in cols))
+        st = stability[row["scenario"]]
+        cells = [
+            row["scenario"],
+            row["coupling_gain"],
+            row["tau_s"],
+            *row["iae"].values(),
+            row["settling_time_s"],
+            row["final_error_m"],
+            st["exact_delay_margin_s"],
+            st["lmi_max_tau_s"],
+        ]
+        print("  ".join(f"{_fmt(v):>13.13s}" for v in cells))
     print(f"summary written to {out / 'summary.json'}", file=sys.stderr)
     return 0
 
@@ -193,6 +223,13 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     scenario_cmd("ideal", "ideal-model run of a scenario").set_defaults(func=_cmd_ideal)
+    stab = scenario_cmd("stability", "LMI-certified tau, Eq. 26-27 bound, exact delay margin")
+    stab.add_argument(
+        "--no-simulate",
+        action="store_true",
+        help="skip the simulations just below and above the margin",
+    )
+    stab.set_defaults(func=_cmd_stability)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
     t4.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
