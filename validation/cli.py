@@ -20,7 +20,9 @@ from validation.certify import stability_result
 from validation.scenario import (
     Scenario,
     ScenarioError,
+    aircraft_path,
     builtin_names,
+    load_aircraft,
     load_scenario,
     parse_override,
 )
@@ -136,6 +138,36 @@ def _cmd_stability(args: argparse.Namespace) -> int:
     return _run_one_or_sweep(args, lambda s: stability_result(s, not args.no_simulate))
 
 
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from validation.flight import fly_result  # imports JSBSim only when flying
+
+    config = load_aircraft(args.aircraft)
+    save = Path(args.save) if args.save else None
+    result = fly_result(load_scenario(args.scenario, _overrides(args.set)), config, save)
+    _emit(result, args.json)
+    return 0
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from aircraft.identify import identify, toml_table, write_tables
+
+    config = load_aircraft(args.name)
+    print(
+        f"identifying {config.name} at {config.trim.altitude_m:.0f} m, "
+        f"{config.trim.speed_mps:.1f} m/s",
+        file=sys.stderr,
+    )
+    updated, report = identify(config)
+    print(toml_table("authority", updated.authority))
+    print(toml_table("gains", updated.gains))
+    print(f"# sensitivities: {report['sensitivities']}")
+    print(f"# 63 % rise of the acceleration steps (s): {report['rise_time_s']}")
+    if args.write:
+        write_tables(aircraft_path(args.name), updated)
+        print(f"wrote {aircraft_path(args.name)}", file=sys.stderr)
+    return 0
+
+
 def _cmd_table4(args: argparse.Namespace) -> int:
     result = table4(_overrides(args.set))
     if args.json:
@@ -230,6 +262,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="skip the simulations just below and above the margin",
     )
     stab.set_defaults(func=_cmd_stability)
+    fly = scenario_cmd("fly", "JSBSim run of a scenario, with the ideal run alongside", False)
+    fly.add_argument("--aircraft", default="c172p", help="aircraft name (aircraft/NAME.toml)")
+    fly.add_argument("--save", metavar="DIR", help="write both runs' time series (CSV) here")
+    fly.set_defaults(func=_cmd_fly)
+    ident = sub.add_parser("identify", help="measure an aircraft's authority and inner-loop gains")
+    ident.add_argument("name", help="aircraft name (aircraft/NAME.toml)")
+    ident.add_argument("--write", action="store_true", help="rewrite the TOML's tables")
+    ident.set_defaults(func=_cmd_identify)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
     t4.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")

@@ -19,6 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from aircraft.config import AircraftConfig
 from controllers.delay import delay_steps
 from controllers.topology import CouplingForm, Topology, TopologyError
 
@@ -112,6 +113,15 @@ class GustSpec:
 
 
 @dataclass(frozen=True)
+class TurbulenceSpec:
+    """Dryden turbulence for JSBSim runs (the ideal model has no equivalent and ignores it)."""
+
+    kind: Literal["none", "milspec", "tustin"] = "none"
+    severity: int = 3
+    wind_20ft_mps: float = 7.7
+
+
+@dataclass(frozen=True)
 class MetricsSpec:
     """Bands for settling time and observer convergence, as fractions of the initial error."""
 
@@ -133,6 +143,7 @@ class Scenario:
     observer: ObserverSpec = field(default_factory=ObserverSpec)
     delay: DelaySpec = field(default_factory=DelaySpec)
     gust: GustSpec = field(default_factory=GustSpec)
+    turbulence: TurbulenceSpec = field(default_factory=TurbulenceSpec)
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
 
     @property
@@ -310,6 +321,45 @@ def _check(s: Scenario, where: str) -> None:
         s.build_topology().require_spanning_tree()
     except TopologyError as exc:
         fail(f"topology: {exc}")
+
+
+def builtin_aircraft() -> list[str]:
+    """Names of the aircraft files shipped in ``aircraft/``."""
+    folder = resources.files("aircraft")
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def aircraft_path(name: str) -> Path:
+    """Path of a built-in aircraft file (``aircraft/NAME.toml``)."""
+    return Path(str(resources.files("aircraft") / f"{name}.toml"))
+
+
+def load_aircraft(name_or_path: str) -> AircraftConfig:
+    """Load an aircraft TOML (``aircraft/NAME.toml`` or a path) into an :class:`AircraftConfig`.
+
+    Raises
+    ------
+    ScenarioError
+        On an unknown name, unreadable file, or unknown / ill-typed key.
+    """
+    if name_or_path.endswith(".toml") or "/" in name_or_path:
+        where = name_or_path
+        try:
+            text = Path(name_or_path).read_text()
+        except OSError as exc:
+            raise ScenarioError(f"{where}: cannot read aircraft file ({exc.strerror})") from None
+    else:
+        if name_or_path not in builtin_aircraft():
+            raise ScenarioError(
+                f"unknown aircraft {name_or_path!r}; built-in: {', '.join(builtin_aircraft())}"
+            )
+        where = f"aircraft/{name_or_path}.toml"
+        text = (resources.files("aircraft") / f"{name_or_path}.toml").read_text()
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+    return _build(AircraftConfig, table, "", where)
 
 
 def builtin_names() -> list[str]:

@@ -8,10 +8,11 @@ plant and the observers (Eq. 5-7). The run is recorded as a typed :class:`Run`.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from aircraft.envelope import EnvelopeExceeded
 from controllers.delay import DelayLine, delay_steps, random_delay_steps
 from controllers.laws import coupled_command, formation_errors
 from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
@@ -28,6 +29,11 @@ class Run:
     ----------
     scenario, plant : str
         Names of the scenario and the plant that produced it.
+    failure : dict or None
+        ``{reason, time_s, aircraft, detail}`` when the plant left its envelope; the series
+        then end at the failure.
+    extras : dict
+        Plant-specific logs (the JSBSim plant's inner-loop and acceleration records).
     t_s : numpy.ndarray
         ``(K+1,)`` time in s.
     x : numpy.ndarray
@@ -53,6 +59,8 @@ class Run:
     u_mps2: np.ndarray
     tau_s: np.ndarray
     offsets: np.ndarray
+    failure: dict | None = None
+    extras: dict = field(default_factory=dict)
 
     @property
     def sigma(self) -> np.ndarray:
@@ -101,24 +109,33 @@ class _Summariser:
     def __init__(self, scenario: Scenario, n_runs: int, chunk: int) -> None:
         m = scenario.metrics
         self.acc = SummaryAccumulator(n_runs, m.settling_fraction, m.observer_fraction)
-        self._dt, self._n, self._chunk = scenario.dt_s, scenario.n_steps + 1, chunk
+        self._dt, self._chunk = scenario.dt_s, chunk
         n = scenario.n_followers
         self._sigma = np.empty((chunk, n_runs, n, 6))
         self._obs = np.empty((chunk, n_runs, n, 6))
         self._offsets = scenario.offsets()
         self._start = 0
+        self._filled = 0
 
     def __call__(self, k: int, x: np.ndarray, x0: np.ndarray, xhat: np.ndarray, u: np.ndarray):
         j = k - self._start
         np.subtract(x, x0[:, None, :], out=self._sigma[j])
         self._sigma[j] -= self._offsets
         np.subtract(xhat, x0[:, None, :], out=self._obs[j])
-        if j + 1 == self._chunk or k + 1 == self._n:
-            t = (self._start + np.arange(j + 1)) * self._dt
-            obs = self._obs[: j + 1]
-            err = np.sqrt(np.einsum("krni,krni->krn", obs, obs))
-            self.acc.update(t, self._sigma[: j + 1], err)
-            self._start = k + 1
+        self._filled = j + 1
+        if j + 1 == self._chunk:
+            self.flush()
+
+    def flush(self) -> None:
+        """Hand the buffered samples to the accumulator."""
+        m = self._filled
+        if m == 0:
+            return
+        t = (self._start + np.arange(m)) * self._dt
+        obs = self._obs[:m]
+        self.acc.update(t, self._sigma[:m], np.sqrt(np.einsum("krni,krni->krn", obs, obs)))
+        self._start += m
+        self._filled = 0
 
 
 def _loop(
@@ -126,12 +143,14 @@ def _loop(
     plant_factory: Callable[[Scenario, int], Plant],
     seeds: list[int],
     sink: Callable[..., None],
-) -> tuple[str, np.ndarray]:
+) -> tuple[str, np.ndarray, int, dict | None, dict]:
     """Step observer + Eq. 11 + delay lines around a plant; hand every sample to ``sink``.
 
-    Returns the plant's name and the ``(K+1, R)`` delay table in steps.
+    Returns the plant's name, the ``(K+1, R)`` delay table in steps, the number of samples
+    recorded, the failure (or None) and the plant's extra logs. A plant that leaves its
+    envelope (:class:`~aircraft.envelope.EnvelopeExceeded`) ends the run there.
     """
-    n_runs, n, k_max = len(seeds), scenario.n_followers, scenario.n_steps
+    n_runs, n = len(seeds), scenario.n_followers
     c = scenario.controller
     pi = scenario.build_topology().coupling_matrix(
         np.array(c.feedback_gains), c.coupling_gain, c.coupling_form
@@ -145,11 +164,23 @@ def _loop(
     line = DelayLine(n_runs, n, width, int(delays.max()), scenario.delay.prehistory == "initial")
 
     plant = plant_factory(scenario, n_runs)
+    try:
+        done, failure = _steps(scenario, plant, pi, offsets, observer, delays, line, sink)
+    finally:
+        extras = plant.extras() if hasattr(plant, "extras") else {}
+        if hasattr(plant, "close"):
+            plant.close()
+    return plant.name, delays, done, failure, extras
+
+
+def _steps(scenario, plant, pi, offsets, observer, delays, line, sink) -> tuple[int, dict | None]:
+    c, n, k_max = scenario.controller, scenario.n_followers, scenario.n_steps
+    unaware = c.law == "delay_unaware"
     x, x0 = plant.measure()
     if scenario.observer.init == "leader":
         xhat = x0[:, None, :].repeat(n, axis=1)
     else:
-        xhat = np.zeros((n_runs, n, 6))
+        xhat = np.zeros((x.shape[0], n, 6))
     for k in range(k_max + 1):
         if k:
             x, x0 = plant.measure()
@@ -163,9 +194,12 @@ def _loop(
         u = coupled_command(pi, c.position_gain, c.velocity_gain, received[..., :6], available, own)
         sink(k, x, x0, xhat, u)
         if k < k_max:
-            plant.advance(u)
+            try:
+                plant.advance(u)
+            except EnvelopeExceeded as exc:
+                return k + 1, exc.as_dict()
             xhat = observer.step(xhat, x0)
-    return plant.name, delays
+    return k_max + 1, None
 
 
 def simulate(
@@ -192,20 +226,22 @@ def simulate(
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
     rec = _Recorder(scenario.n_steps + 1, len(seeds), scenario.n_followers)
-    plant_name, delays = _loop(scenario, plant_factory, seeds, rec)
-    t_s = np.arange(scenario.n_steps + 1) * scenario.dt_s
+    plant_name, delays, done, failure, extras = _loop(scenario, plant_factory, seeds, rec)
+    t_s = np.arange(done) * scenario.dt_s
     offsets = scenario.offsets()
     return [
         Run(
             scenario=scenario.name,
             plant=plant_name,
             t_s=t_s,
-            x=rec.x[:, r],
-            x0=rec.x0[:, r],
-            xhat=rec.xhat[:, r],
-            u_mps2=rec.u[:, r],
-            tau_s=delays[:, r] * scenario.dt_s,
+            x=rec.x[:done, r],
+            x0=rec.x0[:done, r],
+            xhat=rec.xhat[:done, r],
+            u_mps2=rec.u[:done, r],
+            tau_s=delays[:done, r] * scenario.dt_s,
             offsets=offsets,
+            failure=failure,
+            extras=extras,
         )
         for r in range(len(seeds))
     ]
@@ -229,5 +265,6 @@ def simulate_summaries(
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
     sink = _Summariser(scenario, len(seeds), chunk_steps)
-    _loop(scenario, plant_factory, seeds, sink)
-    return sink.acc.results()
+    _, _, _, failure, _ = _loop(scenario, plant_factory, seeds, sink)
+    sink.flush()
+    return [{**r, "failure": failure} for r in sink.acc.results()]

@@ -1,0 +1,310 @@
+"""The one place that knows JSBSim: property names, units, engine, trim, disturbances.
+
+Every property name used anywhere is in :data:`PROPERTIES` (checked against the model's
+property catalogue in a test: JSBSim silently creates a misspelled property on write). SI units
+outside this module; feet, knots and degrees only here, through named constants.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+
+from aircraft.envelope import TrimFailureError
+
+FT_PER_M = 1.0 / 0.3048
+M_PER_FT = 0.3048
+TRIM_FULL = 1  # JSBSim trim mode tFull
+GUST_FRAME_LOCAL = 3  # cosine-gust frame: local NED
+TURBULENCE_TYPES = {"milspec": 3, "tustin": 4}
+
+PROPERTIES = {
+    "lat_rad": "position/lat-geod-rad",
+    "lon_rad": "position/long-gc-rad",
+    "alt_ft": "position/geod-alt-ft",
+    "agl_ft": "position/h-agl-ft",
+    "v_north_fps": "velocities/v-north-fps",
+    "v_east_fps": "velocities/v-east-fps",
+    "v_down_fps": "velocities/v-down-fps",
+    "vt_fps": "velocities/vt-fps",
+    "phi_rad": "attitude/phi-rad",
+    "theta_rad": "attitude/theta-rad",
+    "psi_rad": "attitude/psi-rad",
+    "p_rad_s": "velocities/p-rad_sec",
+    "q_rad_s": "velocities/q-rad_sec",
+    "r_rad_s": "velocities/r-rad_sec",
+    "alpha_rad": "aero/alpha-rad",
+    "beta_rad": "aero/beta-rad",
+    "nx": "accelerations/Nx",
+    "ny": "accelerations/Ny",
+    "nz": "accelerations/Nz",
+    "aileron": "fcs/aileron-cmd-norm",
+    "elevator": "fcs/elevator-cmd-norm",
+    "rudder": "fcs/rudder-cmd-norm",
+    "throttle": "fcs/throttle-cmd-norm",
+    "mixture": "fcs/mixture-cmd-norm",
+    "pitch_trim": "fcs/pitch-trim-cmd-norm",
+    "engine_running": "propulsion/set-running",
+    "ic_lat_deg": "ic/lat-geod-deg",
+    "ic_lon_deg": "ic/long-gc-deg",
+    "ic_alt_ft": "ic/h-sl-ft",
+    "ic_vt_fps": "ic/vt-fps",
+    "ic_psi_deg": "ic/psi-true-deg",
+    "ic_gamma_deg": "ic/gamma-deg",
+    "gust_startup_s": "atmosphere/cosine-gust/startup-duration-sec",
+    "gust_steady_s": "atmosphere/cosine-gust/steady-duration-sec",
+    "gust_end_s": "atmosphere/cosine-gust/end-duration-sec",
+    "gust_magnitude_fps": "atmosphere/cosine-gust/magnitude-ft_sec",
+    "gust_frame": "atmosphere/cosine-gust/frame",
+    "gust_x_fps": "atmosphere/cosine-gust/X-velocity-ft_sec",
+    "gust_y_fps": "atmosphere/cosine-gust/Y-velocity-ft_sec",
+    "gust_z_fps": "atmosphere/cosine-gust/Z-velocity-ft_sec",
+    "gust_start": "atmosphere/cosine-gust/start",
+    "turb_type": "atmosphere/turb-type",
+    "turb_wind_20ft_fps": "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps",
+    "turb_severity": "atmosphere/turbulence/milspec/severity",
+    "random_seed": "simulation/randomseed",
+    "distance_from_start_m": "position/distance-from-start-mag-mt",
+    "gravity_fps2": "accelerations/gravity-ft_sec2",
+}
+
+READ_KEYS = (
+    "lat_rad",
+    "lon_rad",
+    "alt_ft",
+    "agl_ft",
+    "v_north_fps",
+    "v_east_fps",
+    "v_down_fps",
+    "vt_fps",
+    "phi_rad",
+    "theta_rad",
+    "psi_rad",
+    "p_rad_s",
+    "q_rad_s",
+    "r_rad_s",
+    "alpha_rad",
+    "beta_rad",
+    "nx",
+    "ny",
+    "nz",
+)
+
+
+@contextlib.contextmanager
+def _quiet():
+    """Silence JSBSim's C++ output (trim messages go to the process's stdout)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    saved = os.dup(1)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def new_fdm(model: str, dt_s: float, output_dir: str):
+    """One silenced ``FGFDMExec`` with explicit root and aircraft paths and a temp output dir."""
+    os.environ["JSBSIM_DEBUG"] = "0"
+    import jsbsim
+
+    jsbsim.FGJSBBase().debug_lvl = 0
+    root = jsbsim.get_default_root_dir()
+    with _quiet():
+        fdm = jsbsim.FGFDMExec(root)
+        fdm.set_debug_level(0)
+        fdm.set_output_path(output_dir)
+        fdm.set_aircraft_path(os.path.join(root, "aircraft"))
+        fdm.set_engine_path(os.path.join(root, "engine"))
+        fdm.set_systems_path(os.path.join(root, "systems"))
+        if not fdm.load_model(model):
+            raise ValueError(f"JSBSim has no aircraft model {model!r}")
+    fdm.set_dt(dt_s)
+    return fdm
+
+
+def jsbsim_version() -> str:
+    """Version of the installed JSBSim wheel."""
+    import jsbsim
+
+    return jsbsim.__version__
+
+
+@dataclass
+class AircraftState:
+    """Measured state of one aircraft, SI units, ENU frame (set by :meth:`JSBSimAircraft.read`)."""
+
+    lat_rad: float = 0.0
+    lon_rad: float = 0.0
+    alt_m: float = 0.0
+    agl_m: float = 0.0
+    v_enu_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    airspeed_mps: float = 0.0
+    phi_rad: float = 0.0
+    theta_rad: float = 0.0
+    psi_rad: float = 0.0
+    p_rad_s: float = 0.0
+    q_rad_s: float = 0.0
+    r_rad_s: float = 0.0
+    alpha_rad: float = 0.0
+    beta_rad: float = 0.0
+    load_factor: float = 1.0
+    specific_force_enu_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class JSBSimAircraft:
+    """One aircraft in its own ``FGFDMExec``, started, trimmed and ready to fly.
+
+    Parameters
+    ----------
+    model : str
+        JSBSim model name (``c172p``, ...).
+    dt_s : float
+        JSBSim integration step.
+    lat_rad, lon_rad, alt_m : float
+        Initial geodetic position (WGS84, height in m).
+    speed_mps : float
+        Initial true airspeed.
+    heading_rad : float
+        Initial true heading (from north, clockwise).
+    mixture : float
+        Mixture command (lean at altitude: piston engines lose power on full rich).
+    seed : int
+        JSBSim random seed (turbulence).
+    """
+
+    def __init__(
+        self,
+        model: str,
+        dt_s: float,
+        lat_rad: float,
+        lon_rad: float,
+        alt_m: float,
+        speed_mps: float,
+        heading_rad: float,
+        mixture: float,
+        seed: int,
+    ) -> None:
+        self.model = model
+        self._tmp = tempfile.TemporaryDirectory(prefix="wingman-jsbsim-")
+        self.fdm = new_fdm(model, dt_s, self._tmp.name)
+        pm = self.fdm.get_property_manager()
+        self._nodes = {k: pm.get_node(PROPERTIES[k], False) for k in READ_KEYS}
+        self._w = {
+            k: pm.get_node(PROPERTIES[k], True)
+            for k in ("aileron", "elevator", "rudder", "throttle")
+        }
+        fdm = self.fdm
+        fdm[PROPERTIES["random_seed"]] = seed
+        fdm[PROPERTIES["ic_lat_deg"]] = math.degrees(lat_rad)
+        fdm[PROPERTIES["ic_lon_deg"]] = math.degrees(lon_rad)
+        fdm[PROPERTIES["ic_alt_ft"]] = alt_m * FT_PER_M
+        fdm[PROPERTIES["ic_vt_fps"]] = speed_mps * FT_PER_M
+        fdm[PROPERTIES["ic_psi_deg"]] = math.degrees(heading_rad)
+        fdm[PROPERTIES["ic_gamma_deg"]] = 0.0
+        with _quiet():
+            fdm.run_ic()
+        fdm[PROPERTIES["engine_running"]] = -1
+        fdm[PROPERTIES["mixture"]] = mixture
+        fdm[PROPERTIES["throttle"]] = 0.7
+        with _quiet():
+            fdm.run()
+            try:
+                fdm.do_trim(TRIM_FULL)
+            except Exception as exc:  # JSBSim raises its own TrimFailureError type
+                raise TrimFailureError(model, alt_m, speed_mps, str(exc)) from None
+        self.trim_controls = {
+            k: float(fdm[PROPERTIES[k]]) for k in ("aileron", "elevator", "rudder", "throttle")
+        }
+        self.trim_controls["elevator"] += float(fdm[PROPERTIES["pitch_trim"]])
+        fdm[PROPERTIES["pitch_trim"]] = 0.0
+        self.gravity_mps2 = float(fdm[PROPERTIES["gravity_fps2"]]) * M_PER_FT
+        self.state = AircraftState()
+        self.read()
+
+    def read(self) -> AircraftState:
+        """Read the measured state (SI, ENU velocity and specific force)."""
+        n = self._nodes
+        s = self.state
+        s.lat_rad, s.lon_rad = n["lat_rad"].get_double_value(), n["lon_rad"].get_double_value()
+        s.alt_m = n["alt_ft"].get_double_value() * M_PER_FT
+        s.agl_m = n["agl_ft"].get_double_value() * M_PER_FT
+        vn = n["v_north_fps"].get_double_value() * M_PER_FT
+        ve = n["v_east_fps"].get_double_value() * M_PER_FT
+        vd = n["v_down_fps"].get_double_value() * M_PER_FT
+        s.v_enu_mps = (ve, vn, -vd)
+        s.airspeed_mps = n["vt_fps"].get_double_value() * M_PER_FT
+        phi, th, psi = (n[k].get_double_value() for k in ("phi_rad", "theta_rad", "psi_rad"))
+        s.phi_rad, s.theta_rad, s.psi_rad = phi, th, psi
+        s.p_rad_s = n["p_rad_s"].get_double_value()
+        s.q_rad_s = n["q_rad_s"].get_double_value()
+        s.r_rad_s = n["r_rad_s"].get_double_value()
+        s.alpha_rad = n["alpha_rad"].get_double_value()
+        s.beta_rad = n["beta_rad"].get_double_value()
+        nz = n["nz"].get_double_value()
+        s.load_factor = nz
+        # Specific force, body FRD = g (Nx, Ny, -Nz), rotated to NED then ENU.
+        g = 9.80665
+        fx, fy, fz = g * n["nx"].get_double_value(), g * n["ny"].get_double_value(), -g * nz
+        cph, sph, cth, sth = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
+        cps, sps = math.cos(psi), math.sin(psi)
+        f_n = (
+            cth * cps * fx + (sph * sth * cps - cph * sps) * fy + (cph * sth * cps + sph * sps) * fz
+        )
+        f_e = (
+            cth * sps * fx + (sph * sth * sps + cph * cps) * fy + (cph * sth * sps - sph * cps) * fz
+        )
+        f_d = -sth * fx + sph * cth * fy + cph * cth * fz
+        s.specific_force_enu_mps2 = (f_e, f_n, -f_d)
+        return s
+
+    def write_controls(self, aileron: float, elevator: float, rudder: float, throttle: float):
+        """Set the four normalised control commands."""
+        w = self._w
+        w["aileron"].set_double_value(aileron)
+        w["elevator"].set_double_value(elevator)
+        w["rudder"].set_double_value(rudder)
+        w["throttle"].set_double_value(throttle)
+
+    def run(self, steps: int) -> None:
+        """Advance JSBSim ``steps`` integration steps."""
+        run = self.fdm.run
+        for _ in range(steps):
+            run()
+
+    def arm_gust(self, gust_enu_mps: np.ndarray, duration_s: float) -> None:
+        """Configure JSBSim's 1-cosine gust (local frame), to be triggered by :meth:`start_gust`."""
+        fdm = self.fdm
+        mag = float(np.linalg.norm(gust_enu_mps))
+        unit = np.asarray(gust_enu_mps, float) / mag
+        fdm[PROPERTIES["gust_startup_s"]] = duration_s / 2
+        fdm[PROPERTIES["gust_steady_s"]] = 0.0
+        fdm[PROPERTIES["gust_end_s"]] = duration_s / 2
+        fdm[PROPERTIES["gust_magnitude_fps"]] = mag * FT_PER_M
+        fdm[PROPERTIES["gust_frame"]] = GUST_FRAME_LOCAL
+        fdm[PROPERTIES["gust_x_fps"]] = unit[1]  # north
+        fdm[PROPERTIES["gust_y_fps"]] = unit[0]  # east
+        fdm[PROPERTIES["gust_z_fps"]] = -unit[2]  # down
+
+    def start_gust(self) -> None:
+        """Trigger the armed 1-cosine gust now."""
+        self.fdm[PROPERTIES["gust_start"]] = 1
+
+    def set_turbulence(self, kind: str, severity: int, wind_20ft_mps: float) -> None:
+        """Dryden turbulence through JSBSim (``milspec`` or ``tustin``) at a severity index."""
+        fdm = self.fdm
+        fdm[PROPERTIES["turb_type"]] = TURBULENCE_TYPES[kind]
+        fdm[PROPERTIES["turb_severity"]] = severity
+        fdm[PROPERTIES["turb_wind_20ft_fps"]] = wind_20ft_mps * FT_PER_M
+
+    def close(self) -> None:
+        """Release the FDM and its temporary output directory."""
+        self.fdm = None
+        self._tmp.cleanup()

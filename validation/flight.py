@@ -1,0 +1,136 @@
+"""Fly a scenario on JSBSim aircraft with the ideal model alongside (``wingman fly``).
+
+Both runs use the same scenario, adapted to the aircraft: the leader's speed becomes the
+aircraft's trim speed (its direction is the scenario's), so both plants fly the same reference
+on the same grid with the same delays and gust. The JSBSim plant differs only in the plant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aircraft.config import AircraftConfig
+from aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
+from validation import metrics
+from validation.scenario import Scenario
+from validation.simulate import Run, simulate
+
+FDM_DT_S = 1.0 / 120.0
+
+
+def adapt_to_aircraft(scenario: Scenario, config: AircraftConfig) -> Scenario:
+    """The scenario with the leader flying at the aircraft's trim speed (same direction)."""
+    v = np.array(scenario.leader.velocity_mps, float)
+    speed = float(np.linalg.norm(v))
+    direction = v / speed if speed > 0 else np.array([1.0, 0.0, 0.0])
+    leader = dataclasses.replace(
+        scenario.leader, velocity_mps=tuple(float(c) for c in config.trim.speed_mps * direction)
+    )
+    return dataclasses.replace(scenario, leader=leader)
+
+
+def jsbsim_factory(scenario: Scenario, config: AircraftConfig):
+    """Plant factory for :func:`validation.simulate.simulate` flying ``config`` on JSBSim."""
+    seq = np.random.SeedSequence(scenario.simulation.seed).spawn(scenario.n_followers + 2)[1:]
+    seeds = [int(s.generate_state(1)[0] % (2**31 - 1)) for s in seq]
+    g = scenario.gust
+    gust = None
+    if g.amplitude_mps != 0:
+        d = np.array(g.direction, float)
+        vec = tuple(float(c) for c in g.amplitude_mps * d / np.linalg.norm(d))
+        gust = GustSetup(vec, g.start_s, g.duration_s, g.apply_to_leader)
+    t = scenario.turbulence
+    turb = None if t.kind == "none" else TurbulenceSetup(t.kind, t.severity, t.wind_20ft_mps)
+
+    def factory(s: Scenario, n_runs: int) -> JSBSimPlant:
+        if n_runs != 1:
+            raise ValueError("the JSBSim plant flies one run at a time")
+        return JSBSimPlant(
+            config, s.leader_initial(), s.followers_initial(), s.dt_s, FDM_DT_S, seeds, gust, turb
+        )
+
+    return factory
+
+
+def _run_summary(run: Run, scenario: Scenario) -> dict[str, Any]:
+    m = metrics.summary(run, scenario.metrics.settling_fraction, scenario.metrics.observer_fraction)
+    return {
+        "iae": m["iae"],
+        "itae": m["itae"],
+        "final_error_m": m["final_error_m"],
+        "settling_time_s": m["settling_time_s"],
+        "max_error_m": m["max_error_m"],
+        "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
+    }
+
+
+def fidelity(jsb: Run, ideal: Run) -> dict[str, float]:
+    """How far the JSBSim run is from the ideal one.
+
+    ``accel_tracking_rms_mps2``: RMS over followers and time of achieved minus commanded
+    acceleration (the achieved value one control period after the command);
+    ``max_deviation_m``: max over time and followers of ``|p_jsbsim - p_ideal|``;
+    ``saturation_fraction``: share of follower samples whose command the envelope clipped.
+    """
+    ex = jsb.extras
+    u, ach = ex["u_mps2"][:, 1:], ex["achieved_mps2"][:, 1:]
+    err = ach[1:] - u[:-1]
+    k = min(len(jsb.t_s), len(ideal.t_s))
+    dev = np.linalg.norm(jsb.x[:k, :, :3] - ideal.x[:k, :, :3], axis=-1)
+    return {
+        "accel_tracking_rms_mps2": float(np.sqrt(np.mean(np.sum(err**2, axis=-1)))),
+        "max_deviation_m": float(dev.max()),
+        "saturation_fraction": float(np.mean(ex["clipped"][:, 1:])),
+    }
+
+
+def fly(scenario: Scenario, config: AircraftConfig) -> tuple[Run, Run]:
+    """Fly the scenario on JSBSim and on the ideal model; returns ``(jsbsim_run, ideal_run)``."""
+    adapted = adapt_to_aircraft(scenario, config)
+    jsb = simulate(adapted, jsbsim_factory(adapted, config))[0]
+    ideal = simulate(adapted)[0]
+    return jsb, ideal
+
+
+def fly_result(scenario: Scenario, config: AircraftConfig, save: Path | None = None) -> dict:
+    """``wingman fly`` as a JSON-ready dict (and the time series under ``save`` if given)."""
+    adapted = adapt_to_aircraft(scenario, config)
+    jsb, ideal = fly(scenario, config)
+    if save is not None:
+        save_runs(save, {"jsbsim": jsb, "ideal": ideal})
+    return {
+        "scenario": scenario.name,
+        "aircraft": config.name,
+        "status": "failed" if jsb.failure else "ok",
+        "failure": jsb.failure,
+        "leader_speed_mps": math.hypot(*adapted.leader.velocity_mps),
+        "tau_s": scenario.nominal_tau_s(),
+        **_run_summary(jsb, adapted),
+        "ideal": _run_summary(ideal, adapted),
+        "fidelity": fidelity(jsb, ideal),
+    }
+
+
+def save_runs(folder: Path, runs: dict[str, Run]) -> None:
+    """Write each run's time series as CSV (one row per sample) into ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, run in runs.items():
+        n = run.x.shape[1]
+        cols = ["t_s"] + [
+            f"{q}{c}_uav{i + 1}"
+            for i in range(n)
+            for q, c in [("p", "x"), ("p", "y"), ("p", "z"), ("v", "x"), ("v", "y"), ("v", "z")]
+        ]
+        cols += [f"leader_{c}" for c in ("px", "py", "pz", "vx", "vy", "vz")]
+        cols += [f"u{c}_uav{i + 1}" for i in range(n) for c in "xyz"]
+        data = np.column_stack(
+            [run.t_s, run.x.reshape(len(run.t_s), -1), run.x0, run.u_mps2.reshape(len(run.t_s), -1)]
+        )
+        tmp = folder / f"{name}.csv.tmp"
+        np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="")
+        tmp.replace(folder / f"{name}.csv")
