@@ -71,6 +71,9 @@ PROPERTIES = {
     "random_seed": "simulation/randomseed",
     "distance_from_start_m": "position/distance-from-start-mag-mt",
     "gravity_fps2": "accelerations/gravity-ft_sec2",
+    "wind_north_fps": "atmosphere/total-wind-north-fps",
+    "wind_east_fps": "atmosphere/total-wind-east-fps",
+    "wind_down_fps": "atmosphere/total-wind-down-fps",
 }
 
 READ_KEYS = (
@@ -303,6 +306,15 @@ class JSBSimAircraft:
         fdm[PROPERTIES["turb_type"]] = TURBULENCE_TYPES[kind]
         fdm[PROPERTIES["turb_severity"]] = severity
         fdm[PROPERTIES["turb_wind_20ft_fps"]] = wind_20ft_mps * FT_PER_M
+
+    def wind_enu_mps(self) -> tuple[float, float, float]:
+        """Total wind (steady + gust + turbulence) at the aircraft, ENU, m/s."""
+        f = self.fdm
+        return (
+            f[PROPERTIES["wind_east_fps"]] * M_PER_FT,
+            f[PROPERTIES["wind_north_fps"]] * M_PER_FT,
+            -f[PROPERTIES["wind_down_fps"]] * M_PER_FT,
+        )
 
     def close(self) -> None:
         """Release the FDM and its temporary output directory."""

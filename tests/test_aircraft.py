@@ -1,0 +1,211 @@
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from aircraft.adapter import PROPERTIES, JSBSimAircraft, new_fdm
+from aircraft.frames import EnuFrame
+from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2
+from aircraft.inversion import forward, invert
+from validation.cli import main
+from validation.flight import fly
+from validation.plants import one_minus_cosine_mps
+from validation.scenario import GustSpec, builtin_aircraft, load_aircraft, load_scenario
+
+AIRCRAFT = builtin_aircraft()
+LAT, LON = math.radians(47.0), math.radians(8.0)
+
+
+def trimmed(name: str, seed: int = 1) -> JSBSimAircraft:
+    c = load_aircraft(name)
+    return JSBSimAircraft(
+        c.model,
+        1 / 120,
+        LAT,
+        LON,
+        c.trim.altitude_m,
+        c.trim.speed_mps,
+        math.radians(90.0),
+        c.trim.mixture,
+        seed,
+    )
+
+
+def test_supported_aircraft():
+    assert {"c172p", "c172x", "J3Cub"} <= set(AIRCRAFT)
+
+
+@pytest.mark.parametrize("name", AIRCRAFT)
+def test_every_property_name_is_in_the_catalogue(name, tmp_path):
+    fdm = new_fdm(load_aircraft(name).model, 1 / 120, str(tmp_path))
+    catalogue = {line.split(" (")[0] for line in fdm.query_property_catalog("").splitlines()}
+    missing = sorted(p for p in PROPERTIES.values() if p not in catalogue)
+    assert missing == []
+
+
+@pytest.mark.parametrize("name", AIRCRAFT)
+def test_trim_holds_speed_and_altitude(name):
+    c = load_aircraft(name)
+    ac = trimmed(name)
+    ac.write_controls(**ac.trim_controls)
+    ac.run(600)
+    s = ac.read()
+    assert abs(s.airspeed_mps - c.trim.speed_mps) < 0.5
+    assert abs(s.alt_m - c.trim.altitude_m) < 5.0
+    ac.close()
+
+
+def test_inversion_then_forward_is_the_identity():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        u = rng.normal(scale=4.0, size=3)
+        v = rng.normal(scale=8.0, size=3) + np.array([30.0, -20.0, 0.0])
+        a_t, n, phi = invert(u, v)
+        np.testing.assert_allclose(forward(a_t, n, phi, v), u, atol=1e-9)
+
+
+def test_inversion_of_level_flight_and_a_left_turn():
+    assert invert([0, 0, 0], [50, 0, 0]) == pytest.approx((0.0, 1.0, 0.0))
+    _, n, phi = invert([0, 9.80665, 0], [50, 0, 0])  # 1 g to the north while flying east
+    assert phi == pytest.approx(-math.pi / 4) and n == pytest.approx(math.sqrt(2))
+
+
+def test_enu_round_trip_and_jsbsim_distance_from_start():
+    frame = EnuFrame(LAT, LON, 0.0)
+    p = np.array([1234.0, -987.0, 3000.0])
+    np.testing.assert_allclose(frame.from_geodetic(*frame.to_geodetic(p)), p, atol=1e-6)
+    ac = trimmed("c172p")
+    s = ac.read()
+    start = np.array(frame.from_geodetic(s.lat_rad, s.lon_rad, s.alt_m))
+    ac.write_controls(**ac.trim_controls)
+    ac.run(120 * 30)
+    s = ac.read()
+    moved = np.array(frame.from_geodetic(s.lat_rad, s.lon_rad, s.alt_m)) - start
+    jsb = ac.fdm[PROPERTIES["distance_from_start_m"]]
+    assert np.linalg.norm(moved[:2]) == pytest.approx(jsb, rel=2e-3)
+    assert moved[0] == pytest.approx(45.0 * 30, rel=0.01)  # flying east at 45 m/s
+
+
+def test_jsbsim_gust_is_the_papers_one_minus_cosine():
+    ac = trimmed("c172p")
+    ac.write_controls(**ac.trim_controls)
+    ac.arm_gust(np.array([15.0, 0.0, 0.0]), 5.0)
+    ac.start_gust()
+    g = GustSpec(amplitude_mps=15.0, start_s=0.0, duration_s=5.0)
+    worst = 0.0
+    for k in range(1, 721):
+        ac.run(1)
+        worst = max(worst, abs(ac.wind_enu_mps()[0] - float(one_minus_cosine_mps(k / 120, g))))
+    assert worst < 0.2  # one integration step of offset at most
+
+
+@pytest.mark.parametrize("name", AIRCRAFT)
+@pytest.mark.parametrize("axis", [0, 1, 2], ids=["along", "lateral", "vertical"])
+def test_acceleration_step_rises_63_percent_within_1_5_s(name, axis):
+    c = load_aircraft(name)
+    step = step_size_mps2(c, axis)
+    t, a = acceleration_step(c, axis, step, seconds=3.0)
+    assert rise_time_s(t, a, step) <= 1.5
+
+
+def test_control_period_must_be_a_multiple_of_the_jsbsim_step():
+    s = load_scenario("small-signal", {"simulation.rate_hz": 50})
+    with pytest.raises(ValueError, match="integer multiple"):
+        fly(s, load_aircraft("c172p"))
+
+
+def test_small_signal_on_c172p_converges():
+    jsb, _ = fly(load_scenario("small-signal"), load_aircraft("c172p"))
+    assert jsb.failure is None
+    final = np.linalg.norm(jsb.sigma[-1, :, :3], axis=-1).max()
+    assert final < 2.0, final
+
+
+def test_paper_on_c172p_stays_in_the_envelope_and_converges_given_time():
+    jsb, _ = fly(load_scenario("paper-long"), load_aircraft("c172p"))
+    assert jsb.failure is None
+    err = np.linalg.norm(jsb.sigma[:, :, :3], axis=-1).max(axis=1)
+    assert err[-1] < 5.0, err[-1]
+
+
+def test_same_seed_same_series_and_turbulence_is_seeded():
+    s = load_scenario("turbulence", {"simulation.horizon_s": 15.0})
+    c = load_aircraft("c172p")
+    a, _ = fly(s, c)
+    b, _ = fly(s, c)
+    np.testing.assert_array_equal(a.x, b.x)
+    other, _ = fly(
+        load_scenario("turbulence", {"simulation.horizon_s": 15.0, "simulation.seed": 9}), c
+    )
+    assert not np.array_equal(a.x, other.x)
+
+
+def test_a_run_that_must_stall_fails_with_reason_stall():
+    c = load_aircraft("c172p")
+    # Protection off and a wrong thrust authority: the follower 600 m below is free to pull up
+    # until it stalls.
+    unprotected = dataclasses.replace(
+        c,
+        limits=dataclasses.replace(
+            c.limits, climb_max_deg=60.0, speed_min_mps=5.0, alpha_max_deg=40.0, load_factor_max=3.0
+        ),
+        authority=dataclasses.replace(c.authority, along_track_max_mps2=100.0),
+    )
+    s = load_scenario(
+        "small-signal",
+        {
+            "formation.initial_position_m": [
+                [101.6, 104.7, 2400.0],
+                [101.6, 295.3, 3000.0],
+                [95.0, 200.0, 3000.0],
+                [20.7, 200.0, 3000.0],
+            ]
+        },
+    )
+    jsb, _ = fly(s, unprotected)
+    assert jsb.failure is not None and jsb.failure["reason"] == "stall"
+    assert jsb.failure["aircraft"] == "UAV1"
+    assert len(jsb.t_s) < s.n_steps + 1
+
+
+def test_fly_cli_json(capsys, tmp_path):
+    code = main(
+        [
+            "fly",
+            "small-signal",
+            "--aircraft",
+            "J3Cub",
+            "--json",
+            "--set",
+            "simulation.horizon_s=10",
+            "--save",
+            str(tmp_path),
+        ]
+    )
+    res = json.loads(capsys.readouterr().out)
+    assert code == 0
+    for key in (
+        "status",
+        "failure",
+        "aircraft",
+        "iae",
+        "itae",
+        "final_error_m",
+        "ideal",
+        "fidelity",
+    ):
+        assert key in res
+    assert res["status"] == "ok" and res["aircraft"] == "J3Cub"
+    assert set(res["fidelity"]) == {
+        "accel_tracking_rms_mps2",
+        "max_deviation_m",
+        "saturation_fraction",
+    }
+    assert (tmp_path / "jsbsim.csv").exists() and (tmp_path / "ideal.csv").exists()
+
+
+def test_unknown_aircraft_is_exit_2(capsys):
+    assert main(["fly", "small-signal", "--aircraft", "B52"]) == 2
+    assert "unknown aircraft 'B52'" in capsys.readouterr().err
