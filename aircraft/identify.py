@@ -32,7 +32,7 @@ import numpy as np
 from aircraft.adapter import JSBSimAircraft
 from aircraft.config import AircraftConfig, AuthoritySpec, GainsSpec
 from aircraft.inner_loops import InnerLoops
-from aircraft.inversion import path_matrix
+from aircraft.inversion import path_matrix, to_path
 
 FDM_DT_S = 1.0 / 120.0
 CONTROL_DT_S = 1.0 / 60.0
@@ -59,9 +59,7 @@ def _trimmed(config: AircraftConfig, seed: int = 1) -> JSBSimAircraft:
 
 def _path_force(ac: JSBSimAircraft) -> tuple[float, float, float]:
     s = ac.state
-    xi = path_matrix(s.v_enu_mps)
-    f = s.specific_force_enu_mps2
-    return tuple(sum(xi[i][j] * f[i] for i in range(3)) for j in range(3))
+    return to_path(path_matrix(s.v_enu_mps), s.specific_force_enu_mps2)
 
 
 def _open_loop(

@@ -20,7 +20,7 @@ import math
 
 from aircraft.adapter import AircraftState
 from aircraft.config import AircraftConfig
-from aircraft.inversion import forward, invert, path_matrix
+from aircraft.inversion import forward, invert, path_matrix, to_path
 
 ALPHA_PROTECTION_PER_RAD = 5.0  # load factor taken off per rad of alpha above the limit
 SPEED_PROTECTION_PER_S = 0.5  # along-track command per m/s outside the speed band
@@ -138,11 +138,7 @@ class InnerLoops:
 
         # Lift vector (left, up) in the path frame, measured from the specific force; integral
         # action on its error makes the achieved acceleration match the command at low frequency.
-        xi = path_matrix(v)
-        f = s.specific_force_enu_mps2
-        a_t_meas, a_l_meas, a_n_meas = (
-            xi[0][j] * f[0] + xi[1][j] * f[1] + xi[2][j] * f[2] for j in range(3)
-        )
+        a_t_meas, a_l_meas, a_n_meas = to_path(path_matrix(v), s.specific_force_enu_mps2)
         lift = n_c * self.gravity
         a_l_c, a_n_c = -lift * math.sin(phi_c), lift * math.cos(phi_c)
         if not self.clipped:

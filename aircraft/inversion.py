@@ -21,13 +21,23 @@ import numpy as np
 G_MPS2 = 9.80665
 
 
-def path_matrix(v_enu_mps: np.ndarray) -> np.ndarray:
-    """``Xi`` of Eq. A3 from the inertial velocity (ENU); columns along, left, up-normal."""
-    ve, vn, vu = (float(v) for v in v_enu_mps)
-    chi = math.atan2(vn, ve)
-    gamma = math.atan2(vu, math.hypot(ve, vn))
-    cg, sg, cc, sc = math.cos(gamma), math.sin(gamma), math.cos(chi), math.sin(chi)
-    return np.array([[cg * cc, -sc, -sg * cc], [cg * sc, cc, -sg * sc], [sg, 0.0, cg]])
+def path_matrix(v_enu_mps) -> tuple[tuple[float, float, float], ...]:
+    """``Xi`` of Eq. A3 from the inertial velocity (ENU); columns along, left, up-normal.
+
+    Plain tuples (row-major): it runs for every aircraft at every control step.
+    """
+    ve, vn, vu = v_enu_mps
+    horizontal = math.hypot(ve, vn)
+    speed = math.hypot(horizontal, vu)
+    cg, sg = horizontal / speed, vu / speed
+    cc, sc = (ve / horizontal, vn / horizontal) if horizontal > 0 else (1.0, 0.0)
+    return ((cg * cc, -sc, -sg * cc), (cg * sc, cc, -sg * sc), (sg, 0.0, cg))
+
+
+def to_path(xi, vector) -> tuple[float, float, float]:
+    """Components ``Xi^T w`` of an ENU vector along track, left and up-normal."""
+    x, y, z = vector
+    return tuple(xi[0][j] * x + xi[1][j] * y + xi[2][j] * z for j in range(3))
 
 
 def invert(
@@ -53,9 +63,8 @@ def invert(
     bank_rad : float
         Bank angle, right wing down positive (``-mu``).
     """
-    a_t, a_l, a_n = path_matrix(v_enu_mps).T @ (
-        np.asarray(u_enu_mps2, float) + np.array([0.0, 0.0, g_mps2])
-    )
+    ux, uy, uz = u_enu_mps2
+    a_t, a_l, a_n = to_path(path_matrix(v_enu_mps), (ux, uy, uz + g_mps2))
     return float(a_t), math.hypot(a_l, a_n) / g_mps2, math.atan2(-a_l, a_n)
 
 
@@ -69,4 +78,4 @@ def forward(
     """Eq. A3 forward: ``(a_t, n, phi)`` and the velocity to the inertial acceleration (ENU)."""
     lift = load_factor * g_mps2
     w = np.array([a_t_mps2, -lift * math.sin(bank_rad), lift * math.cos(bank_rad)])
-    return path_matrix(v_enu_mps) @ w - np.array([0.0, 0.0, g_mps2])
+    return np.array(path_matrix(v_enu_mps)) @ w - np.array([0.0, 0.0, g_mps2])

@@ -109,20 +109,7 @@ class JSBSimPlant:
         self._gust_step = None if gust is None else round(gust.start_s / dt_s)
         self._gusted = [i > 0 or (gust is not None and gust.on_leader) for i in range(len(states))]
         self._k = 0
-        self.log: dict[str, list] = {
-            k: []
-            for k in (
-                "u_mps2",
-                "achieved_mps2",
-                "clipped",
-                "clip_mps2",
-                "bank_rad",
-                "alpha_rad",
-                "load_factor",
-                "throttle",
-                "airspeed_mps",
-            )
-        }
+        self._log: list[list[tuple]] = []
         self._x = np.empty((len(states), 6))
         self._read()
 
@@ -135,17 +122,24 @@ class JSBSimPlant:
             self._check(i, s, t)
 
     def _check(self, i: int, s, t: float) -> None:
-        lim, name = self.config.limits, f"UAV{i}"
-        values = (s.alt_m, s.airspeed_mps, s.alpha_rad, s.load_factor, s.phi_rad, *s.v_enu_mps)
-        if not all(math.isfinite(v) for v in values):
-            raise EnvelopeExceeded("nan", t, name, "non-finite state")
+        lim = self.config.limits
+        alpha_deg, bank_deg = math.degrees(s.alpha_rad), math.degrees(s.phi_rad)
+        total = (
+            s.alt_m + s.airspeed_mps + s.alpha_rad + s.load_factor + s.phi_rad + sum(s.v_enu_mps)
+        )
+        if (
+            math.isfinite(total)
+            and s.agl_m >= lim.floor_agl_m
+            and alpha_deg <= lim.fail_alpha_deg
+            and lim.fail_speed_min_mps <= s.airspeed_mps <= lim.fail_speed_max_mps
+            and abs(s.load_factor) <= lim.fail_load_factor
+            and abs(bank_deg) <= lim.fail_bank_deg
+        ):
+            return
         checks = (
+            ("nan", not math.isfinite(total), "non-finite state"),
             ("ground", s.agl_m < lim.floor_agl_m, f"{s.agl_m:.1f} m above ground"),
-            (
-                "stall",
-                math.degrees(s.alpha_rad) > lim.fail_alpha_deg,
-                f"alpha {math.degrees(s.alpha_rad):.1f} deg",
-            ),
+            ("stall", alpha_deg > lim.fail_alpha_deg, f"alpha {alpha_deg:.1f} deg"),
             (
                 "stall",
                 s.airspeed_mps < lim.fail_speed_min_mps,
@@ -157,15 +151,10 @@ class JSBSimPlant:
                 f"airspeed {s.airspeed_mps:.1f} m/s",
             ),
             ("load_factor", abs(s.load_factor) > lim.fail_load_factor, f"n = {s.load_factor:.2f}"),
-            (
-                "bank",
-                abs(math.degrees(s.phi_rad)) > lim.fail_bank_deg,
-                f"bank {math.degrees(s.phi_rad):.0f} deg",
-            ),
+            ("bank", abs(bank_deg) > lim.fail_bank_deg, f"bank {bank_deg:.0f} deg"),
         )
-        for reason, failed, detail in checks:
-            if failed:
-                raise EnvelopeExceeded(reason, t, name, detail)
+        reason, _, detail = next(c for c in checks if c[1])
+        raise EnvelopeExceeded(reason, t, f"UAV{i}", detail)
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
         """Follower states ``(1, N, 6)`` and leader state ``(1, 6)`` (ENU, inertial)."""
@@ -189,26 +178,26 @@ class JSBSimPlant:
             for ac, gusted in zip(self.aircraft, self._gusted, strict=True):
                 if gusted:
                     ac.start_gust()
-        log = self.log
-        u_row, ach, clip, clip_mag, bank, alpha, nz, thr, vt = ([] for _ in range(9))
+        rows = []
         for ac, loops, u in zip(self.aircraft, self.loops, commands, strict=True):
             s = ac.state
             controls = loops.step(u, s)
             ac.write_controls(*controls)
-            f = s.specific_force_enu_mps2
-            u_row.append(u)
-            ach.append((f[0], f[1], f[2] - ac.gravity_mps2))
-            clip.append(loops.clipped)
-            clip_mag.append(loops.clip_mps2)
-            bank.append(s.phi_rad)
-            alpha.append(s.alpha_rad)
-            nz.append(s.load_factor)
-            thr.append(controls[3])
-            vt.append(s.airspeed_mps)
-        for key, row in zip(
-            log, (u_row, ach, clip, clip_mag, bank, alpha, nz, thr, vt), strict=True
-        ):
-            log[key].append(row)
+            rows.append(
+                (
+                    *u,
+                    *s.specific_force_enu_mps2,
+                    ac.gravity_mps2,
+                    loops.clipped,
+                    loops.clip_mps2,
+                    s.phi_rad,
+                    s.alpha_rad,
+                    s.load_factor,
+                    controls[3],
+                    s.airspeed_mps,
+                )
+            )
+        self._log.append(rows)
         for ac in self.aircraft:
             ac.run(self._steps)
         self._k += 1
@@ -217,10 +206,25 @@ class JSBSimPlant:
     def extras(self) -> dict[str, np.ndarray]:
         """Per-step logs, ``(K, N+1, ...)``, leader first.
 
-        Commanded and achieved acceleration, clipping, bank, alpha, load factor, throttle and
-        airspeed.
+        Commanded and achieved acceleration (specific force plus gravity, ENU), whether and by
+        how much the envelope clipped the command, bank, alpha, load factor, throttle, airspeed.
         """
-        return {k: np.asarray(v) for k, v in self.log.items()}
+        log = np.array(self._log, dtype=float).reshape(len(self._log), len(self.aircraft), 14)
+        achieved = log[..., 3:6].copy()
+        achieved[..., 2] -= log[..., 6]
+        names = (
+            "clipped",
+            "clip_mps2",
+            "bank_rad",
+            "alpha_rad",
+            "load_factor",
+            "throttle",
+            "airspeed_mps",
+        )
+        out = {"u_mps2": log[..., 0:3], "achieved_mps2": achieved}
+        out.update({name: log[..., 7 + j] for j, name in enumerate(names)})
+        out["clipped"] = out["clipped"].astype(bool)
+        return out
 
     def close(self) -> None:
         """Release every FDM."""

@@ -123,8 +123,8 @@ def test_small_signal_on_c172p_converges():
     assert final < 2.0, final
 
 
-def test_paper_on_c172p_stays_in_the_envelope_and_converges_given_time():
-    jsb, _ = fly(load_scenario("paper-long"), load_aircraft("c172p"))
+def test_paper_on_c172p_stays_in_the_envelope_and_converges():
+    jsb, _ = fly(load_scenario("paper"), load_aircraft("c172p"))
     assert jsb.failure is None
     err = np.linalg.norm(jsb.sigma[:, :, :3], axis=-1).max(axis=1)
     assert err[-1] < 5.0, err[-1]
