@@ -21,7 +21,6 @@ from validation.scenario import (
     Scenario,
     ScenarioError,
     aircraft_path,
-    builtin_names,
     load_aircraft,
     load_scenario,
     parse_override,
@@ -187,46 +186,23 @@ def _cmd_table4(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    names = args.scenarios or builtin_names()
+    from validation.validate import validate
+
     out = Path(args.out)
-    rows, stability = [], {}
-    for i, name in enumerate(names):
-        print(f"[{i + 1}/{len(names)}] ideal + stability {name}", file=sys.stderr)
-        scenario = load_scenario(name)
-        rows.append(ideal_result(scenario))
-        stability[name] = stability_result(scenario, simulate_checks=not args.quick)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "summary.json.tmp"
-    summary = {"ideal": rows, "stability": stability, "table4": table4({})}
-    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False))
-    tmp.replace(out / "summary.json")
-    head = (
-        "scenario",
-        "a",
-        "tau_s",
-        "IAE x",
-        "IAE y",
-        "IAE z",
-        "settle_s",
-        "final_m",
-        "margin_s",
-        "lmi_tau_s",
-    )
-    print("  ".join(f"{c:>13s}" for c in head))
-    for row in rows:
-        st = stability[row["scenario"]]
-        cells = [
-            row["scenario"],
-            row["coupling_gain"],
-            row["tau_s"],
-            *row["iae"].values(),
-            row["settling_time_s"],
-            row["final_error_m"],
-            st["exact_delay_margin_s"],
-            st["lmi_max_tau_s"],
+    command = "wingman validate " + " ".join(
+        [
+            *args.scenarios,
+            *(f"--aircraft {a}" for a in args.aircraft),
+            f"--out {args.out}",
+            *(["--quick"] if args.quick else []),
         ]
-        print("  ".join(f"{_fmt(v):>13.13s}" for v in cells))
-    print(f"summary written to {out / 'summary.json'}", file=sys.stderr)
+    )
+    summary = validate(out, args.quick, args.scenarios, args.aircraft, args.workers, command)
+    plants = ["ideal", *summary["aircraft"]]
+    print(f"{'claim':14s} " + " ".join(f"{p:>26s}" for p in plants))
+    for row in summary["audit"]:
+        print(f"{row['claim']:14s} " + " ".join(f"{row['verdicts'][p]:>26s}" for p in plants))
+    print(f"report: {out / 'index.html'}", file=sys.stderr)
     return 0
 
 
@@ -278,6 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("scenarios", nargs="*", help="scenario names (default: all built-in)")
     val.add_argument("--out", default="out/report", help="output directory")
     val.add_argument("--quick", action="store_true", help="the CI-sized set")
+    val.add_argument("--aircraft", action="append", default=[], help="aircraft (repeatable)")
+    val.add_argument("--workers", type=int, help="processes (default: one per core)")
     val.set_defaults(func=_cmd_validate)
     return parser
 

@@ -17,6 +17,7 @@ import numpy as np
 from aircraft.config import AircraftConfig
 from aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
 from validation import metrics
+from validation.plants import LimitedIdealPlant
 from validation.scenario import Scenario
 from validation.simulate import Run, simulate
 
@@ -86,6 +87,20 @@ def fidelity(jsb: Run, ideal: Run) -> dict[str, float]:
         "accel_tracking_rms_mps2": float(np.sqrt(np.mean(np.sum(err**2, axis=-1)))),
         "max_deviation_m": float(dev.max()),
         "saturation_fraction": float(np.mean(ex["clipped"][:, 1:])),
+    }
+
+
+def gap_runs(adapted: Scenario, config: AircraftConfig) -> dict[str, Run]:
+    """The ideal model alone, with the airframe's acceleration limits, and with limits + lag.
+
+    With the JSBSim run these split the gap between ideal and JSBSim into saturation, inner-loop
+    lag and the rest of the 6-DoF dynamics.
+    """
+    auth, lag = config.authority, config.gains.lag_s
+    return {
+        "ideal": simulate(adapted)[0],
+        "ideal_limited": simulate(adapted, lambda s, n: LimitedIdealPlant(s, n, auth, 0.0))[0],
+        "ideal_limited_lag": simulate(adapted, lambda s, n: LimitedIdealPlant(s, n, auth, lag))[0],
     }
 
 

@@ -105,3 +105,66 @@ class IdealPlant:
         """Step every follower exactly over one control period."""
         self._x_air = step_double_integrator(self._x_air, u_mps2, self._dt)
         self._k += 1
+
+
+class LimitedIdealPlant(IdealPlant):
+    """The ideal model with an airframe's acceleration limits and, optionally, its lag.
+
+    For the gap decomposition of the reports: the command is clipped in the path frame of each
+    follower's velocity (along track to the measured thrust authority, laterally to
+    ``g tan(phi_max)``, vertically to the load-factor band) and, with ``lag_s > 0``, followed by
+    a first-order lag of that time constant, integrated exactly over each step.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        As for :class:`IdealPlant`.
+    n_runs : int
+        Batch size.
+    authority : AuthoritySpec
+        The airframe's limits (m/s^2).
+    lag_s : float
+        Inner-loop lag time constant (0: none).
+    """
+
+    def __init__(self, scenario: Scenario, n_runs: int, authority, lag_s: float = 0.0) -> None:
+        super().__init__(scenario, n_runs)
+        a = authority
+        self._lo = np.array([a.along_track_min_mps2, -a.lateral_mps2, -a.vertical_down_mps2])
+        self._hi = np.array([a.along_track_max_mps2, a.lateral_mps2, a.vertical_up_mps2])
+        self._lag = lag_s
+        self._a = np.zeros_like(self._x_air[..., :3])
+        self.name = "ideal-limited" if lag_s == 0 else "ideal-limited-lag"
+
+    def _clip(self, u: np.ndarray) -> np.ndarray:
+        v = self._x_air[..., 3:]
+        t = v / np.linalg.norm(v, axis=-1, keepdims=True)
+        up = np.array([0.0, 0.0, 1.0])
+        left = np.cross(up, t)
+        left /= np.maximum(np.linalg.norm(left, axis=-1, keepdims=True), 1e-9)
+        normal = np.cross(t, left)
+        frame = np.stack([t, left, normal], axis=-1)  # columns: along, left, up-normal
+        local = np.clip(np.einsum("...ij,...i->...j", frame, u), self._lo, self._hi)
+        return np.einsum("...ij,...j->...i", frame, local)
+
+    def advance(self, u_mps2: np.ndarray) -> None:
+        """Clip, lag and integrate one control period exactly."""
+        target = self._clip(u_mps2)
+        dt = self._dt
+        if self._lag == 0:
+            super().advance(target)
+            return
+        # a' = (target - a) / T over the step: exact for velocity and position too.
+        decay = np.exp(-dt / self._lag)
+        a0, T = self._a, self._lag
+        dv = target * dt + (a0 - target) * T * (1 - decay)
+        dp = (
+            self._x_air[..., 3:] * dt
+            + target * dt**2 / 2
+            + (a0 - target) * T * (dt - T * (1 - decay))
+        )
+        self._x_air = self._x_air.copy()
+        self._x_air[..., :3] += dp
+        self._x_air[..., 3:] += dv
+        self._a = target + (a0 - target) * decay
+        self._k += 1

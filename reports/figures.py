@@ -1,0 +1,197 @@
+"""Figures of the report (matplotlib, Agg), returned as PNG data URIs to embed in the HTML.
+
+Each function takes the decimated series of :mod:`validation.validate` (dicts of arrays) and
+draws both plants on the same axes where both exist. Axes are labelled with units.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+
+import numpy as np
+from matplotlib.figure import Figure
+
+COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+
+
+def _new(figsize: tuple[float, float], *grid, **kwargs):
+    """A figure with its axes (no pyplot: no global figure state)."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*grid, **kwargs)
+
+
+def to_data_uri(fig) -> str:
+    """Render a figure to a PNG data URI and close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
+def trajectories(ideal: dict, jsb: dict | None, title: str) -> str:
+    """x-y trajectories (Fig. 8b / 16b analogue): ideal solid, JSBSim dashed, leader black."""
+    fig, ax = _new((6.4, 4.2))
+    ax.plot(ideal["p0_m"][:, 0], ideal["p0_m"][:, 1], "k-", lw=1.5, label="leader UAV0")
+    for i in range(ideal["p_m"].shape[1]):
+        ax.plot(
+            ideal["p_m"][:, i, 0],
+            ideal["p_m"][:, i, 1],
+            color=COLORS[i],
+            lw=1.2,
+            label=f"UAV{i + 1} ideal",
+        )
+        if jsb is not None:
+            ax.plot(
+                jsb["p_m"][:, i, 0],
+                jsb["p_m"][:, i, 1],
+                "--",
+                color=COLORS[i],
+                lw=1.2,
+                label=f"UAV{i + 1} JSBSim",
+            )
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    return to_data_uri(fig)
+
+
+def error_norms(ideal: dict, jsb: dict | None, title: str) -> str:
+    """Position error norm of each follower vs time, both plants, and JSBSim minus ideal."""
+    fig, axes = _new((9.6, 3.6), 1, 2 if jsb is not None else 1, squeeze=False)
+    ax = axes[0, 0]
+    for i in range(ideal["err_m"].shape[1]):
+        ax.plot(ideal["t_s"], ideal["err_m"][:, i], color=COLORS[i], label=f"UAV{i + 1} ideal")
+        if jsb is not None:
+            ax.plot(
+                jsb["t_s"], jsb["err_m"][:, i], "--", color=COLORS[i], label=f"UAV{i + 1} JSBSim"
+            )
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("|sigma_i position| (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    if jsb is not None:
+        ax = axes[0, 1]
+        k = min(len(jsb["t_s"]), len(ideal["t_s"]))
+        dev = np.linalg.norm(jsb["p_m"][:k] - ideal["p_m"][:k], axis=-1)
+        for i in range(dev.shape[1]):
+            ax.plot(jsb["t_s"][:k], dev[:, i], color=COLORS[i], label=f"UAV{i + 1}")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("|p JSBSim - p ideal| (m)")
+        ax.set_title("difference, JSBSim minus ideal")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    return to_data_uri(fig)
+
+
+def acceleration_tracking(jsb: dict, title: str) -> str:
+    """UAV1 commanded vs achieved acceleration per axis, saturated intervals shaded."""
+    fig, axes = _new((9.6, 5.6), 3, 1, sharex=True)
+    t = jsb["t_s"][: len(jsb["u_mps2"])]
+    k = min(len(t), len(jsb["achieved_mps2"]))
+    for j, (ax, name) in enumerate(zip(axes, ("x east", "y north", "z up"), strict=True)):
+        ax.plot(t, jsb["u_mps2"][:, j], "k-", lw=1, label="commanded")
+        ax.plot(t[:k], jsb["achieved_mps2"][:k, j], "tab:red", lw=1, label="achieved")
+        clipped = jsb["clipped"]
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=clipped,
+            transform=ax.get_xaxis_transform(),
+            color="0.85",
+            label="a command clipped",
+        )
+        ax.set_ylabel(f"{name} (m/s^2)")
+        ax.grid(alpha=0.3)
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=7, ncol=3)
+    axes[-1].set_xlabel("t (s)")
+    return to_data_uri(fig)
+
+
+def envelope(jsb: dict, title: str) -> str:
+    """Inner-loop envelope of the followers: bank, alpha, load factor, throttle."""
+    fig, axes = _new((9.6, 5.2), 2, 2, sharex=True)
+    t = jsb["t_s"][: len(jsb["bank_rad"])]
+    items = (
+        ("bank_rad", "bank (deg)", np.degrees),
+        ("alpha_rad", "alpha (deg)", np.degrees),
+        ("load_factor", "load factor Nz (-)", None),
+        ("throttle", "throttle (-)", None),
+    )
+    for ax, (key, label, conv) in zip(axes.flat, items, strict=True):
+        data = jsb[key] if conv is None else conv(jsb[key])
+        for i in range(data.shape[1]):
+            ax.plot(t, data[:, i], color=COLORS[i], lw=1, label=f"UAV{i + 1}")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title(title)
+    axes[0, 0].legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    return to_data_uri(fig)
+
+
+def coupling_sweep(series_by_gain: dict[float, dict], title: str, state: int = 0) -> str:
+    """Fig. 12/13 analogue: max and absolute error of one state for each coupling gain."""
+    fig, axes = _new((9.6, 3.6), 1, 2)
+    for a, s in sorted(series_by_gain.items()):
+        axes[0].plot(s["t_s"], s["max_error"][:, state], label=f"a = {a:g}")
+        axes[1].plot(s["t_s"], s["abs_error"][:, state], label=f"a = {a:g}")
+    axes[0].set_ylabel("max error, x (m)")
+    axes[1].set_ylabel("absolute error, x (m)")
+    for ax in axes:
+        ax.set_xlabel("t (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_title(title)
+    return to_data_uri(fig)
+
+
+def observer(ideal: dict, jsb: dict | None, title: str) -> str:
+    """Fig. 11 analogue: observer error norm of each follower, log scale."""
+    fig, ax = _new((6.4, 3.4))
+    for i in range(ideal["obs_err"].shape[1]):
+        ax.semilogy(
+            ideal["t_s"],
+            np.maximum(ideal["obs_err"][:, i], 1e-6),
+            color=COLORS[i],
+            label=f"UAV{i + 1} ideal",
+        )
+        if jsb is not None:
+            ax.semilogy(
+                jsb["t_s"],
+                np.maximum(jsb["obs_err"][:, i], 1e-6),
+                "--",
+                color=COLORS[i],
+                label=f"UAV{i + 1} JSBSim",
+            )
+    ax.axvline(3.0, color="k", lw=0.8, ls=":", label="3 s (paper)")
+    ax.set_xlim(0, 10)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("|xhat_0i - x_0| (m, m/s)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    return to_data_uri(fig)
+
+
+def margins(values: dict[str, float | None], title: str) -> str:
+    """Delay margins side by side: LMI, exact, observed per plant (bar chart)."""
+    fig, ax = _new((6.4, 3.2))
+    names = list(values)
+    heights = [v if v is not None else 0.0 for v in values.values()]
+    ax.bar(names, heights, color=["0.5", "k", *COLORS[: len(names) - 2]])
+    ax.axhline(0.2, color="tab:red", ls="--", lw=1, label="paper's tau = 0.2 s")
+    ax.set_ylabel("delay (s)")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, axis="y")
+    for label in ax.get_xticklabels():
+        label.set_rotation(20)
+        label.set_horizontalalignment("right")
+    return to_data_uri(fig)
