@@ -19,6 +19,7 @@ validate: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
+	$(BIN)/wingman check --out $(OUT)/check
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m ''

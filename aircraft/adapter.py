@@ -19,6 +19,7 @@ from aircraft.envelope import TrimFailureError
 
 FT_PER_M = 1.0 / 0.3048
 M_PER_FT = 0.3048
+LBS_PER_KG = 2.2046226218
 TRIM_FULL = 1  # JSBSim trim mode tFull
 GUST_FRAME_LOCAL = 3  # cosine-gust frame: local NED
 TURBULENCE_TYPES = {"milspec": 3, "tustin": 4}
@@ -50,6 +51,7 @@ PROPERTIES = {
     "mixture": "fcs/mixture-cmd-norm",
     "pitch_trim": "fcs/pitch-trim-cmd-norm",
     "engine_running": "propulsion/set-running",
+    "pilot_weight_lbs": "inertia/pointmass-weight-lbs",
     "ic_lat_deg": "ic/lat-geod-deg",
     "ic_lon_deg": "ic/long-gc-deg",
     "ic_alt_ft": "ic/h-sl-ft",
@@ -181,6 +183,8 @@ class JSBSimAircraft:
         Mixture command (lean at altitude: piston engines lose power on full rich).
     seed : int
         JSBSim random seed (turbulence).
+    payload_kg : float, optional
+        Mass added to the model's first point mass.
     """
 
     def __init__(
@@ -194,6 +198,7 @@ class JSBSimAircraft:
         heading_rad: float,
         mixture: float,
         seed: int,
+        payload_kg: float = 0.0,
     ) -> None:
         self.model = model
         self._tmp = tempfile.TemporaryDirectory(prefix="wingman-jsbsim-")
@@ -206,6 +211,8 @@ class JSBSimAircraft:
         }
         fdm = self.fdm
         fdm[PROPERTIES["random_seed"]] = seed
+        if payload_kg:
+            fdm[PROPERTIES["pilot_weight_lbs"]] += payload_kg * LBS_PER_KG
         fdm[PROPERTIES["ic_lat_deg"]] = math.degrees(lat_rad)
         fdm[PROPERTIES["ic_lon_deg"]] = math.degrees(lon_rad)
         fdm[PROPERTIES["ic_alt_ft"]] = alt_m * FT_PER_M

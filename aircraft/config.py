@@ -17,6 +17,7 @@ class TrimSpec:
     speed_mps: float
     altitude_m: float
     mixture: float = 1.0
+    payload_kg: float = 0.0  # added to the model's first point mass (the pilot)
 
 
 @dataclass(frozen=True)

@@ -54,6 +54,7 @@ def _trimmed(config: AircraftConfig, seed: int = 1) -> JSBSimAircraft:
         math.radians(90.0),
         t.mixture,
         seed,
+        t.payload_kg,
     )
 
 

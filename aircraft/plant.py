@@ -98,7 +98,16 @@ class JSBSimPlant:
             speed = float(np.linalg.norm(x[3:]))
             heading = math.atan2(x[3], x[4])  # from north, clockwise
             ac = JSBSimAircraft(
-                config.model, fdm_dt_s, lat, lon, h, speed, heading, config.trim.mixture, seeds[i]
+                config.model,
+                fdm_dt_s,
+                lat,
+                lon,
+                h,
+                speed,
+                heading,
+                config.trim.mixture,
+                seeds[i],
+                config.trim.payload_kg,
             )
             if turbulence is not None and turbulence.kind != "none":
                 ac.set_turbulence(turbulence.kind, turbulence.severity, turbulence.wind_20ft_mps)

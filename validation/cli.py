@@ -167,6 +167,26 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_check(args: argparse.Namespace) -> int:
+    from validation.check import DEFAULT_BOUNDS, check, format_tables
+
+    result = check(
+        Path(args.bounds) if args.bounds else DEFAULT_BOUNDS,
+        args.scenarios,
+        _overrides(args.set),
+        args.aircraft_file,
+        args.write_baseline,
+        Path(args.out),
+    )
+    if args.json:
+        print(json.dumps(result, allow_nan=True, default=str))
+    else:
+        print(format_tables(result))
+    if not result["ok"]:
+        print(f"wingman: check failed; tables and time series in {args.out}", file=sys.stderr)
+    return 0 if result["ok"] else 1
+
+
 def _cmd_table4(args: argparse.Namespace) -> int:
     result = table4(_overrides(args.set))
     if args.json:
@@ -246,6 +266,31 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument("name", help="aircraft name (aircraft/NAME.toml)")
     ident.add_argument("--write", action="store_true", help="rewrite the TOML's tables")
     ident.set_defaults(func=_cmd_identify)
+    chk = sub.add_parser("check", help="regression bounds and baselines; exit 1 on violation")
+    chk.add_argument("--bounds", help="bounds file (default validation/bounds.toml)")
+    chk.add_argument("--scenarios", nargs="*", help="only the cases of these scenarios")
+    chk.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a key of every case's scenario (repeatable)",
+    )
+    chk.add_argument(
+        "--aircraft-file",
+        action="append",
+        default=[],
+        metavar="TOML",
+        help="fly this aircraft file for cases of its aircraft (repeatable)",
+    )
+    chk.add_argument(
+        "--write-baseline",
+        action="store_true",
+        help="rewrite the stored baselines from this run (review the diff)",
+    )
+    chk.add_argument("--json", action="store_true")
+    chk.add_argument("--out", default="out/check", help="where a failure leaves its evidence")
+    chk.set_defaults(func=_cmd_check)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
     t4.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")

@@ -1,0 +1,114 @@
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from validation.check import DEFAULT_BOUNDS, baseline_path, check, compare, load_bounds
+from validation.cli import main
+from validation.scenario import ScenarioError
+
+C172P = (Path(__file__).parents[1] / "aircraft" / "c172p.toml").read_text()
+GAINS = (
+    "bank_p",
+    "roll_rate_d",
+    "load_p",
+    "load_i",
+    "pitch_rate_d",
+    "thrust_ff",
+    "thrust_p",
+    "thrust_i",
+    "sideslip_p",
+    "lift_i",
+)
+
+
+def failing(result):
+    return {(r["case"], r["metric"]) for r in result["bounds"] if not r["pass"]}
+
+
+def run_check(capsys, *argv):
+    code = main(["check", *argv])
+    return code, capsys.readouterr()
+
+
+def test_every_case_has_a_stored_baseline_and_every_bound_a_reason():
+    bounds, baseline = load_bounds(DEFAULT_BOUNDS)
+    assert baseline["tolerance_m"]["jsbsim"] > baseline["tolerance_m"]["ideal"] > 0
+    for b in bounds:
+        assert b.why.strip()
+        assert baseline_path(b.case).exists(), b.case
+    cases = {b.case for b in bounds}
+    assert ("small-signal", "jsbsim", "c172p") in cases and ("paper", "ideal", "") in cases
+
+
+def test_unchanged_code_passes_and_is_deterministic(tmp_path):
+    first = check(out=tmp_path / "a")
+    assert first["ok"], [r for r in first["bounds"] if not r["pass"]] + first["baseline_diffs"][:5]
+    second = check(out=tmp_path / "b")
+    assert [r["value"] for r in first["bounds"]] == [r["value"] for r in second["bounds"]]
+    assert not (tmp_path / "a").exists()  # evidence only on failure
+
+
+def test_an_inner_loop_gain_cut_to_a_third_fails(tmp_path, capsys):
+    weak = C172P
+    for key in GAINS:
+        weak = re.sub(
+            rf"^({key} = )([0-9.e-]+)",
+            lambda m: f"{m.group(1)}{float(m.group(2)) / 3:.6g}",
+            weak,
+            flags=re.M,
+        )
+    path = tmp_path / "c172p.toml"
+    path.write_text(weak)
+    out = tmp_path / "evidence"
+    code, cap = run_check(
+        capsys, "--scenarios", "small-signal", "--aircraft-file", str(path), "--out", str(out)
+    )
+    assert code == 1
+    assert re.search(r"small-signal/jsbsim/c172p\s+final_error_m.*FAIL", cap.out)
+    assert (out / "check.txt").exists() and (out / "small-signal-jsbsim-c172p.csv").exists()
+
+
+def test_a_delay_past_the_margin_fails(tmp_path):
+    result = check(scenarios=["small-signal"], overrides={"delay.tau_s": 2.5}, out=tmp_path)
+    assert not result["ok"]
+    assert ("small-signal/ideal", "final_error_m") in failing(result)
+    assert ("small-signal/jsbsim/c172p", "final_error_m") in failing(result)
+
+
+def test_a_changed_aircraft_mass_fails(tmp_path):
+    path = tmp_path / "c172p.toml"
+    path.write_text(C172P.replace("[trim]\n", "[trim]\npayload_kg = 250.0\n"))
+    result = check(scenarios=["paper"], aircraft_files=[str(path)], out=tmp_path / "e")
+    assert ("paper/jsbsim/c172p", "final_error_m") in failing(result)
+    assert result["baseline_diffs"]
+
+
+def test_a_missing_baseline_is_a_failure(tmp_path, capsys):
+    bounds = tmp_path / "bounds.toml"
+    bounds.write_text(
+        '[[bound]]\nscenario = "no-delay"\nplant = "ideal"\n'
+        'metric = "final_error_m"\nmax = 1.0\nwhy = "test"\n'
+    )
+    code, cap = run_check(capsys, "--bounds", str(bounds), "--json", "--out", str(tmp_path))
+    res = json.loads(cap.out)
+    assert code == 1 and res["bounds"][0]["pass"]
+    assert res["baseline_diffs"][0]["channel"] == "(missing)"
+
+
+def test_compare_lists_samples_over_tolerance():
+    ref = {"t_s": [0.0, 0.5, 1.0], "a": [1.0, 2.0, 3.0]}
+    val = {"t_s": [0.0, 0.5, 1.0], "a": [1.0, 2.3, 3.0]}
+    rows = compare(ref, val, 0.1)
+    assert len(rows) == 1 and rows[0]["time_s"] == 0.5
+    assert rows[0]["delta"] == pytest.approx(0.3)
+
+
+def test_malformed_bounds_file_is_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bounds.toml"
+    bad.write_text('[[bound]]\nscenario = "paper"\nplant = "moon"\nmetric = "x"\nwhy = "?"\n')
+    code, cap = run_check(capsys, "--bounds", str(bad))
+    assert code == 2 and "plant ideal|jsbsim" in cap.err
+    with pytest.raises(ScenarioError):
+        load_bounds(tmp_path / "missing.toml")

@@ -1,0 +1,255 @@
+"""``wingman check``: regression bounds and stored baselines for the quick set.
+
+A bounds file (``validation/bounds.toml`` by default) lists, per case (scenario, plant and
+aircraft), upper or lower bounds on metrics, each with its rationale, and the per-plant
+tolerance of the stored baselines: compact reference time series (the position errors of every
+follower, sampled at ``baseline.rate_hz``) in ``validation/baselines/``, compared sample by
+sample. Runs are deterministic, which is what allows tight bounds. A missing baseline fails.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aircraft.config import AircraftConfig
+from validation import metrics
+from validation.certify import stability_result
+from validation.scenario import ScenarioError, load_aircraft, load_scenario
+from validation.simulate import Run, simulate
+
+DEFAULT_BOUNDS = Path(__file__).parent / "bounds.toml"
+BASELINES = Path(__file__).parent / "baselines"
+LATE_FRACTION = 0.25  # late_max_error_m: the last quarter of the horizon
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One bound: ``min <= metric <= max`` for a case, and why."""
+
+    scenario: str
+    plant: str
+    aircraft: str
+    metric: str
+    why: str
+    max: float | None = None
+    min: float | None = None
+
+    @property
+    def case(self) -> tuple[str, str, str]:
+        """``(scenario, plant, aircraft)``."""
+        return self.scenario, self.plant, self.aircraft
+
+
+def load_bounds(path: Path) -> tuple[list[Bound], dict[str, Any]]:
+    """Read a bounds file; returns the bounds and its ``[baseline]`` table."""
+    try:
+        table = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read bounds file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    bounds = []
+    for i, row in enumerate(table.get("bound", [])):
+        unknown = set(row) - {"scenario", "plant", "aircraft", "metric", "why", "max", "min"}
+        if unknown or not {"scenario", "plant", "metric", "why"} <= set(row):
+            raise ScenarioError(
+                f"{path}: bound[{i}] needs scenario, plant, metric, why "
+                f"(unknown: {sorted(unknown)})"
+            )
+        if row["plant"] not in ("ideal", "jsbsim") or ("max" not in row and "min" not in row):
+            raise ScenarioError(f"{path}: bound[{i}]: plant ideal|jsbsim and a max or min")
+        bounds.append(Bound(**{"aircraft": "", **row}))
+    baseline = table.get("baseline", {"rate_hz": 2, "tolerance_m": {"ideal": 1e-6, "jsbsim": 0.5}})
+    return bounds, baseline
+
+
+def case_metrics(run: Run, extra: dict[str, float]) -> dict[str, float]:
+    """Flat ``{metric: value}`` of one run (``iae.x``-style keys for the per-axis ones)."""
+    m = metrics.summary(run)
+    out = {f"{k}.{a}": v for k in ("iae", "itae") for a, v in m[k].items()}
+    out.update({k: m[k] for k in ("final_error_m", "max_error_m", "settling_time_s")})
+    err = metrics.position_error_norm(run)
+    late = err[int((1 - LATE_FRACTION) * len(err)) :]
+    out["late_max_error_m"] = float(late.max()) if late.size else float("inf")
+    out["status_ok"] = 0.0 if run.failure else 1.0
+    out.update(extra)
+    return out
+
+
+def baseline_series(run: Run, rate_hz: int) -> dict[str, list[float]]:
+    """The compact reference channels of a run: each follower's position error, per axis."""
+    step = max(1, round(1.0 / (rate_hz * (run.t_s[1] - run.t_s[0]))))
+    sigma = run.sigma[::step, :, :3]
+    series = {"t_s": run.t_s[::step].round(6).tolist()}
+    for i in range(sigma.shape[1]):
+        for j, axis in enumerate("xyz"):
+            series[f"sigma_{axis}_uav{i + 1}_m"] = sigma[:, i, j].round(6).tolist()
+    return series
+
+
+def baseline_path(case: tuple[str, str, str]) -> Path:
+    """Where a case's baseline lives."""
+    return BASELINES / ("-".join(c for c in case if c) + ".json")
+
+
+def compare(reference: dict, value: dict, tol: float) -> list[dict[str, float]]:
+    """Samples whose channels differ by more than ``tol`` (time, channel, reference, value)."""
+    rows = []
+    if len(reference["t_s"]) != len(value["t_s"]):
+        return [
+            {
+                "channel": "t_s",
+                "time_s": float("nan"),
+                "reference": len(reference["t_s"]),
+                "value": len(value["t_s"]),
+                "delta": float("inf"),
+            }
+        ]
+    t = np.array(value["t_s"])
+    for name, ref in reference.items():
+        if name == "t_s":
+            continue
+        ref_a, val_a = np.array(ref), np.array(value.get(name, [np.nan] * len(ref)))
+        delta = np.abs(val_a - ref_a)
+        for k in np.flatnonzero(~(delta <= tol)):
+            rows.append(
+                {
+                    "channel": name,
+                    "time_s": float(t[k]),
+                    "reference": float(ref_a[k]),
+                    "value": float(val_a[k]),
+                    "delta": float(delta[k]),
+                }
+            )
+    return rows
+
+
+def run_case(
+    case: tuple[str, str, str], overrides: dict, configs: dict[str, AircraftConfig]
+) -> tuple[Run, dict[str, float]]:
+    """Run one case and return its run and flat metrics."""
+    scenario, plant, aircraft = case
+    s = load_scenario(scenario, overrides)
+    if plant == "ideal":
+        run = simulate(s)[0]
+        st = stability_result(s, simulate_checks=False)
+        extra = {k: st[k] for k in ("exact_delay_margin_s", "lmi_max_tau_s")}
+        return run, case_metrics(run, extra)
+    from validation.flight import fidelity, fly
+
+    config = configs.get(aircraft) or load_aircraft(aircraft)
+    jsb, ideal = fly(s, config)
+    return jsb, case_metrics(jsb, fidelity(jsb, ideal))
+
+
+def check(
+    bounds_file: Path = DEFAULT_BOUNDS,
+    scenarios: list[str] | None = None,
+    overrides: dict | None = None,
+    aircraft_files: list[str] | None = None,
+    write_baseline: bool = False,
+    out: Path | None = None,
+) -> dict[str, Any]:
+    """Run every case of the bounds file; returns the bound and baseline tables and ``ok``."""
+    bounds, baseline = load_bounds(bounds_file)
+    if scenarios:
+        bounds = [b for b in bounds if b.scenario in scenarios]
+    configs = {c.name: c for c in (load_aircraft(p) for p in aircraft_files or [])}
+    rows, diffs, runs = [], [], {}
+    for case in dict.fromkeys(b.case for b in bounds):
+        run, values = run_case(case, overrides or {}, configs)
+        runs[case] = run
+        for b in (b for b in bounds if b.case == case):
+            v = values.get(b.metric)
+            if v is None and b.metric not in values:
+                raise ScenarioError(
+                    f"{bounds_file}: unknown metric {b.metric!r} "
+                    f"(known: {', '.join(sorted(values))})"
+                )
+            v = float("inf") if v is None else float(v)
+            ok = (b.max is None or v <= b.max) and (b.min is None or v >= b.min)
+            limit = b.max if b.max is not None else b.min
+            margin = (b.max - v) if b.max is not None else (v - b.min)
+            rows.append(
+                {
+                    "case": "/".join(c for c in case if c),
+                    "metric": b.metric,
+                    "value": v,
+                    "bound": limit,
+                    "kind": "max" if b.max is not None else "min",
+                    "margin": margin,
+                    "pass": ok,
+                    "why": b.why,
+                }
+            )
+        series = baseline_series(run, baseline["rate_hz"])
+        path = baseline_path(case)
+        if write_baseline:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(series, separators=(",", ":")) + "\n")
+        elif not path.exists():
+            diffs.append(
+                {
+                    "case": "/".join(c for c in case if c),
+                    "channel": "(missing)",
+                    "time_s": float("nan"),
+                    "reference": float("nan"),
+                    "value": float("nan"),
+                    "delta": float("inf"),
+                }
+            )
+        else:
+            tol = baseline["tolerance_m"][case[1]]
+            for d in compare(json.loads(path.read_text()), series, tol):
+                diffs.append({"case": "/".join(c for c in case if c), **d})
+    ok = all(r["pass"] for r in rows) and not diffs
+    result = {"ok": ok, "bounds": rows, "baseline_diffs": diffs}
+    if not ok and out is not None:
+        _leave_evidence(out, result, runs)
+    return result
+
+
+def _leave_evidence(out: Path, result: dict, runs: dict) -> None:
+    """On failure, the tables and every case's time series under ``out`` for inspection."""
+    from validation.flight import save_runs
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "check.json").write_text(json.dumps(result, indent=2, default=str))
+    (out / "check.txt").write_text(format_tables(result))
+    save_runs(out, {"-".join(c for c in case if c): run for case, run in runs.items()})
+
+
+def format_tables(result: dict, max_diffs: int = 20) -> str:
+    """The bound table and the channels over tolerance, as text."""
+    lines = [f"{'case':28s} {'metric':26s} {'value':>12s} {'bound':>12s} {'margin':>12s}  result"]
+    for r in result["bounds"]:
+        lines.append(
+            f"{r['case']:28s} {r['metric']:26s} {r['value']:12.5g} "
+            f"{r['kind']} {r['bound']:8.5g} {r['margin']:12.4g}  "
+            f"{'pass' if r['pass'] else 'FAIL'}"
+        )
+    diffs = result["baseline_diffs"]
+    if diffs:
+        lines.append("")
+        lines.append(
+            f"{len(diffs)} baseline samples over tolerance"
+            f"{f' (first {max_diffs})' if len(diffs) > max_diffs else ''}:"
+        )
+        lines.append(
+            f"{'case':28s} {'channel':20s} {'time_s':>8s} {'reference':>12s} "
+            f"{'value':>12s} {'delta':>10s}"
+        )
+        for d in diffs[:max_diffs]:
+            lines.append(
+                f"{d['case']:28s} {d['channel']:20s} {d['time_s']:8.2f} "
+                f"{d['reference']:12.5g} {d['value']:12.5g} {d['delta']:10.3g}"
+            )
+    lines.append("")
+    lines.append("check passed" if result["ok"] else "check FAILED")
+    return "\n".join(lines)
