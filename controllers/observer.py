@@ -10,7 +10,6 @@ The gains are isotropic over the axes, so everything runs per axis on 2x2 blocks
 
 from __future__ import annotations
 
-import control
 import numpy as np
 from scipy.linalg import expm
 
@@ -59,6 +58,8 @@ def lqr_correction(
     tuple of (numpy.ndarray, float)
         The 2x2 correction gain and the coupling gain ``c`` used.
     """
+    import control  # python-control is slow to import; only the LQR design needs it
+
     a2, b2 = axis_matrices()
     k_eps, _, _ = control.lqr(a2, b2, np.diag([q_position, q_velocity]), np.array([[r]]))
     alpha_min = float(np.min(np.linalg.eigvals(topology.observer_matrix()).real))

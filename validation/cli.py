@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -187,6 +188,42 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0 if result["ok"] else 1
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from aircraft.adapter import jsbsim_version
+    from reports.montecarlo import build_summary
+    from validation import montecarlo as mc
+
+    if args.workers is not None and args.scheduler:
+        raise ScenarioError("--workers and --scheduler exclude each other")
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
+    spec = mc.load_spec(args.spec, args.n)
+    out = Path(args.out or f"out/montecarlo/{spec.name}")
+    where = args.scheduler or f"{args.workers or os.cpu_count()} local processes"
+    print(
+        f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where} -> {out}",
+        file=sys.stderr,
+    )
+    mc.run_batch(spec, out, args.workers, args.scheduler, args.resume)
+    df = mc.read_results(out)
+    from importlib.metadata import version
+
+    footer = {
+        "wingman_version": version("wingman"),
+        "jsbsim_version": jsbsim_version(),
+        "command": f"wingman montecarlo {args.spec} --n {spec.n} --out {out}",
+    }
+    build_summary(out, spec, df, mc.wilson_interval, lambda k: mc.sample_overrides(spec, k), footer)
+    held = df.groupby(["plant", "aircraft"])["held"].mean()
+    for (plant, ac), frac in held.items():
+        print(
+            f"{plant} {ac}: formation held in {100 * frac:.1f} % of "
+            f"{int((df.plant == plant).sum() if not ac else (df.aircraft == ac).sum())} runs"
+        )
+    print(f"results: {out} (parquet parts), {out / 'summary.html'}", file=sys.stderr)
+    return 0
+
+
 def _cmd_table4(args: argparse.Namespace) -> int:
     result = table4(_overrides(args.set))
     if args.json:
@@ -231,17 +268,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="wingman", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
+    def add_set(p: argparse.ArgumentParser, help_text: str) -> None:
+        p.add_argument(
+            "--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=help_text
+        )
+
     def scenario_cmd(name: str, help_text: str, sweep: bool = True) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text)
         p.add_argument("scenario", help="built-in scenario name or path to a .toml file")
         p.add_argument("--json", action="store_true", help="print one JSON object")
-        p.add_argument(
-            "--set",
-            action="append",
-            default=[],
-            metavar="SECTION.KEY=VALUE",
-            help="override a scenario key (repeatable)",
-        )
+        add_set(p, "override a scenario key (repeatable)")
         if sweep:
             p.add_argument(
                 "--sweep",
@@ -269,13 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     chk = sub.add_parser("check", help="regression bounds and baselines; exit 1 on violation")
     chk.add_argument("--bounds", help="bounds file (default validation/bounds.toml)")
     chk.add_argument("--scenarios", nargs="*", help="only the cases of these scenarios")
-    chk.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="override a key of every case's scenario (repeatable)",
-    )
+    add_set(chk, "override a key of every case's scenario (repeatable)")
     chk.add_argument(
         "--aircraft-file",
         action="append",
@@ -291,9 +321,17 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--json", action="store_true")
     chk.add_argument("--out", default="out/check", help="where a failure leaves its evidence")
     chk.set_defaults(func=_cmd_check)
+    mcp = sub.add_parser("montecarlo", help="Monte Carlo batch over delays, gusts, turbulence")
+    mcp.add_argument("spec", help="built-in spec (smoke, delays, gusts, turbulence) or a path")
+    mcp.add_argument("--n", type=int, help="number of samples (default: the spec's)")
+    mcp.add_argument("--workers", type=int, help="local processes (default: one per core)")
+    mcp.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
+    mcp.add_argument("--out", help="results folder (default out/montecarlo/NAME)")
+    mcp.add_argument("--resume", action="store_true", help="skip the runs already stored")
+    mcp.set_defaults(func=_cmd_montecarlo)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
-    t4.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    add_set(t4, "override a scenario key (repeatable)")
     t4.set_defaults(func=_cmd_table4)
     val = sub.add_parser("validate", help="run the built-in scenarios and write summary.json")
     val.add_argument("scenarios", nargs="*", help="scenario names (default: all built-in)")

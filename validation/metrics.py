@@ -12,7 +12,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.integrate import trapezoid
 
 if TYPE_CHECKING:
     from validation.simulate import Run
@@ -55,8 +54,8 @@ class SummaryAccumulator:
             t = np.concatenate([[self._prev[0]], t_s])
             abs_pos = np.concatenate([self._prev[1][None], abs_pos])
         if t.size > 1:
-            self._iae += trapezoid(abs_pos, t, axis=0)
-            self._itae += trapezoid(abs_pos * t[:, None, None], t, axis=0)
+            self._iae += np.trapezoid(abs_pos, t, axis=0)
+            self._itae += np.trapezoid(abs_pos * t[:, None, None], t, axis=0)
         self._prev = (float(t[-1]), abs_pos[-1])
         pos = sigma[..., :3]
         pos_sq = np.einsum("krni,krni->krn", pos, pos)

@@ -233,92 +233,76 @@ def judge(results: dict, vset: ValidationSet, stability: dict) -> list[dict[str,
     """The claims audit: one row per claim, one verdict per plant, by the rules in RULES."""
     plants = ["ideal", *vset.aircraft]
 
-    def get(kind: str, scenario: str, plant: str):
+    def get(scenario: str, plant: str) -> dict | None:
         key = ("ideal", scenario) if plant == "ideal" else ("fly", scenario, plant)
-        res = results.get(key)
-        return None if res is None else res["summary"]
+        return results[key]["summary"] if key in results else None
 
-    def sweep(plant: str):
-        vals = []
-        for a in COUPLING_GAINS:
-            key = ("sweep", a, plant)
-            if key not in results:
-                return None
-            iae = results[key]["summary"]["iae"]
-            vals.append(sum(iae.values()))
-        return vals
+    def final(scenario: str, plant: str) -> float | None:
+        return (get(scenario, plant) or {}).get("final_error_m")
 
-    def margin(plant: str):
-        return results.get(("margin", plant))
+    def sweep(plant: str) -> list[float] | None:
+        keys = [("sweep", a, plant) for a in COUPLING_GAINS]
+        if not all(k in results for k in keys):
+            return None
+        return [sum(results[k]["summary"]["iae"].values()) for k in keys]
+
+    def kind(plant: str) -> str:
+        return "ideal" if plant == "ideal" else "jsbsim"
+
+    def converges(claim: str, text: str, scenario: str) -> tuple:
+        return (
+            claim,
+            text,
+            lambda p: _verdict_convergence(get(scenario, p), kind(p)),
+            lambda p: final(scenario, p),
+        )
 
     st = stability
     rows = [
         (
             "observer",
             "Observer converges within 3 s (Fig. 11)",
-            lambda p: _verdict_observer(get("", "observer-zero", p)),
-            lambda p: (get("", "observer-zero", p) or {}).get("observer_convergence_s"),
+            lambda p: _verdict_observer(get("observer-zero", p)),
+            lambda p: (get("observer-zero", p) or {}).get("observer_convergence_s"),
         ),
-        (
-            "convergence",
-            "The formation converges (Figs 8-10)",
-            lambda p: _verdict_convergence(
-                get("", "paper", p), "ideal" if p == "ideal" else "jsbsim"
-            ),
-            lambda p: (get("", "paper", p) or {}).get("final_error_m"),
-        ),
+        converges("convergence", "The formation converges (Figs 8-10)", "paper"),
         (
             "coupling",
             "Coupling accelerates convergence, more with larger a (Figs 12-13, Table 4)",
             lambda p: _verdict_coupling(sweep(p)),
-            lambda p: sweep(p),
+            sweep,
         ),
         (
             "delay_aware",
             "Delay-aware law holds the formation at tau = 0.2 s; delay-unaware fails (Fig. 14)",
-            lambda p: _verdict_delay_aware(
-                get("", "paper", p),
-                get("", "delay-unaware", p),
-                "ideal" if p == "ideal" else "jsbsim",
-            ),
-            lambda p: [
-                (get("", s, p) or {}).get("final_error_m") for s in ("paper", "delay-unaware")
-            ],
+            lambda p: _verdict_delay_aware(get("paper", p), get("delay-unaware", p), kind(p)),
+            lambda p: [final("paper", p), final("delay-unaware", p)],
         ),
-        (
-            "gust",
-            "Smooth convergence under the 1-cosine gust (Figs 16-17)",
-            lambda p: _verdict_convergence(
-                get("", "gust", p), "ideal" if p == "ideal" else "jsbsim"
-            ),
-            lambda p: (get("", "gust", p) or {}).get("final_error_m"),
-        ),
-        (
+        converges("gust", "Smooth convergence under the 1-cosine gust (Figs 16-17)", "gust"),
+        converges(
             "random_delay",
             "Smooth convergence under random delay 0.15-0.25 s (Figs 18-19)",
-            lambda p: _verdict_convergence(
-                get("", "random-delay", p), "ideal" if p == "ideal" else "jsbsim"
-            ),
-            lambda p: (get("", "random-delay", p) or {}).get("final_error_m"),
+            "random-delay",
         ),
         (
             "lmi",
             "The LMI (Eq. 25) guarantees stability at the delay",
-            lambda p: _verdict_lmi(st["lmi_max_tau_s"], st["lmi_certifies_tau"], margin(p)),
-            lambda p: margin(p),
+            lambda p: _verdict_lmi(
+                st["lmi_max_tau_s"], st["lmi_certifies_tau"], results.get(("margin", p))
+            ),
+            lambda p: results.get(("margin", p)),
         ),
     ]
-    audit = []
-    for claim, text, verdict, value in rows:
-        audit.append(
-            {
-                "claim": claim,
-                "statement": text,
-                "rule": RULES[claim],
-                "verdicts": {p: verdict(p) for p in plants},
-                "values": {p: value(p) for p in plants},
-            }
-        )
+    audit = [
+        {
+            "claim": claim,
+            "statement": text,
+            "rule": RULES[claim],
+            "verdicts": {p: verdict(p) for p in plants},
+            "values": {p: value(p) for p in plants},
+        }
+        for claim, text, verdict, value in rows
+    ]
     norm_ok = st["norm_bound_max_tau_s"] >= 0.2
     audit.append(
         {

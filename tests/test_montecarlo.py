@@ -1,0 +1,150 @@
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from validation import montecarlo as mc
+from validation.cli import main
+
+VOLATILE = ["traceback", "wingman_version", "jsbsim_version", "run_time_s"]
+IDEAL_SPEC = """name = "resume"
+base = "small-signal"
+plants = ["ideal"]
+n = 24
+seed = 3
+[set]
+"simulation.horizon_s" = 30.0
+[[vary]]
+key = "delay.tau_s"
+dist = "uniform"
+low = 0.0
+high = 1.0
+"""
+
+
+def rows(folder: Path) -> pd.DataFrame:
+    df = mc.read_results(folder)
+    return df.drop(columns=[c for c in VOLATILE if c in df])
+
+
+def test_sample_k_is_the_same_whatever_n():
+    small, large = mc.load_spec("smoke", n=4), mc.load_spec("smoke", n=1000)
+    for k in range(4):
+        assert mc.sample_overrides(small, k) == mc.sample_overrides(large, k)
+    assert mc.sample_overrides(small, 0) != mc.sample_overrides(small, 1)
+    assert mc.sample_overrides(small, 2)["delay.tau_s"] * 60 == pytest.approx(
+        round(mc.sample_overrides(small, 2)["delay.tau_s"] * 60)
+    )
+
+
+def test_same_rows_with_one_and_two_workers_and_a_summary(tmp_path, capsys):
+    assert main(["montecarlo", "smoke", "--workers", "1", "--out", str(tmp_path / "a")]) == 0
+    assert main(["montecarlo", "smoke", "--workers", "2", "--out", str(tmp_path / "b")]) == 0
+    a, b = rows(tmp_path / "a"), rows(tmp_path / "b")
+    assert len(a) == 8 and set(a.plant) == {"ideal", "jsbsim"}
+    pd.testing.assert_frame_equal(a, b)
+    html = (tmp_path / "a" / "summary.html").read_text()
+    assert "Wilson" in html and "wingman fly small-signal --aircraft c172p" in html
+    assert "formation held" in capsys.readouterr().out
+
+
+def test_existing_results_need_resume(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text(IDEAL_SPEC.replace("n = 24", "n = 2"))
+    out = str(tmp_path / "o")
+    assert main(["montecarlo", str(spec), "--out", out]) == 0
+    assert main(["montecarlo", str(spec), "--out", out]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["montecarlo", str(spec), "--out", out, "--resume", "--n", "3"]) == 0
+    assert sorted(rows(Path(out))["sample"]) == [0, 1, 2]
+
+
+def test_killed_batch_resumes_without_loss_or_duplicates(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(IDEAL_SPEC)
+    killed = tmp_path / "killed"
+    cmd = [
+        sys.executable,
+        "-m",
+        "validation.cli_entry",
+        "montecarlo",
+        str(spec),
+        "--workers",
+        "1",
+        "--out",
+        str(killed),
+    ]
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list(killed.glob("part-*.parquet"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    partial = len(mc.read_results(killed))
+    assert 0 < partial < 24
+    assert main(["montecarlo", str(spec), "--workers", "2", "--out", str(killed), "--resume"]) == 0
+    full = tmp_path / "full"
+    assert main(["montecarlo", str(spec), "--workers", "2", "--out", str(full)]) == 0
+    a, b = rows(killed), rows(full)
+    assert not a.duplicated(["sample", "plant", "aircraft"]).any()
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_a_run_that_raises_becomes_a_failed_row(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        IDEAL_SPEC.replace("n = 24", "n = 3") + "[[vary]]\nkey = "
+        '"controller.coupling_form"\ndist = "choice"\nvalues = ["sideways"]\n'
+    )
+    assert main(["montecarlo", str(spec), "--out", str(tmp_path / "o")]) == 0
+    df = rows(tmp_path / "o")
+    assert len(df) == 3 and set(df.status) == {"error"}
+    assert df.failure_reason.str.contains("coupling_form").all()
+
+
+def test_dask_local_cluster_gives_the_same_rows(tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
+    ) as cluster:
+        assert (
+            main(
+                [
+                    "montecarlo",
+                    "smoke",
+                    "--scheduler",
+                    cluster.scheduler_address,
+                    "--out",
+                    str(tmp_path / "dask"),
+                ]
+            )
+            == 0
+        )
+    assert main(["montecarlo", "smoke", "--out", str(tmp_path / "local")]) == 0
+    pd.testing.assert_frame_equal(rows(tmp_path / "dask"), rows(tmp_path / "local"))
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ('[[vary]]\nkey = "delay.tau_s"\ndist = "lognormal"\n', "unknown distribution"),
+        ("n = -5\n", "n must be a positive integer"),
+        ('[[vary]]\nkey = "delay.tau_s"\ndist = "uniform"\nlow = 2.0\nhigh = 1.0\n', "low <= high"),
+        ('plants = ["concorde"]\n', "unknown plant"),
+        ('[[vary]]\nkey = "delay.nope"\ndist = "uniform"\nlow = 0\nhigh = 1\n', "delay.nope"),
+    ],
+)
+def test_malformed_spec_is_exit_2(text, needle, tmp_path, capsys):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('base = "small-signal"\n' + text)
+    assert main(["montecarlo", str(spec), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
