@@ -11,6 +11,7 @@ import itertools
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
 
 from reports import figures
@@ -98,8 +99,12 @@ def build_report(out: Path, summary: dict[str, Any], results: dict, vset) -> Pat
             jsb, twin = res["series"], res["ideal_series"]
             figs = [
                 figures.trajectories(twin, jsb, f"{name}: x-y, ideal vs JSBSim {ac}"),
+                figures.trajectories_3d(twin, jsb, f"{name}: 3-D trajectories"),
+                figures.states(twin, jsb, f"{name}: states, ideal vs JSBSim {ac}"),
                 figures.error_norms(twin, jsb, f"{name}: position errors"),
             ]
+            if np.ptp(twin["tau_s"]) > 0:
+                figs.append(figures.delay_profile(twin, f"{name}: random delay"))
             if "u_mps2" in jsb:
                 figs.append(figures.acceleration_tracking(jsb, f"{name}, {ac}: UAV1 acceleration"))
                 figs.append(figures.envelope(jsb, f"{name}, {ac}: inner-loop envelope"))
@@ -152,6 +157,19 @@ def build_report(out: Path, summary: dict[str, Any], results: dict, vset) -> Pat
         }
         if by_gain:
             front.append(figures.coupling_sweep(by_gain, f"Figs 12-13, {plant}: coupling gain"))
+    for plant in plants:
+        variants = {
+            "tau = 0.2 s (paper)": "paper",
+            "tau = 0": "no-delay",
+            "delay-unaware, tau = 0.2 s": "delay-unaware",
+        }
+        by_label = {}
+        for label, name in variants.items():
+            key = ("ideal", name) if plant == "ideal" else ("fly", name, plant)
+            if key in results:
+                by_label[label] = results[key]["series"]
+        if len(by_label) > 1:
+            front.append(figures.delay_comparison(by_label, f"Figs 14-15, {plant}: delays"))
     dm = summary["delay_margins"]
     bars = {"LMI-certified": dm["lmi_max_tau_s"], "exact (ideal)": dm["exact_delay_margin_s"]}
     for plant, obs in dm["observed"].items():

@@ -195,3 +195,80 @@ def margins(values: dict[str, float | None], title: str) -> str:
         label.set_rotation(20)
         label.set_horizontalalignment("right")
     return to_data_uri(fig)
+
+
+def states(ideal: dict, jsb: dict | None, title: str) -> str:
+    """Figs 9-10 analogue: positions and velocities of every follower and the leader."""
+    fig, axes = _new((9.6, 6.4), 2, 3, sharex=True)
+    for j, axis in enumerate("xyz"):
+        for row, (key, lead, unit) in enumerate((("p_m", "p0_m", "m"), ("v_mps", "v0_mps", "m/s"))):
+            ax = axes[row, j]
+            ax.plot(ideal["t_s"], ideal[lead][:, j], "k-", lw=1.2, label="leader")
+            for i in range(ideal[key].shape[1]):
+                ax.plot(
+                    ideal["t_s"],
+                    ideal[key][:, i, j],
+                    color=COLORS[i],
+                    lw=1,
+                    label=f"UAV{i + 1} ideal",
+                )
+                if jsb is not None:
+                    ax.plot(
+                        jsb["t_s"],
+                        jsb[key][:, i, j],
+                        "--",
+                        color=COLORS[i],
+                        lw=1,
+                        label=f"UAV{i + 1} JSBSim",
+                    )
+            ax.set_ylabel(f"{'v' if row else 'p'}_{axis} ({unit})")
+            ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    axes[0, 0].set_title(title)
+    axes[0, 0].legend(fontsize=6, ncol=2)
+    return to_data_uri(fig)
+
+
+def trajectories_3d(ideal: dict, jsb: dict | None, title: str) -> str:
+    """Fig. 8a analogue: 3-D trajectories, ideal solid, JSBSim dashed."""
+    fig = Figure(figsize=(6.4, 5.0))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*ideal["p0_m"].T, "k-", lw=1.5, label="leader")
+    for i in range(ideal["p_m"].shape[1]):
+        ax.plot(*ideal["p_m"][:, i].T, color=COLORS[i], lw=1, label=f"UAV{i + 1} ideal")
+        if jsb is not None:
+            ax.plot(*jsb["p_m"][:, i].T, "--", color=COLORS[i], lw=1, label=f"UAV{i + 1} JSBSim")
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.set_zlabel("z up (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=6)
+    return to_data_uri(fig)
+
+
+def delay_profile(series: dict, title: str) -> str:
+    """Fig. 18a analogue: the delay in effect over time."""
+    fig, ax = _new((6.4, 2.6))
+    ax.step(series["t_s"], series["tau_s"], where="post", color="k", lw=1)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("tau (s)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    return to_data_uri(fig)
+
+
+def delay_comparison(by_label: dict[str, dict], title: str, follower: int = 0) -> str:
+    """Figs 14-15 analogue: one follower's position error per axis for several variants."""
+    fig, axes = _new((9.6, 3.2), 1, 3)
+    for n, (label, s) in enumerate(by_label.items()):
+        err = s["p_m"][:, follower] - s["p0_m"]
+        for j, ax in enumerate(axes):
+            ax.plot(s["t_s"], err[:, j], color=COLORS[n % len(COLORS)], lw=1, label=label)
+    for j, ax in enumerate(axes):
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(f"p_{'xyz'[j]} - p0_{'xyz'[j]}, UAV{follower + 1} (m)")
+        ax.grid(alpha=0.3)
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=7)
+    return to_data_uri(fig)

@@ -85,6 +85,8 @@ def _decimate(run: Run, rate_hz: int) -> dict[str, Any]:
         "t_s": run.t_s[::step],
         "p_m": run.x[::step, :, :3],
         "p0_m": run.x0[::step, :3],
+        "v_mps": run.x[::step, :, 3:],
+        "v0_mps": run.x0[::step, 3:],
         "err_m": metrics.position_error_norm(run)[::step],
         "max_error": metrics.max_error(run)[::step],
         "abs_error": metrics.absolute_error(run)[::step],
