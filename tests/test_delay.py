@@ -82,3 +82,22 @@ def test_delay_aware_law_has_no_steady_error_and_delay_unaware_has_v_tau():
     # Along the leader's velocity (x), the unaware follower trails by about V * tau.
     np.testing.assert_allclose(unaware.sigma[-1, :, 0], -v_tau, rtol=0.1)
     assert np.abs(unaware.sigma[-1, :, 1:3]).max() < 1e-3
+
+
+def test_per_link_delays_equal_to_a_global_one_give_the_same_run():
+    extra = [[0.1] * 4 for _ in range(4)]
+    per_link = simulate(load_scenario("paper", {"delay.tau_s": 0.1,
+                                                "delay.link_extra_s": extra}))[0]
+    global_ = simulate(load_scenario("paper", {"delay.tau_s": 0.2}))[0]
+    np.testing.assert_allclose(per_link.x, global_.x, rtol=0, atol=1e-9)
+
+
+def test_per_link_delays_change_the_run_and_are_checked():
+    extra = [[0.0, 0.0, 0.5, 0.0], [0.0] * 4, [0.0] * 4, [0.5, 0.0, 0.0, 0.0]]
+    s = load_scenario("delay-unaware", {"delay.link_extra_s": extra})
+    assert s.nominal_tau_s() == pytest.approx(0.7)
+    run = simulate(s)[0]
+    base = simulate(load_scenario("delay-unaware"))[0]
+    assert np.abs(run.x - base.x).max() > 0.1  # the a = 0.3 coupling terms arrive later
+    with pytest.raises(ValueError, match="link_extra_s"):
+        load_scenario("paper", {"delay.link_extra_s": [[0.1, 0.1]]})

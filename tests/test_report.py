@@ -98,6 +98,7 @@ def test_report_builds_with_audit_and_pages(report):
     assert "Claims audit" in html and "Table 4" in html and "Delay margin three ways" in html
     pages = sorted(p.name for p in report.glob("*.html"))
     assert len(pages) == 3  # index + two scenario pages
+    assert any(report.glob("data/fly-observer-zero-c172p.npz"))
 
 
 def test_user_text_is_escaped(report):

@@ -35,8 +35,9 @@ TURBULENCE_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
 class Vary:
     """One sampled scenario key and its distribution.
 
-    ``uniform(low, high)``, ``choice(values)``, an additive ``normal_perturbation(sigma)`` of a
-    numeric (array) key, or a random ``horizontal_direction`` (unit vector).
+    ``uniform(low, high)`` (for ``delay.link_extra_s`` one draw per follower link),
+    ``choice(values)``, an additive ``normal_perturbation(sigma)`` of a numeric (array) key, or a
+    random ``horizontal_direction`` (unit vector).
     """
 
     key: str
@@ -162,10 +163,16 @@ def sample_overrides(spec: Spec, k: int) -> dict[str, Any]:
     base = load_scenario(spec.base, spec.overrides)
     out: dict[str, Any] = dict(spec.overrides)
     for v in spec.vary:
-        if v.dist == "uniform":
+        rate = base.simulation.rate_hz
+        if v.dist == "uniform" and v.key == "delay.link_extra_s":
+            # per-link extra delays: one draw per follower link, on the control grid
+            n = base.n_followers
+            draws = np.round(rng.uniform(v.low, v.high, (n, n)) * rate) / rate
+            np.fill_diagonal(draws, 0.0)
+            value = draws.tolist()
+        elif v.dist == "uniform":
             value = float(rng.uniform(v.low, v.high))
             if v.key == "delay.tau_s":  # a fixed delay must lie on the control grid
-                rate = base.simulation.rate_hz
                 value = round(value * rate) / rate
                 out["delay.kind"] = "fixed"
         elif v.dist == "choice":
@@ -211,6 +218,8 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
                 val = float(np.sqrt(np.mean((np.array(val) - ref) ** 2)))
             elif v.dist == "horizontal_direction":  # the input is the azimuth (deg)
                 val = float(np.degrees(np.arctan2(val[1], val[0])))
+            elif isinstance(val, list):  # per-link delays: the largest extra delay
+                val = float(np.max(val))
             row[f"in.{v.key}"] = val
         s = load_scenario(spec.base, overrides)
         if plant == "ideal":

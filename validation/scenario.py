@@ -99,6 +99,7 @@ class DelaySpec:
     max_s: float = 0.25
     period_s: float = 0.5
     prehistory: Literal["none", "initial"] = "none"
+    link_extra_s: tuple[tuple[float, ...], ...] = ()  # per link (receiver, sender), added
 
 
 @dataclass(frozen=True)
@@ -184,8 +185,13 @@ class Scenario:
         return x
 
     def nominal_tau_s(self) -> float:
-        """Delay used by the stability analysis: fixed tau, the range's upper end, or 0."""
-        return {"none": 0.0, "fixed": self.delay.tau_s, "random": self.delay.max_s}[self.delay.kind]
+        """Delay used by the stability analysis: fixed tau, the range's upper end, or 0.
+
+        Per-link extras add their largest value (the analysis assumes one delay for all links).
+        """
+        base = {"none": 0.0, "fixed": self.delay.tau_s, "random": self.delay.max_s}
+        extra = max((max(row) for row in self.delay.link_extra_s), default=0.0)
+        return base[self.delay.kind] + extra
 
 
 def _type_name(tp: Any) -> str:
@@ -307,6 +313,13 @@ def _check(s: Scenario, where: str) -> None:
                 fail(f"delay.min_s ({d.min_s}) exceeds delay.max_s ({d.max_s})")
             if delay_steps(d.period_s, sim.rate_hz) == 0:
                 fail("delay.period_s must be at least one control period")
+        extra = d.link_extra_s
+        if extra:
+            if len(extra) != n or any(len(row) != n for row in extra):
+                fail(f"delay.link_extra_s must be {n}x{n} (receiver x sender followers)")
+            for row in extra:
+                for value in row:
+                    delay_steps(value, sim.rate_hz)
     except ValueError as exc:
         fail(f"delay: {exc}")
     g = s.gust

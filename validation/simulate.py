@@ -79,6 +79,13 @@ def _delay_table(scenario: Scenario, n_runs: int, seeds: list[int]) -> np.ndarra
     return random_delay_steps(rngs, d.min_s, d.max_s, delay_steps(d.period_s, rate), n, rate)
 
 
+def _link_delays(scenario: Scenario, base: np.ndarray) -> np.ndarray:
+    """The delay table per link, ``(K+1, R, N, N)``, when the scenario has per-link extras."""
+    rate = scenario.simulation.rate_hz
+    extra = np.array([[delay_steps(v, rate) for v in row] for row in scenario.delay.link_extra_s])
+    return base[:, :, None, None] + extra[None, None]
+
+
 def _observer(scenario: Scenario) -> DiscreteObserver:
     o = scenario.observer
     topology = scenario.build_topology()
@@ -158,14 +165,15 @@ def _loop(
     offsets = scenario.offsets()
     observer = _observer(scenario)
     delays = _delay_table(scenario, n_runs, seeds)
+    links = _link_delays(scenario, delays) if scenario.delay.link_extra_s else delays
     unaware = c.law == "delay_unaware"
     # A message is the sender's rho (Eq. 8); the delay-unaware law also needs its state x.
     width = 12 if unaware else 6
-    line = DelayLine(n_runs, n, width, int(delays.max()), scenario.delay.prehistory == "initial")
+    line = DelayLine(n_runs, n, width, int(links.max()), scenario.delay.prehistory == "initial")
 
     plant = plant_factory(scenario, n_runs)
     try:
-        done, failure = _steps(scenario, plant, pi, offsets, observer, delays, line, sink)
+        done, failure = _steps(scenario, plant, pi, offsets, observer, links, line, sink)
     finally:
         extras = plant.extras() if hasattr(plant, "extras") else {}
         if hasattr(plant, "close"):
@@ -173,9 +181,10 @@ def _loop(
     return plant.name, delays, done, failure, extras
 
 
-def _steps(scenario, plant, pi, offsets, observer, delays, line, sink) -> tuple[int, dict | None]:
+def _steps(scenario, plant, pi, offsets, observer, links, line, sink) -> tuple[int, dict | None]:
     c, n, k_max = scenario.controller, scenario.n_followers, scenario.n_steps
     unaware = c.law == "delay_unaware"
+    diag = np.arange(n)
     x, x0 = plant.measure()
     if scenario.observer.init == "leader":
         xhat = x0[:, None, :].repeat(n, axis=1)
@@ -186,11 +195,12 @@ def _steps(scenario, plant, pi, offsets, observer, delays, line, sink) -> tuple[
             x, x0 = plant.measure()
         rho = formation_errors(x, xhat, offsets)
         line.push(k, np.concatenate([rho, x], axis=-1) if unaware else rho)
-        received, available = line.read(k, delays[k])
+        received, available = line.read(k, links[k])
         own = None
         if unaware:
             # Own state now, leader information tau late (Fig. 14): rho(t-tau) + x(t) - x(t-tau).
-            own = received[..., :6] + x - received[..., 6:]
+            mine = received if received.ndim == 3 else received[:, diag, diag]
+            own = mine[..., :6] + x - mine[..., 6:]
         u = coupled_command(pi, c.position_gain, c.velocity_gain, received[..., :6], available, own)
         sink(k, x, x0, xhat, u)
         if k < k_max:

@@ -452,5 +452,17 @@ def validate(
     tmp = out / "summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2, allow_nan=False))
     tmp.replace(out / "summary.json")
+    save_series(out / "data", results)
     build_report(out, summary, results, vset)
     return summary
+
+
+def save_series(folder: Path, results: dict) -> None:
+    """The run data behind the figures: one compressed ``.npz`` of series per run."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for key, res in results.items():
+        name = "-".join(str(k) for k in key)
+        for label in ("series", "ideal_series"):
+            if label in res:
+                suffix = "" if label == "series" else "-ideal"
+                np.savez_compressed(folder / f"{name}{suffix}.npz", **res[label])
