@@ -86,8 +86,9 @@ def test_delay_aware_law_has_no_steady_error_and_delay_unaware_has_v_tau():
 
 def test_per_link_delays_equal_to_a_global_one_give_the_same_run():
     extra = [[0.1] * 4 for _ in range(4)]
-    per_link = simulate(load_scenario("paper", {"delay.tau_s": 0.1,
-                                                "delay.link_extra_s": extra}))[0]
+    per_link = simulate(load_scenario("paper", {"delay.tau_s": 0.1, "delay.link_extra_s": extra}))[
+        0
+    ]
     global_ = simulate(load_scenario("paper", {"delay.tau_s": 0.2}))[0]
     np.testing.assert_allclose(per_link.x, global_.x, rtol=0, atol=1e-9)
 

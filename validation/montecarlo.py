@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import os
 import time
-import tomllib
 import traceback
 from dataclasses import dataclass
 from importlib import resources
@@ -23,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from validation.scenario import ScenarioError, builtin_aircraft, load_scenario
+from validation.scenario import ScenarioError, builtin_aircraft, load_scenario, read_toml
 
 HELD_M = 5.0  # a formation "holds" if the run stays in the envelope and ends within this
 CHUNK = 4  # runs per task: keeps scheduling overhead small against a run's own time
@@ -61,28 +60,10 @@ class Spec:
     overrides: dict
 
 
-def _spec_path(name_or_path: str) -> tuple[str, str]:
-    if name_or_path.endswith(".toml") or "/" in name_or_path:
-        try:
-            return Path(name_or_path).read_text(), name_or_path
-        except OSError as exc:
-            raise ScenarioError(f"{name_or_path}: cannot read spec ({exc.strerror})") from None
-    folder = resources.files("validation") / "montecarlo"
-    names = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
-    if name_or_path not in names:
-        raise ScenarioError(
-            f"unknown Monte Carlo spec {name_or_path!r}; built-in: {', '.join(names)}"
-        )
-    return (folder / f"{name_or_path}.toml").read_text(), f"montecarlo/{name_or_path}.toml"
-
-
 def load_spec(name_or_path: str, n: int | None = None) -> Spec:
     """Load and check a spec; ``n`` overrides its sample count."""
-    text, where = _spec_path(name_or_path)
-    try:
-        t = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+    folder = resources.files("validation") / "montecarlo"
+    t, where = read_toml(name_or_path, folder, "Monte Carlo spec")
     known = {"name", "base", "plants", "n", "seed", "vary", "set"}
     if set(t) - known:
         raise ScenarioError(f"{where}: unknown key(s) {sorted(set(t) - known)}")

@@ -336,10 +336,42 @@ def _check(s: Scenario, where: str) -> None:
         fail(f"topology: {exc}")
 
 
+def _builtin(folder) -> list[str]:
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
 def builtin_aircraft() -> list[str]:
     """Names of the aircraft files shipped in ``aircraft/``."""
-    folder = resources.files("aircraft")
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return _builtin(resources.files("aircraft"))
+
+
+def builtin_names() -> list[str]:
+    """Names of the scenarios shipped in ``validation/scenarios``."""
+    return _builtin(resources.files("validation") / "scenarios")
+
+
+def read_toml(name_or_path: str, folder, kind: str) -> tuple[dict[str, Any], str]:
+    """Read a built-in TOML of ``folder`` by name, or any TOML file by path.
+
+    Returns the table and the name to use in messages; every problem is a ScenarioError that
+    names the file (``kind`` says what was wanted: scenario, aircraft, ...).
+    """
+    if name_or_path.endswith(".toml") or "/" in name_or_path:
+        where = name_or_path
+        try:
+            text = Path(name_or_path).read_text()
+        except OSError as exc:
+            raise ScenarioError(f"{where}: cannot read {kind} file ({exc.strerror})") from None
+    else:
+        names = _builtin(folder)
+        if name_or_path not in names:
+            raise ScenarioError(f"unknown {kind} {name_or_path!r}; built-in: {', '.join(names)}")
+        where = f"{name_or_path}.toml"
+        text = (folder / where).read_text()
+    try:
+        return tomllib.loads(text), where
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
 
 
 def aircraft_path(name: str) -> Path:
@@ -355,51 +387,13 @@ def load_aircraft(name_or_path: str) -> AircraftConfig:
     ScenarioError
         On an unknown name, unreadable file, or unknown / ill-typed key.
     """
-    if name_or_path.endswith(".toml") or "/" in name_or_path:
-        where = name_or_path
-        try:
-            text = Path(name_or_path).read_text()
-        except OSError as exc:
-            raise ScenarioError(f"{where}: cannot read aircraft file ({exc.strerror})") from None
-    else:
-        if name_or_path not in builtin_aircraft():
-            raise ScenarioError(
-                f"unknown aircraft {name_or_path!r}; built-in: {', '.join(builtin_aircraft())}"
-            )
-        where = f"aircraft/{name_or_path}.toml"
-        text = (resources.files("aircraft") / f"{name_or_path}.toml").read_text()
-    try:
-        table = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+    table, where = read_toml(name_or_path, resources.files("aircraft"), "aircraft")
     return _build(AircraftConfig, table, "", where)
 
 
-def builtin_names() -> list[str]:
-    """Names of the scenarios shipped in ``validation/scenarios``."""
-    folder = resources.files("validation") / "scenarios"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
-
-
 def _read_table(name_or_path: str) -> tuple[dict[str, Any], str]:
-    if name_or_path.endswith(".toml") or "/" in name_or_path:
-        path = Path(name_or_path)
-        where = str(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ScenarioError(f"{where}: cannot read scenario file ({exc.strerror})") from None
-    else:
-        if name_or_path not in builtin_names():
-            raise ScenarioError(
-                f"unknown scenario {name_or_path!r}; built-in: {', '.join(builtin_names())}"
-            )
-        where = f"{name_or_path}.toml"
-        text = (resources.files("validation") / "scenarios" / where).read_text()
-    try:
-        table = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+    folder = resources.files("validation") / "scenarios"
+    table, where = read_toml(name_or_path, folder, "scenario")
     base = table.pop("base", None)
     if base is not None:
         if not isinstance(base, str):

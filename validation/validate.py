@@ -461,7 +461,7 @@ def save_series(folder: Path, results: dict) -> None:
     """The run data behind the figures: one compressed ``.npz`` of series per run."""
     folder.mkdir(parents=True, exist_ok=True)
     for key, res in results.items():
-        name = "-".join(str(k) for k in key)
+        name = "".join(c if c.isalnum() or c in "-_." else "_" for c in "-".join(map(str, key)))
         for label in ("series", "ideal_series"):
             if label in res:
                 suffix = "" if label == "series" else "-ideal"
