@@ -4,7 +4,7 @@ Each UAV has the state ``x_i = [p_i; v_i]`` in R^6 (ENU position in m, velocity 
 input ``u_i`` in R^3 (Earth-frame acceleration in m/s^2): ``x_i' = A x_i + B u_i`` with
 ``A = [[0, I3], [0, 0]]`` and ``B = [[0], [I3]]``. The leader obeys ``x_0' = A x_0``.
 
-The three axes decouple, so most of the code works on the per-axis pair ``(p, v)`` with
+The three axes decouple: the stability analysis works on the per-axis pair ``(p, v)`` with
 ``A2 = [[0, 1], [0, 0]]`` and ``b2 = [0, 1]^T``; arrays of states keep the last axis as
 ``[px, py, pz, vx, vy, vz]``.
 """
@@ -85,13 +85,3 @@ def leader_state(x0_initial: np.ndarray, t_s: np.ndarray | float) -> np.ndarray:
     p = x0_initial[:N_AXES] + t * x0_initial[N_AXES:]
     v = np.broadcast_to(x0_initial[N_AXES:], p.shape)
     return np.concatenate([p, v], axis=-1)
-
-
-def to_axis_pairs(x: np.ndarray) -> np.ndarray:
-    """Reshape ``(..., 6)`` states into ``(..., 3, 2)`` per-axis ``(p, v)`` pairs."""
-    return np.swapaxes(x.reshape(*x.shape[:-1], 2, N_AXES), -1, -2)
-
-
-def from_axis_pairs(pairs: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`to_axis_pairs`: ``(..., 3, 2)`` back to ``(..., 6)``."""
-    return np.swapaxes(pairs, -1, -2).reshape(*pairs.shape[:-2], STATE_DIM)

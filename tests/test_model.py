@@ -3,11 +3,9 @@ import pytest
 from scipy.linalg import expm
 
 from controllers.model import (
-    from_axis_pairs,
     leader_state,
     state_matrices,
     step_double_integrator,
-    to_axis_pairs,
 )
 from validation.metrics import position_error_norm
 from validation.scenario import load_scenario
@@ -41,15 +39,6 @@ def test_leader_is_constant_velocity():
     x0 = np.array([200.0, 200.0, 3000.0, 50.0, -3.0, 1.0])
     s = leader_state(x0, np.array([0.0, 2.0]))
     np.testing.assert_allclose(s[1], [300.0, 194.0, 3002.0, 50.0, -3.0, 1.0])
-
-
-def test_axis_pairs_round_trip():
-    x = np.random.default_rng(1).normal(size=(2, 4, 6))
-    pairs = to_axis_pairs(x)
-    assert pairs.shape == (2, 4, 3, 2)
-    np.testing.assert_array_equal(pairs[..., 1, 0], x[..., 1])
-    np.testing.assert_array_equal(pairs[..., 2, 1], x[..., 5])
-    np.testing.assert_array_equal(from_axis_pairs(pairs), x)
 
 
 def _single_follower(rate_hz: int):

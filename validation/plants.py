@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from controllers.model import step_double_integrator
+from controllers.model import leader_state, step_double_integrator
 from validation.scenario import GustSpec, Scenario
 
 
@@ -84,14 +84,13 @@ class IdealPlant:
         norm = np.linalg.norm(direction)
         self._dir = direction / norm if norm > 0 else direction
         self._x0_initial = scenario.leader_initial()
-        self._x0_rate = np.concatenate([self._x0_initial[3:], np.zeros(3)])
         self._x_air = np.repeat(scenario.followers_initial()[None], n_runs, axis=0)
         self._n_runs = n_runs
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
         """Inertial follower and leader states at the current step."""
         t = self._k * self._dt
-        x0 = self._x0_initial + t * self._x0_rate  # x_0' = A x_0, closed form
+        x0 = leader_state(self._x0_initial, t)
         x = self._x_air
         if self._gust.amplitude_mps != 0:
             drift = one_minus_cosine_integral_m(t, self._gust) * self._dir
