@@ -112,3 +112,10 @@ def test_malformed_bounds_file_is_exit_2(tmp_path, capsys):
     assert code == 2 and "plant ideal|jsbsim" in cap.err
     with pytest.raises(ScenarioError):
         load_bounds(tmp_path / "missing.toml")
+
+
+def test_per_channel_tolerance_overrides_the_default():
+    ref = {"t_s": [0.0, 1.0], "sigma_x_uav1_m": [0.0, 0.0], "sigma_z_uav1_m": [0.0, 0.0]}
+    val = {"t_s": [0.0, 1.0], "sigma_x_uav1_m": [0.4, 0.0], "sigma_z_uav1_m": [0.4, 0.0]}
+    rows = compare(ref, val, 0.5, {"sigma_z": 0.3})
+    assert [r["channel"] for r in rows] == ["sigma_z_uav1_m"]

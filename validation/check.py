@@ -98,8 +98,14 @@ def baseline_path(case: tuple[str, str, str]) -> Path:
     return BASELINES / ("-".join(c for c in case if c) + ".json")
 
 
-def compare(reference: dict, value: dict, tol: float) -> list[dict[str, float]]:
-    """Samples whose channels differ by more than ``tol`` (time, channel, reference, value)."""
+def compare(
+    reference: dict, value: dict, tol: float, per_channel: dict[str, float] | None = None
+) -> list[dict[str, float]]:
+    """Samples whose channels differ by more than their tolerance.
+
+    ``tol`` applies to every channel unless a key of ``per_channel`` is a prefix of its name.
+    Returns rows of time, channel, reference, value and delta.
+    """
     rows = []
     if len(reference["t_s"]) != len(value["t_s"]):
         return [
@@ -117,7 +123,8 @@ def compare(reference: dict, value: dict, tol: float) -> list[dict[str, float]]:
             continue
         ref_a, val_a = np.array(ref), np.array(value.get(name, [np.nan] * len(ref)))
         delta = np.abs(val_a - ref_a)
-        for k in np.flatnonzero(~(delta <= tol)):
+        limit = next((t for p, t in (per_channel or {}).items() if name.startswith(p)), tol)
+        for k in np.flatnonzero(~(delta <= limit)):
             rows.append(
                 {
                     "channel": name,
@@ -206,7 +213,8 @@ def check(
             )
         else:
             tol = baseline["tolerance_m"][case[1]]
-            for d in compare(json.loads(path.read_text()), series, tol):
+            per_channel = baseline.get("channel_tolerance_m", {}).get(case[1], {})
+            for d in compare(json.loads(path.read_text()), series, tol, per_channel):
                 diffs.append({"case": "/".join(c for c in case if c), **d})
     ok = all(r["pass"] for r in rows) and not diffs
     result = {"ok": ok, "bounds": rows, "baseline_diffs": diffs}
