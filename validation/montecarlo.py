@@ -274,6 +274,21 @@ def read_results(out: Path):
     return df.sort_values(["sample", "plant", "aircraft"]).reset_index(drop=True)
 
 
+def lost_rows(pairs: list[tuple[int, str]], exc: BaseException) -> list[dict[str, Any]]:
+    """Rows for runs whose worker was lost twice: failed, with the reason."""
+    return [
+        {
+            "sample": k,
+            "plant": "ideal" if p == "ideal" else "jsbsim",
+            "aircraft": "" if p == "ideal" else p,
+            "status": "error",
+            "failure_reason": f"worker lost: {type(exc).__name__}: {exc}",
+            "held": False,
+        }
+        for k, p in pairs
+    ]
+
+
 def run_batch(
     spec: Spec,
     out: Path,
@@ -317,25 +332,27 @@ def run_batch(
                 try:
                     rows = fut.result()
                 except Exception as exc:  # a lost worker, twice: the runs are failed rows
-                    rows = [
-                        {
-                            "sample": k,
-                            "plant": "ideal" if p == "ideal" else "jsbsim",
-                            "aircraft": "" if p == "ideal" else p,
-                            "status": "error",
-                            "failure_reason": f"worker lost: {exc}",
-                            "held": False,
-                        }
-                        for k, p in chunks[i]
-                    ]
+                    rows = lost_rows(chunks[i], exc)
                 record(i, rows)
     else:
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
-            futures = {pool.submit(run_chunk, spec, c): i for i, c in enumerate(chunks)}
-            for fut in as_completed(futures):
-                record(futures[fut], fut.result())
+        pending = dict(enumerate(chunks))
+        for attempt in range(2):  # a crashed worker process breaks the pool: retry once
+            with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+                futures = {pool.submit(run_chunk, spec, c): i for i, c in pending.items()}
+                for fut in as_completed(futures):
+                    i = futures[fut]
+                    try:
+                        rows = fut.result()
+                    except Exception as exc:
+                        if attempt == 0:
+                            continue
+                        rows = lost_rows(pending[i], exc)
+                    record(i, rows)
+                    del pending[i]
+            if not pending:
+                break
     bar.close()
     return out
 
