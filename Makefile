@@ -27,6 +27,8 @@ test-all: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_ideal.py
 	$(BIN)/python benchmarks/bench_stability.py
+	$(BIN)/python benchmarks/bench_flight.py
+	$(BIN)/python benchmarks/bench_montecarlo.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
