@@ -14,7 +14,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +60,6 @@ class ValidationSet:
     sweep_scenario: str = "paper"
     margin_scenario: str = "small-signal"
     margin_tol_steps: int = 3
-    extra: dict = field(default_factory=dict)
 
 
 def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> ValidationSet:
@@ -322,27 +321,27 @@ def judge(results: dict, vset: ValidationSet, stability: dict) -> list[dict[str,
 
 
 def tasks_for(vset: ValidationSet, exact_margin_s: float) -> list[tuple]:
-    """Every independent task of the set, as ``(key, function name, args)``, longest first."""
+    """Every independent task of the set, as ``(key, function, args)``, longest first."""
     hi, tol = 1.5 * exact_margin_s, vset.margin_tol_steps
     tasks = [
-        (("margin", ac), "task_margin", (vset.margin_scenario, ac, hi, tol)) for ac in vset.aircraft
+        (("margin", ac), task_margin, (vset.margin_scenario, ac, hi, tol)) for ac in vset.aircraft
     ]
-    tasks.append((("margin", "ideal"), "task_margin", (vset.margin_scenario, None, hi, tol)))
+    tasks.append((("margin", "ideal"), task_margin, (vset.margin_scenario, None, hi, tol)))
     for name in vset.scenarios:
-        tasks.append((("ideal", name), "task_ideal", (name, {})))
-        tasks += [(("fly", name, ac), "task_fly", (name, ac, {})) for ac in vset.aircraft]
+        tasks.append((("ideal", name), task_ideal, (name, {})))
+        tasks += [(("fly", name, ac), task_fly, (name, ac, {})) for ac in vset.aircraft]
     for a in COUPLING_GAINS:
         ov = {"controller.coupling_gain": a}
-        tasks.append((("sweep", a, "ideal"), "task_ideal", (vset.sweep_scenario, ov)))
+        tasks.append((("sweep", a, "ideal"), task_ideal, (vset.sweep_scenario, ov)))
         tasks += [
-            (("sweep", a, ac), "task_fly", (vset.sweep_scenario, ac, ov)) for ac in vset.aircraft
+            (("sweep", a, ac), task_fly, (vset.sweep_scenario, ac, ov)) for ac in vset.aircraft
         ]
     return tasks
 
 
-def _run_task(fn: str, args: tuple) -> tuple[dict, float]:
+def _run_task(fn, args: tuple) -> tuple[dict, float]:
     start = time.perf_counter()
-    result = globals()[fn](*args)
+    result = fn(*args)
     return result, time.perf_counter() - start
 
 
