@@ -71,7 +71,7 @@ def test_killed_batch_resumes_without_loss_or_duplicates(tmp_path):
     cmd = [
         sys.executable,
         "-m",
-        "validation.cli_entry",
+        "validation.cli",
         "montecarlo",
         str(spec),
         "--workers",

@@ -356,3 +356,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def console() -> None:
     """Console-script wrapper: exit with :func:`main`'s code."""
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    console()
