@@ -63,7 +63,8 @@ def table4(overrides: dict[str, Any]) -> dict[str, Any]:
     rows = {}
     for method, name in (("traditional", "traditional"), ("proposed", "paper")):
         run = simulate(load_scenario(name, overrides))[0]
-        rows[method] = {"iae": metrics.iae(run), "itae": metrics.itae(run)}
+        m = metrics.summary(run)
+        rows[method] = {"iae": m["iae"], "itae": m["itae"]}
     return {"paper": PAPER_TABLE4, "ideal": rows}
 
 

@@ -91,14 +91,13 @@ def fidelity(jsb: Run, ideal: Run) -> dict[str, float]:
 
 
 def gap_runs(adapted: Scenario, config: AircraftConfig) -> dict[str, Run]:
-    """The ideal model alone, with the airframe's acceleration limits, and with limits + lag.
+    """The ideal model with the airframe's acceleration limits, and with limits + lag.
 
-    With the JSBSim run these split the gap between ideal and JSBSim into saturation, inner-loop
-    lag and the rest of the 6-DoF dynamics.
+    With the ideal and JSBSim runs these split the gap between ideal and JSBSim into
+    saturation, inner-loop lag and the rest of the 6-DoF dynamics.
     """
     auth, lag = config.authority, config.gains.lag_s
     return {
-        "ideal": simulate(adapted)[0],
         "ideal_limited": simulate(adapted, lambda s, n: LimitedIdealPlant(s, n, auth, 0.0))[0],
         "ideal_limited_lag": simulate(adapted, lambda s, n: LimitedIdealPlant(s, n, auth, lag))[0],
     }

@@ -133,11 +133,12 @@ def task_fly(name: str, aircraft: str, overrides: dict) -> dict[str, Any]:
     s, config = load_scenario(name, overrides), load_aircraft(aircraft)
     jsb, ideal = fly(s, config)
     adapted = adapt_to_aircraft(s, config)
+    jsb_summary, ideal_summary = _summary(jsb, adapted), _summary(ideal, adapted)
     gap = {k: metrics.summary(r)["iae"] for k, r in gap_runs(adapted, config).items()}
-    gap["jsbsim"] = metrics.summary(jsb)["iae"]
+    gap.update(ideal=ideal_summary["iae"], jsbsim=jsb_summary["iae"])
     return {
-        "summary": {**_summary(jsb, adapted), "fidelity": fidelity(jsb, ideal), "gap_iae": gap},
-        "ideal_summary": _summary(ideal, adapted),
+        "summary": {**jsb_summary, "fidelity": fidelity(jsb, ideal), "gap_iae": gap},
+        "ideal_summary": ideal_summary,
         "series": _decimate(jsb, s.simulation.rate_hz),
         "ideal_series": _decimate(ideal, s.simulation.rate_hz),
     }
