@@ -12,6 +12,7 @@ import math
 import os
 import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -23,6 +24,8 @@ LBS_PER_KG = 2.2046226218
 TRIM_FULL = 1  # JSBSim trim mode tFull
 GUST_FRAME_LOCAL = 3  # cosine-gust frame: local NED
 TURBULENCE_TYPES = {"milspec": 3, "tustin": 4}
+INNER_LOOPS_XML = Path(__file__).with_name("inner_loops.xml")  # JSBSim system, see that file
+INNER_LOOP_PARAM = "wingman/param/"  # prefix of the system's parameters
 
 PROPERTIES = {
     "lat_rad": "position/lat-geod-rad",
@@ -76,6 +79,15 @@ PROPERTIES = {
     "wind_north_fps": "atmosphere/total-wind-north-fps",
     "wind_east_fps": "atmosphere/total-wind-east-fps",
     "wind_down_fps": "atmosphere/total-wind-down-fps",
+    "loops_go": "wingman/go",
+    "loops_u_east_mps2": "wingman/u-east-mps2",
+    "loops_u_north_mps2": "wingman/u-north-mps2",
+    "loops_u_up_mps2": "wingman/u-up-mps2",
+    "loops_clipped": "wingman/clipped",
+    "loops_clip_mps2": "wingman/clip-mps2",
+    "loops_f_east_mps2": "wingman/f-east-mps2",
+    "loops_f_north_mps2": "wingman/f-north-mps2",
+    "loops_f_up_mps2": "wingman/f-up-mps2",
 }
 
 READ_KEYS = (
@@ -100,6 +112,29 @@ READ_KEYS = (
     "nz",
 )
 
+SAMPLE_KEYS = (
+    "lat_rad",
+    "lon_rad",
+    "alt_ft",
+    "agl_ft",
+    "v_north_fps",
+    "v_east_fps",
+    "v_down_fps",
+    "vt_fps",
+    "alpha_rad",
+    "nz",
+    "phi_rad",
+)
+REPORT_KEYS = (
+    "loops_f_east_mps2",
+    "loops_f_north_mps2",
+    "loops_f_up_mps2",
+    "loops_clipped",
+    "loops_clip_mps2",
+    "throttle",
+)
+COMMAND_KEYS = ("loops_u_east_mps2", "loops_u_north_mps2", "loops_u_up_mps2", "loops_go")
+
 
 @contextlib.contextmanager
 def _quiet():
@@ -115,18 +150,44 @@ def _quiet():
         os.close(devnull)
 
 
+def _with_inner_loops(root: str, model: str, work_dir: str) -> str:
+    """An aircraft directory under ``work_dir`` holding ``model`` with the Wingman inner loops.
+
+    The model's own files are linked, not copied; its main XML gets the system of
+    ``inner_loops.xml`` (idle until ``wingman/go`` is set). Returns the new aircraft path.
+    """
+    src = os.path.join(root, "aircraft", model)
+    main = os.path.join(src, model + ".xml")
+    if not os.path.isfile(main):
+        raise ValueError(f"JSBSim has no aircraft model {model!r}")
+    dst = os.path.join(work_dir, "aircraft", model)
+    os.makedirs(dst)
+    for entry in os.listdir(src):
+        if entry != model + ".xml":
+            os.symlink(os.path.join(src, entry), os.path.join(dst, entry))
+    with open(main, encoding="utf-8") as f:
+        text = f.read()
+    system = INNER_LOOPS_XML.read_text(encoding="utf-8")
+    system = system[system.index("<system") :]
+    at = text.index("<flight_control")
+    with open(os.path.join(dst, model + ".xml"), "w", encoding="utf-8") as f:
+        f.write(text[:at] + system + "\n" + text[at:])
+    return os.path.join(work_dir, "aircraft")
+
+
 def new_fdm(model: str, dt_s: float, output_dir: str):
-    """One silenced ``FGFDMExec`` with explicit root and aircraft paths and a temp output dir."""
+    """One silenced ``FGFDMExec`` (explicit paths, temp output dir) with the inner-loop system."""
     os.environ["JSBSIM_DEBUG"] = "0"
     import jsbsim
 
     jsbsim.FGJSBBase().debug_lvl = 0
     root = jsbsim.get_default_root_dir()
+    aircraft_path = _with_inner_loops(root, model, output_dir)
     with _quiet():
         fdm = jsbsim.FGFDMExec(root)
         fdm.set_debug_level(0)
         fdm.set_output_path(output_dir)
-        fdm.set_aircraft_path(os.path.join(root, "aircraft"))
+        fdm.set_aircraft_path(aircraft_path)
         fdm.set_engine_path(os.path.join(root, "engine"))
         fdm.set_systems_path(os.path.join(root, "systems"))
         if not fdm.load_model(model):
@@ -209,6 +270,10 @@ class JSBSimAircraft:
             k: pm.get_node(PROPERTIES[k], True)
             for k in ("aileron", "elevator", "rudder", "throttle")
         }
+        node = self._node
+        self._sample = tuple(node(k).get_double_value for k in SAMPLE_KEYS)
+        self._report = tuple(node(k).get_double_value for k in REPORT_KEYS)
+        self._command = tuple(node(k).set_double_value for k in COMMAND_KEYS)
         fdm = self.fdm
         fdm[PROPERTIES["random_seed"]] = seed
         if payload_kg:
@@ -274,6 +339,54 @@ class JSBSimAircraft:
         f_d = -sth * fx + sph * cth * fy + cph * cth * fz
         s.specific_force_enu_mps2 = (f_e, f_n, -f_d)
         return s
+
+    def _node(self, key: str):
+        node = self.fdm.get_property_manager().get_node(PROPERTIES[key], False)
+        if node is None:
+            raise KeyError(f"{self.model} has no property {PROPERTIES[key]!r}")
+        return node
+
+    def sample(self) -> tuple[float, ...]:
+        """The values the plant needs every control period, SI units, in :data:`SAMPLE_KEYS` order.
+
+        ``lat_rad, lon_rad, alt_m, agl_m, v_east, v_north, v_up (m/s), airspeed_mps, alpha_rad,
+        load_factor, phi_rad``: fewer reads than :meth:`read`, for the inner-loop system.
+        """
+        lat, lon, alt, agl, vn, ve, vd, vt, alpha, nz, phi = [get() for get in self._sample]
+        m = M_PER_FT
+        return lat, lon, alt * m, agl * m, ve * m, vn * m, -vd * m, vt * m, alpha, nz, phi
+
+    def engage_inner_loops(self, params: dict[str, float]) -> None:
+        """Set the parameters of the inner-loop system (``inner_loops.xml``).
+
+        The system stays idle until :meth:`command`; a key it does not declare raises KeyError.
+        """
+        pm = self.fdm.get_property_manager()
+        for key, value in params.items():
+            node = pm.get_node(INNER_LOOP_PARAM + key, False)
+            if node is None:
+                raise KeyError(f"the inner-loop system has no parameter {key!r}")
+            node.set_double_value(float(value))
+
+    def command(self, u_east_mps2: float, u_north_mps2: float, u_up_mps2: float) -> None:
+        """Acceleration command (ENU) for the inner-loop system, applied on the next frame.
+
+        The system runs once, on the first frame of the next :meth:`run`, and holds its
+        controls until the next command.
+        """
+        east, north, up, go = self._command
+        east(u_east_mps2)
+        north(u_north_mps2)
+        up(u_up_mps2)
+        go(1.0)
+
+    def loop_report(self) -> list[float]:
+        """What the inner-loop system did in its last run, in :data:`REPORT_KEYS` order.
+
+        Measured specific force (ENU, m/s^2), whether and by how much the envelope clipped the
+        command, and the throttle.
+        """
+        return [get() for get in self._report]
 
     def write_controls(self, aileron: float, elevator: float, rudder: float, throttle: float):
         """Set the four normalised control commands."""

@@ -31,7 +31,7 @@ import numpy as np
 
 from aircraft.adapter import JSBSimAircraft
 from aircraft.config import AircraftConfig, AuthoritySpec, GainsSpec
-from aircraft.inner_loops import InnerLoops
+from aircraft.inner_loops import system_parameters
 from aircraft.inversion import path_matrix, to_path
 
 FDM_DT_S = 1.0 / 120.0
@@ -129,13 +129,15 @@ def acceleration_step(
     control period.
     """
     ac = _trimmed(config)
-    loops = InnerLoops(config, ac.trim_controls, CONTROL_DT_S, ac.gravity_mps2)
+    ac.engage_inner_loops(
+        system_parameters(config, ac.trim_controls, CONTROL_DT_S, ac.gravity_mps2)
+    )
     steps = round(CONTROL_DT_S / FDM_DT_S)
     u = [0.0, 0.0, 0.0]
     u[axis] = step_mps2
     out = []
     for _ in range(round(seconds / CONTROL_DT_S)):
-        ac.write_controls(*loops.step(u, ac.state))
+        ac.command(*u)
         ac.run(steps)
         s = ac.read()
         acc = list(s.specific_force_enu_mps2)

@@ -176,7 +176,52 @@ def leader_command(
     p_m, v_mps, p_ref_m, v_ref_mps, position_gain: float, velocity_gain: float
 ) -> tuple[float, float, float]:
     """The leader's own autopilot: PD tracking of its reference ``x_0' = A x_0`` (m/s^2)."""
-    return tuple(
-        -position_gain * (p_m[k] - p_ref_m[k]) - velocity_gain * (v_mps[k] - v_ref_mps[k])
-        for k in range(3)
+    kp, kv = position_gain, velocity_gain
+    return (
+        -kp * (p_m[0] - p_ref_m[0]) - kv * (v_mps[0] - v_ref_mps[0]),
+        -kp * (p_m[1] - p_ref_m[1]) - kv * (v_mps[1] - v_ref_mps[1]),
+        -kp * (p_m[2] - p_ref_m[2]) - kv * (v_mps[2] - v_ref_mps[2]),
     )
+
+
+def system_parameters(
+    config: AircraftConfig, trim_controls: dict, dt_s: float, gravity_mps2: float
+) -> dict[str, float]:
+    """Parameters of the JSBSim inner-loop system (``inner_loops.xml``) for one aircraft.
+
+    The system computes what :meth:`InnerLoops.step` computes, with these values; the keys are
+    its ``wingman/param/...`` properties.
+    """
+    g, lim, auth = config.gains, config.limits, config.authority
+    return {
+        "g-mps2": gravity_mps2,
+        "dt-s": dt_s,
+        "trim-aileron": trim_controls["aileron"],
+        "trim-elevator": trim_controls["elevator"],
+        "trim-rudder": trim_controls["rudder"],
+        "trim-throttle": trim_controls["throttle"],
+        "a-t-max-mps2": auth.along_track_max_mps2,
+        "a-t-min-mps2": auth.along_track_min_mps2,
+        "bank-max-rad": math.radians(lim.bank_max_deg),
+        "n-max": lim.load_factor_max,
+        "n-min": lim.load_factor_min,
+        "alpha-max-rad": math.radians(lim.alpha_max_deg),
+        "speed-min-mps": lim.speed_min_mps,
+        "speed-max-mps": lim.speed_max_mps,
+        "climb-max-rad": math.radians(lim.climb_max_deg),
+        "dive-max-rad": math.radians(lim.dive_max_deg),
+        "alpha-protection-per-rad": ALPHA_PROTECTION_PER_RAD,
+        "speed-protection-per-s": SPEED_PROTECTION_PER_S,
+        "path-protection-per-rad": PATH_PROTECTION_PER_RAD,
+        "speed-pitch-protection-per-mps": SPEED_PITCH_PROTECTION_PER_MPS,
+        "bank-p": g.bank_p,
+        "roll-rate-d": g.roll_rate_d,
+        "load-p": g.load_p,
+        "load-i": g.load_i,
+        "pitch-rate-d": g.pitch_rate_d,
+        "thrust-ff": g.thrust_ff,
+        "thrust-p": g.thrust_p,
+        "thrust-i": g.thrust_i,
+        "sideslip-p": g.sideslip_p,
+        "lift-i": g.lift_i,
+    }

@@ -19,7 +19,7 @@ from aircraft.adapter import JSBSimAircraft
 from aircraft.config import AircraftConfig
 from aircraft.envelope import EnvelopeExceeded
 from aircraft.frames import EnuFrame
-from aircraft.inner_loops import InnerLoops, leader_command
+from aircraft.inner_loops import InnerLoops, leader_command, system_parameters
 
 ORIGIN_LAT_RAD = math.radians(47.0)  # ENU origin of every run (over flat terrain at sea level)
 ORIGIN_LON_RAD = math.radians(8.0)
@@ -44,6 +44,13 @@ class TurbulenceSetup:
     wind_20ft_mps: float
 
 
+INNER_LOOPS = ("system", "python")
+LOG_FIELDS = (  # per aircraft and control period, see JSBSimPlant.extras
+    "u_east", "u_north", "u_up", "f_east", "f_north", "f_up", "clipped", "clip_mps2",
+    "throttle", "airspeed_mps", "alpha_rad", "load_factor", "bank_rad",
+)  # fmt: skip
+
+
 class JSBSimPlant:
     """Leader + followers on JSBSim, stepped at the control period.
 
@@ -63,6 +70,11 @@ class JSBSimPlant:
         One JSBSim random seed per aircraft (leader first).
     gust, turbulence : optional
         Disturbances applied through JSBSim itself.
+    inner_loops : {"system", "python"}, optional
+        ``system`` (default): the inner loops run inside JSBSim as the system of
+        ``aircraft/inner_loops.xml``, and Python only writes each acceleration command;
+        ``python``: the reference :class:`InnerLoops`, which computes the same controls
+        (checked to 1e-12 in the tests) at several times the cost.
     """
 
     name = "jsbsim"
@@ -77,6 +89,7 @@ class JSBSimPlant:
         seeds: list[int],
         gust: GustSetup | None = None,
         turbulence: TurbulenceSetup | None = None,
+        inner_loops: str = "system",
     ) -> None:
         ratio = dt_s / fdm_dt_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -84,11 +97,13 @@ class JSBSimPlant:
                 f"control period {dt_s} s is not an integer multiple of the JSBSim step "
                 f"{fdm_dt_s} s"
             )
+        if inner_loops not in INNER_LOOPS:
+            raise ValueError(f"inner_loops must be one of {INNER_LOOPS}, not {inner_loops!r}")
         self._steps = round(ratio)
         self._dt = dt_s
         self.config = config
         states = np.vstack([leader_x0[None], followers_x])
-        self._ref0 = np.array(leader_x0, float)
+        self._ref0 = tuple(float(c) for c in leader_x0)
         # ENU z = 0 sits so that the leader starts at the aircraft's trim altitude.
         self.frame = EnuFrame(ORIGIN_LAT_RAD, ORIGIN_LON_RAD, config.trim.altitude_m - leader_x0[2])
         self.aircraft: list[JSBSimAircraft] = []
@@ -114,52 +129,52 @@ class JSBSimPlant:
             if gust is not None and (i > 0 or gust.on_leader):
                 ac.arm_gust(np.array(gust.vector_enu_mps), gust.duration_s)
             self.aircraft.append(ac)
-            self.loops.append(InnerLoops(config, ac.trim_controls, dt_s, ac.gravity_mps2))
+            if inner_loops == "python":
+                self.loops.append(InnerLoops(config, ac.trim_controls, dt_s, ac.gravity_mps2))
+            else:
+                ac.engage_inner_loops(
+                    system_parameters(config, ac.trim_controls, dt_s, ac.gravity_mps2)
+                )
+        self._gravity = np.array([ac.gravity_mps2 for ac in self.aircraft])
         self._gust_step = None if gust is None else round(gust.start_s / dt_s)
         self._gusted = [i > 0 or (gust is not None and gust.on_leader) for i in range(len(states))]
         self._k = 0
-        self._log: list[list[tuple]] = []
-        self._x = np.empty((len(states), 6))
+        self._log: list[tuple] = []
+        self._samples: list[tuple] = []
         self._read()
 
     def _read(self) -> None:
-        t = self._k * self._dt
+        from_geodetic, lim = self.frame.from_geodetic, self.config.limits
+        alpha_max, bank_max = math.radians(lim.fail_alpha_deg), math.radians(lim.fail_bank_deg)
+        samples, rows = [], []
         for i, ac in enumerate(self.aircraft):
-            s = ac.read()
-            self._x[i, :3] = self.frame.from_geodetic(s.lat_rad, s.lon_rad, s.alt_m)
-            self._x[i, 3:] = s.v_enu_mps
-            self._check(i, s, t)
+            lat, lon, alt, agl, ve, vn, vu, airspeed, alpha, nz, phi = v = ac.sample()
+            samples.append(v)
+            rows.append((*from_geodetic(lat, lon, alt), ve, vn, vu))
+            if not (
+                agl >= lim.floor_agl_m
+                and alpha <= alpha_max
+                and lim.fail_speed_min_mps <= airspeed <= lim.fail_speed_max_mps
+                and abs(nz) <= lim.fail_load_factor
+                and abs(phi) <= bank_max
+                and math.isfinite(sum(v))
+            ):
+                self._fail(i, v, self._k * self._dt)
+        self._x = np.array(rows)
+        self._rows, self._samples = rows, samples
 
-    def _check(self, i: int, s, t: float) -> None:
+    def _fail(self, i: int, sample: tuple, t: float) -> None:
+        _, _, _, agl, _, _, _, airspeed, alpha, nz, phi = sample
         lim = self.config.limits
-        alpha_deg, bank_deg = math.degrees(s.alpha_rad), math.degrees(s.phi_rad)
-        total = (
-            s.alt_m + s.airspeed_mps + s.alpha_rad + s.load_factor + s.phi_rad + sum(s.v_enu_mps)
-        )
-        if (
-            math.isfinite(total)
-            and s.agl_m >= lim.floor_agl_m
-            and alpha_deg <= lim.fail_alpha_deg
-            and lim.fail_speed_min_mps <= s.airspeed_mps <= lim.fail_speed_max_mps
-            and abs(s.load_factor) <= lim.fail_load_factor
-            and abs(bank_deg) <= lim.fail_bank_deg
-        ):
-            return
+        alpha_deg, bank_deg = math.degrees(alpha), math.degrees(phi)
+        finite = math.isfinite(sum(sample))
         checks = (
-            ("nan", not math.isfinite(total), "non-finite state"),
-            ("ground", s.agl_m < lim.floor_agl_m, f"{s.agl_m:.1f} m above ground"),
+            ("nan", not finite, "non-finite state"),
+            ("ground", agl < lim.floor_agl_m, f"{agl:.1f} m above ground"),
             ("stall", alpha_deg > lim.fail_alpha_deg, f"alpha {alpha_deg:.1f} deg"),
-            (
-                "stall",
-                s.airspeed_mps < lim.fail_speed_min_mps,
-                f"airspeed {s.airspeed_mps:.1f} m/s",
-            ),
-            (
-                "overspeed",
-                s.airspeed_mps > lim.fail_speed_max_mps,
-                f"airspeed {s.airspeed_mps:.1f} m/s",
-            ),
-            ("load_factor", abs(s.load_factor) > lim.fail_load_factor, f"n = {s.load_factor:.2f}"),
+            ("stall", airspeed < lim.fail_speed_min_mps, f"airspeed {airspeed:.1f} m/s"),
+            ("overspeed", airspeed > lim.fail_speed_max_mps, f"airspeed {airspeed:.1f} m/s"),
+            ("load_factor", abs(nz) > lim.fail_load_factor, f"n = {nz:.2f}"),
             ("bank", abs(bank_deg) > lim.fail_bank_deg, f"bank {bank_deg:.0f} deg"),
         )
         reason, _, detail = next(c for c in checks if c[1])
@@ -174,43 +189,42 @@ class JSBSimPlant:
         if u_mps2.shape[0] != 1:
             raise ValueError("the JSBSim plant flies one run at a time")
         t = self._k * self._dt
-        ref = self._ref0[:3] + t * self._ref0[3:]
-        lead = self.config.leader
-        x0 = self._x[0]
+        p0, v0 = self._ref0[:3], self._ref0[3:]
+        ref = (p0[0] + t * v0[0], p0[1] + t * v0[1], p0[2] + t * v0[2])
+        lead, x0 = self.config.leader, self._rows[0]
         commands = [
-            leader_command(
-                x0[:3], x0[3:], ref, self._ref0[3:], lead.position_gain, lead.velocity_gain
-            )
+            leader_command(x0[:3], x0[3:], ref, v0, lead.position_gain, lead.velocity_gain),
+            *u_mps2[0].tolist(),
         ]
-        commands += [tuple(row) for row in u_mps2[0].tolist()]
         if self._k == self._gust_step:
             for ac, gusted in zip(self.aircraft, self._gusted, strict=True):
                 if gusted:
                     ac.start_gust()
-        rows = []
-        for ac, loops, u in zip(self.aircraft, self.loops, commands, strict=True):
-            s = ac.state
-            controls = loops.step(u, s)
-            ac.write_controls(*controls)
-            rows.append(
-                (
-                    *u,
-                    *s.specific_force_enu_mps2,
-                    ac.gravity_mps2,
-                    loops.clipped,
-                    loops.clip_mps2,
-                    s.phi_rad,
-                    s.alpha_rad,
-                    s.load_factor,
-                    controls[3],
-                    s.airspeed_mps,
-                )
-            )
-        self._log.append(rows)
-        for ac in self.aircraft:
-            ac.run(self._steps)
+        reports = self._fly_python(commands) if self.loops else self._fly_system(commands)
+        for u, report, v in zip(commands, reports, self._samples, strict=True):
+            self._log.append((*u, *report, v[7], v[8], v[9], v[10]))
         self._k += 1
         self._read()
+
+    def _fly_system(self, commands: list) -> list:
+        """Commands to the inner-loop systems, one control period of JSBSim, their reports."""
+        steps = self._steps
+        for ac, u in zip(self.aircraft, commands, strict=True):
+            ac.command(*u)
+            ac.run(steps)
+        return [ac.loop_report() for ac in self.aircraft]
+
+    def _fly_python(self, commands: list) -> list:
+        """The same with the reference Python loops (``inner_loops="python"``)."""
+        reports = []
+        for ac, loops, u in zip(self.aircraft, self.loops, commands, strict=True):
+            s = ac.read()
+            controls = loops.step(u, s)
+            ac.write_controls(*controls)
+            f = s.specific_force_enu_mps2
+            reports.append((*f, loops.clipped, loops.clip_mps2, controls[3]))
+            ac.run(self._steps)
+        return reports
 
     def extras(self) -> dict[str, np.ndarray]:
         """Per-step logs, ``(K, N+1, ...)``, leader first.
@@ -218,21 +232,15 @@ class JSBSimPlant:
         Commanded and achieved acceleration (specific force plus gravity, ENU), whether and by
         how much the envelope clipped the command, bank, alpha, load factor, throttle, airspeed.
         """
-        log = np.array(self._log, dtype=float).reshape(len(self._log), len(self.aircraft), 14)
+        n = len(self.aircraft)
+        log = np.array(self._log, dtype=float).reshape(-1, n, len(LOG_FIELDS))
+        col = {name: log[..., j] for j, name in enumerate(LOG_FIELDS)}
         achieved = log[..., 3:6].copy()
-        achieved[..., 2] -= log[..., 6]
-        names = (
-            "clipped",
-            "clip_mps2",
-            "bank_rad",
-            "alpha_rad",
-            "load_factor",
-            "throttle",
-            "airspeed_mps",
-        )
+        achieved[..., 2] -= self._gravity
         out = {"u_mps2": log[..., 0:3], "achieved_mps2": achieved}
-        out.update({name: log[..., 7 + j] for j, name in enumerate(names)})
-        out["clipped"] = out["clipped"].astype(bool)
+        names = ("clip_mps2", "bank_rad", "alpha_rad", "load_factor", "throttle", "airspeed_mps")
+        out.update({name: col[name] for name in names})
+        out["clipped"] = col["clipped"].astype(bool)
         return out
 
     def close(self) -> None:

@@ -3,10 +3,10 @@
 The closed loop is ``wingman fly small-signal`` on the JSBSim plant only (observer, controller,
 delay lines, Appendix A inversion, inner loops and every JSBSim step of 5 aircraft); the bare
 loop runs ``fdm.run()`` on 5 trimmed aircraft for the same number of steps, in the same process.
-``--json`` prints ``{"closed_loop_steps_per_s", "bare_steps_per_s", "ratio"}`` (steps are
-aircraft-steps). Target (issue 4): ratio >= 0.5. It also prints JSBSim's own share of the
-closed loop's time (its ``run()`` calls timed inside the same run): manoeuvring aircraft cost
-JSBSim more per step than the trimmed ones of the bare loop.
+Both inner-loop paths are measured: the JSBSim system (``inner_loops.xml``, the default) and the
+reference Python loops. Runs are interleaved and repeated; the medians are reported.
+``--json`` prints ``{"closed_loop_steps_per_s", "bare_steps_per_s", "ratio"}`` for the default
+path (steps are aircraft-steps) plus the same for the Python path. Target (issue 4): ratio >= 0.5.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import sys
 import time
 
@@ -22,28 +23,16 @@ from validation.flight import FDM_DT_S, adapt_to_aircraft, jsbsim_factory
 from validation.scenario import load_aircraft, load_scenario
 from validation.simulate import simulate
 
+PATHS = ("system", "python")
 
-def measure(scenario: str, aircraft: str, horizon_s: float, rate_hz: int) -> dict[str, float]:
-    config = load_aircraft(aircraft)
-    overrides = {"simulation.horizon_s": horizon_s, "simulation.rate_hz": rate_hz}
-    s = adapt_to_aircraft(load_scenario(scenario, overrides), config)
-    n_aircraft = s.n_followers + 1
-    steps = round(horizon_s / FDM_DT_S)
-    in_fdm = [0.0]
-    plain_run = JSBSimAircraft.run
 
-    def timed_run(self: JSBSimAircraft, n: int) -> None:  # time JSBSim's own share of the loop
-        start = time.perf_counter()
-        plain_run(self, n)
-        in_fdm[0] += time.perf_counter() - start
+def _closed_s(scenario, config, inner_loops: str) -> float:
+    t0 = time.perf_counter()
+    simulate(scenario, jsbsim_factory(scenario, config, inner_loops))
+    return time.perf_counter() - t0
 
-    JSBSimAircraft.run = timed_run
-    try:
-        t0 = time.perf_counter()
-        simulate(s, jsbsim_factory(s, config))
-        closed = time.perf_counter() - t0
-    finally:
-        JSBSimAircraft.run = plain_run
+
+def _bare_s(config, n_aircraft: int, steps: int) -> float:
     fleet = [
         JSBSimAircraft(
             config.model,
@@ -62,16 +51,34 @@ def measure(scenario: str, aircraft: str, horizon_s: float, rate_hz: int) -> dic
     for _ in range(steps):
         for ac in fleet:
             ac.fdm.run()
-    bare = time.perf_counter() - t0
-    closed_rate = n_aircraft * steps / closed
-    bare_rate = n_aircraft * steps / bare
+    elapsed = time.perf_counter() - t0
+    for ac in fleet:
+        ac.close()
+    return elapsed
+
+
+def measure(
+    scenario: str, aircraft: str, horizon_s: float, rate_hz: int, repeats: int
+) -> dict[str, float]:
+    """Median aircraft-steps per second of each closed-loop path and of the bare loop."""
+    config = load_aircraft(aircraft)
+    overrides = {"simulation.horizon_s": horizon_s, "simulation.rate_hz": rate_hz}
+    s = adapt_to_aircraft(load_scenario(scenario, overrides), config)
+    n_aircraft = s.n_followers + 1
+    steps = round(horizon_s / FDM_DT_S)
+    times: dict[str, list[float]] = {name: [] for name in ("bare", *PATHS)}
+    for _ in range(repeats):
+        times["bare"].append(_bare_s(config, n_aircraft, steps))
+        for path in PATHS:
+            times[path].append(_closed_s(s, config, path))
+    rate = {name: n_aircraft * steps / statistics.median(t) for name, t in times.items()}
     return {
-        "closed_loop_steps_per_s": closed_rate,
-        "bare_steps_per_s": bare_rate,
-        "ratio": closed_rate / bare_rate,
-        "jsbsim_share_of_closed_loop": in_fdm[0] / closed,
-        "jsbsim_us_per_step_in_loop": in_fdm[0] / (n_aircraft * steps) * 1e6,
-        "bare_us_per_step": bare / (n_aircraft * steps) * 1e6,
+        "closed_loop_steps_per_s": rate["system"],
+        "bare_steps_per_s": rate["bare"],
+        "ratio": rate["system"] / rate["bare"],
+        "python_loops_steps_per_s": rate["python"],
+        "python_loops_ratio": rate["python"] / rate["bare"],
+        "repeats": repeats,
     }
 
 
@@ -82,22 +89,24 @@ def main() -> int:
     parser.add_argument("--aircraft", default="c172p")
     parser.add_argument("--horizon", type=float, default=60.0)
     parser.add_argument("--rate", type=int, default=60, help="control rate in Hz")
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    res = measure(args.scenario, args.aircraft, args.horizon, args.rate)
+    res = measure(args.scenario, args.aircraft, args.horizon, args.rate, args.repeats)
     if args.json:
         print(json.dumps(res))
         return 0
     print(
         f"JSBSim at 120 Hz, control at {args.rate} Hz, 5 x {args.aircraft}, {args.scenario}, "
-        f"{args.horizon:.0f} s:"
+        f"{args.horizon:.0f} s, median of {args.repeats}:"
     )
-    print(f"  closed loop  {res['closed_loop_steps_per_s']:10.0f} aircraft-steps/s")
-    print(f"  bare run()   {res['bare_steps_per_s']:10.0f} aircraft-steps/s")
-    print(f"  ratio        {res['ratio']:10.2f}   (target >= 0.5)")
+    print(f"  bare run()                 {res['bare_steps_per_s']:10.0f} aircraft-steps/s")
     print(
-        f"  JSBSim's own share of the closed loop {res['jsbsim_share_of_closed_loop']:.2f} "
-        f"({res['jsbsim_us_per_step_in_loop']:.1f} us/step manoeuvring, "
-        f"{res['bare_us_per_step']:.1f} us/step trimmed)"
+        f"  closed loop, JSBSim system {res['closed_loop_steps_per_s']:10.0f}   "
+        f"ratio {res['ratio']:.2f} (target >= 0.5)"
+    )
+    print(
+        f"  closed loop, Python loops  {res['python_loops_steps_per_s']:10.0f}   "
+        f"ratio {res['python_loops_ratio']:.2f}"
     )
     return 0
 

@@ -131,13 +131,21 @@ class DelayLine:
             Bool, shaped like ``steps``: False where that message was never sent
             (``k - steps < 0``).
         """
-        if np.any(steps >= self._len) or np.any(steps < 0):
+        if steps.shape == (1,):  # one run (the JSBSim plant): scalar indexing
+            delay = int(steps[0])
+            if not 0 <= delay < self._len:
+                raise ValueError(f"delay outside [0, {self._len - 1}] steps")
+            src = k - delay
+            available = np.array([src >= 0 or self._prehistory])
+            return self._buf[max(src, 0) % self._len], available
+        if steps.min() < 0 or steps.max() >= self._len:
             raise ValueError(f"delay outside [0, {self._len - 1}] steps")
         src = k - steps
-        available = src >= 0
         if self._prehistory:
             src = np.maximum(src, 0)
-            available = np.ones_like(available)
+            available = np.ones(steps.shape, dtype=bool)
+        else:
+            available = src >= 0
         if steps.ndim == 1:
             values = self._buf[src % self._len, self._runs[:, 0, 0]]
         else:

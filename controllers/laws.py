@@ -16,8 +16,7 @@ from controllers.model import N_AXES
 
 def apply_f(rho: np.ndarray, position_gain: float, velocity_gain: float) -> np.ndarray:
     """Apply ``F = [f_p I3, f_v I3]`` of Sec. 5 to states ``(..., 6)``, giving ``(..., 3)``."""
-    f_t = np.vstack([position_gain * np.eye(N_AXES), velocity_gain * np.eye(N_AXES)])
-    return rho @ f_t
+    return position_gain * rho[..., :N_AXES] + velocity_gain * rho[..., N_AXES:]
 
 
 def formation_errors(x: np.ndarray, xhat: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -84,3 +83,37 @@ def coupled_command(
     if own_rho is not None:
         u += np.diag(pi)[:, None] * apply_f(own_rho - rho_received, position_gain, velocity_gain)
     return -u * available[:, None, None]
+
+
+class CoupledLaw:
+    """Eq. 11 as one operator ``-(Pi kron F)``, formed once for a loop that applies it per step.
+
+    Calling it equals :func:`coupled_command` with the same ``pi`` and gains (the per-link and
+    delay-unaware forms are delegated to it); the common form, one delay per run, is a single
+    ``(1 x 6N) @ (6N x 3N)`` product per run.
+
+    Parameters
+    ----------
+    pi : numpy.ndarray
+        ``(N, N)`` coupling matrix ``Pi`` (Eq. 13).
+    position_gain, velocity_gain : float
+        The blocks ``f_p``, ``f_v`` of ``F``.
+    """
+
+    def __init__(self, pi: np.ndarray, position_gain: float, velocity_gain: float) -> None:
+        self.pi, self.position_gain, self.velocity_gain = pi, position_gain, velocity_gain
+        f = np.hstack([position_gain * np.eye(N_AXES), velocity_gain * np.eye(N_AXES)])
+        self._gain_t = np.ascontiguousarray(-np.kron(pi, f).T)
+
+    def __call__(
+        self, rho_received: np.ndarray, available: np.ndarray, own_rho: np.ndarray | None = None
+    ) -> np.ndarray:
+        """``(R, N, 3)`` commands from received errors; arguments as for :func:`coupled_command`."""
+        if rho_received.ndim == 4 or own_rho is not None:
+            return coupled_command(
+                self.pi, self.position_gain, self.velocity_gain, rho_received, available, own_rho
+            )
+        runs, n = rho_received.shape[:2]
+        u = rho_received.reshape(runs, 1, 6 * n) @ self._gain_t
+        u *= available[:, None, None]
+        return u.reshape(runs, n, N_AXES)

@@ -82,6 +82,7 @@ def leader_state(x0_initial: np.ndarray, t_s: np.ndarray | float) -> np.ndarray:
         ``(..., 6)`` leader state at each time.
     """
     t = np.asarray(t_s, dtype=float)[..., None]
-    p = x0_initial[:N_AXES] + t * x0_initial[N_AXES:]
-    v = np.broadcast_to(x0_initial[N_AXES:], p.shape)
-    return np.concatenate([p, v], axis=-1)
+    out = np.empty((*t.shape[:-1], 2 * N_AXES))
+    out[..., :N_AXES] = x0_initial[:N_AXES] + t * x0_initial[N_AXES:]
+    out[..., N_AXES:] = x0_initial[N_AXES:]
+    return out

@@ -8,6 +8,7 @@ import pytest
 from aircraft.adapter import PROPERTIES, JSBSimAircraft, new_fdm
 from aircraft.frames import EnuFrame
 from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2
+from aircraft.inner_loops import InnerLoops, system_parameters
 from aircraft.inversion import forward, invert
 from validation.cli import main
 from validation.flight import fly
@@ -55,6 +56,63 @@ def test_trim_holds_speed_and_altitude(name):
     assert abs(s.airspeed_mps - c.trim.speed_mps) < 0.5
     assert abs(s.alt_m - c.trim.altitude_m) < 5.0
     ac.close()
+
+
+@pytest.mark.parametrize("name", AIRCRAFT)
+def test_inner_loop_system_computes_what_the_python_loops_compute(name):
+    # Integration suspended, JSBSim runs the system once on exactly the state Python read; the
+    # aircraft then flies the Python controls, so both integrators see the same history.
+    c = load_aircraft(name)
+    ac = trimmed(name)
+    dt = 1 / 60
+    ac.engage_inner_loops(system_parameters(c, ac.trim_controls, dt, ac.gravity_mps2))
+    reference = InnerLoops(c, ac.trim_controls, dt, ac.gravity_mps2)
+    rng = np.random.default_rng(3)
+    names = ("aileron", "elevator", "rudder", "throttle")
+    worst, clipped = 0.0, []
+    for k in range(240):
+        u = rng.normal(0.0, 3.0 if k % 2 else 0.2, 3)  # large ones clip, small ones do not
+        s = ac.read()
+        expected = reference.step(u, s)
+        ac.fdm.suspend_integration()
+        ac.command(*u)
+        ac.fdm.run()
+        got = [ac.fdm[PROPERTIES[k]] for k in names]
+        f_e, f_n, f_u, was_clipped, clip, _ = ac.loop_report()
+        ac.fdm.resume_integration()
+        worst = max(
+            worst,
+            *(abs(a - b) for a, b in zip(got, expected, strict=True)),
+            *(abs(a - b) for a, b in zip((f_e, f_n, f_u), s.specific_force_enu_mps2, strict=True)),
+            abs(clip - reference.clip_mps2),
+        )
+        assert bool(was_clipped) == reference.clipped
+        clipped.append(reference.clipped)
+        ac.write_controls(*expected)
+        ac.run(2)
+    ac.close()
+    assert worst < 1e-12
+    assert 0.1 < np.mean(clipped) < 0.9  # both branches of the protection were exercised
+
+
+def test_inner_loop_parameters_and_choice_are_checked():
+    ac = trimmed("c172p")
+    with pytest.raises(KeyError, match="no parameter 'bank-gain'"):
+        ac.engage_inner_loops({"bank-gain": 1.0})
+    ac.close()
+    with pytest.raises(ValueError, match="inner_loops must be one of"):
+        fly(load_scenario("small-signal"), load_aircraft("c172p"), inner_loops="fortran")
+
+
+def test_python_reference_loops_fly_the_same_formation():
+    s = load_scenario("small-signal", {"simulation.horizon_s": 30.0})
+    c = load_aircraft("c172p")
+    system, _ = fly(s, c)
+    python, _ = fly(s, c, inner_loops="python")
+    assert system.failure is None and python.failure is None
+    # The system sees the attitude one JSBSim step (1/120 s) later than Python reads it.
+    gap = np.abs(system.x[..., :3] - python.x[..., :3]).max()
+    assert gap < 0.5, gap
 
 
 def test_inversion_then_forward_is_the_identity():

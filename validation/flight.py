@@ -35,8 +35,11 @@ def adapt_to_aircraft(scenario: Scenario, config: AircraftConfig) -> Scenario:
     return dataclasses.replace(scenario, leader=leader)
 
 
-def jsbsim_factory(scenario: Scenario, config: AircraftConfig):
-    """Plant factory for :func:`validation.simulate.simulate` flying ``config`` on JSBSim."""
+def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str = "system"):
+    """Plant factory for :func:`validation.simulate.simulate` flying ``config`` on JSBSim.
+
+    ``inner_loops`` chooses the JSBSim system (default) or the reference Python loops.
+    """
     seq = np.random.SeedSequence(scenario.simulation.seed).spawn(scenario.n_followers + 2)[1:]
     seeds = [int(s.generate_state(1)[0] % (2**31 - 1)) for s in seq]
     g = scenario.gust
@@ -52,7 +55,15 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig):
         if n_runs != 1:
             raise ValueError("the JSBSim plant flies one run at a time")
         return JSBSimPlant(
-            config, s.leader_initial(), s.followers_initial(), s.dt_s, FDM_DT_S, seeds, gust, turb
+            config,
+            s.leader_initial(),
+            s.followers_initial(),
+            s.dt_s,
+            FDM_DT_S,
+            seeds,
+            gust,
+            turb,
+            inner_loops,
         )
 
     return factory
@@ -103,10 +114,13 @@ def gap_runs(adapted: Scenario, config: AircraftConfig) -> dict[str, Run]:
     }
 
 
-def fly(scenario: Scenario, config: AircraftConfig) -> tuple[Run, Run]:
-    """Fly the scenario on JSBSim and on the ideal model; returns ``(jsbsim_run, ideal_run)``."""
+def fly(scenario: Scenario, config: AircraftConfig, inner_loops: str = "system") -> tuple[Run, Run]:
+    """Fly the scenario on JSBSim and on the ideal model; returns ``(jsbsim_run, ideal_run)``.
+
+    ``inner_loops``: ``system`` (in JSBSim, the default) or ``python`` (the reference loops).
+    """
     adapted = adapt_to_aircraft(scenario, config)
-    jsb = simulate(adapted, jsbsim_factory(adapted, config))[0]
+    jsb = simulate(adapted, jsbsim_factory(adapted, config, inner_loops))[0]
     ideal = simulate(adapted)[0]
     return jsb, ideal
 

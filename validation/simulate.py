@@ -14,7 +14,7 @@ import numpy as np
 
 from aircraft.envelope import EnvelopeExceeded
 from controllers.delay import DelayLine, delay_steps, random_delay_steps
-from controllers.laws import coupled_command, formation_errors
+from controllers.laws import CoupledLaw, formation_errors
 from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
 from validation.metrics import SummaryAccumulator
 from validation.plants import IdealPlant, Plant
@@ -162,6 +162,7 @@ def _loop(
     pi = scenario.build_topology().coupling_matrix(
         np.array(c.feedback_gains), c.coupling_gain, c.coupling_form
     )
+    law = CoupledLaw(pi, c.position_gain, c.velocity_gain)
     offsets = scenario.offsets()
     observer = _observer(scenario)
     delays = _delay_table(scenario, n_runs, seeds)
@@ -173,7 +174,7 @@ def _loop(
 
     plant = plant_factory(scenario, n_runs)
     try:
-        done, failure = _steps(scenario, plant, pi, offsets, observer, links, line, sink)
+        done, failure = _steps(scenario, plant, law, offsets, observer, links, line, sink)
     finally:
         extras = plant.extras() if hasattr(plant, "extras") else {}
         if hasattr(plant, "close"):
@@ -181,7 +182,7 @@ def _loop(
     return plant.name, delays, done, failure, extras
 
 
-def _steps(scenario, plant, pi, offsets, observer, links, line, sink) -> tuple[int, dict | None]:
+def _steps(scenario, plant, law, offsets, observer, links, line, sink) -> tuple[int, dict | None]:
     c, n, k_max = scenario.controller, scenario.n_followers, scenario.n_steps
     unaware = c.law == "delay_unaware"
     diag = np.arange(n)
@@ -201,7 +202,7 @@ def _steps(scenario, plant, pi, offsets, observer, links, line, sink) -> tuple[i
             # Own state now, leader information tau late (Fig. 14): rho(t-tau) + x(t) - x(t-tau).
             mine = received if received.ndim == 3 else received[:, diag, diag]
             own = mine[..., :6] + x - mine[..., 6:]
-        u = coupled_command(pi, c.position_gain, c.velocity_gain, received[..., :6], available, own)
+        u = law(received[..., :6], available, own)
         sink(k, x, x0, xhat, u)
         if k < k_max:
             try:
