@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from aircraft.config import AircraftConfig
 from controllers.stability import (
     ClosedLoop,
     DelayLmi,
@@ -23,9 +24,12 @@ from controllers.stability import (
     norm_bound_max_tau,
     spectral_abscissa,
 )
+from validation import metrics
 from validation.scenario import Scenario
-from validation.simulate import simulate
+from validation.simulate import Run, simulate
 
+DIVERGED_FRACTION = 0.5  # observed margin: a run diverged if final error >= this x initial
+MARGIN_SEARCH_FACTOR = 1.5  # the observed-margin bisection starts at this x the exact margin
 CHECK_FACTORS = (0.95, 1.05)  # delays, relative to the exact margin, at which it is confirmed
 GROWTH_PERIODS = 24  # simulated horizon, in periods of the crossing frequency
 
@@ -160,4 +164,51 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         "checks": checks,
         "timing_s": timing,
         "notes": notes,
+    }
+
+
+def _diverged(run: Run) -> bool:
+    err = metrics.position_error_norm(run)
+    return run.failure is not None or err[-1].max() >= DIVERGED_FRACTION * err[0].max()
+
+
+def observed_delay_margin(
+    scenario: Scenario, config: AircraftConfig | None, hi_s: float, tol_steps: int = 3
+) -> dict[str, Any]:
+    """Observed delay margin: bisect a fixed tau (on the control grid) until the formation diverges.
+
+    Diverged means: the run left the envelope, or its final error is at least
+    ``DIVERGED_FRACTION`` of the initial one. ``config=None`` observes the ideal model;
+    otherwise the scenario is flown on that aircraft (:func:`validation.flight.fly`).
+
+    Returns
+    -------
+    dict
+        ``observed_margin_s`` (middle of the final bracket, or None if ``hi_s`` did not
+        diverge, then ``at_least_s``), ``bracket_s`` and the delays ``tried``.
+    """
+    from validation.flight import fly
+
+    rate = scenario.simulation.rate_hz
+
+    def diverged(steps: int) -> bool:
+        delay = dataclasses.replace(scenario.delay, kind="fixed", tau_s=steps / rate)
+        s = dataclasses.replace(scenario, delay=delay)
+        return _diverged(fly(s, config)[0] if config else simulate(s)[0])
+
+    lo, hi = 0, math.ceil(hi_s * rate)
+    tried = []
+    if not diverged(hi):
+        return {"observed_margin_s": None, "at_least_s": hi / rate, "tried": [hi / rate]}
+    while hi - lo > tol_steps:
+        mid = (lo + hi) // 2
+        tried.append(mid / rate)
+        if diverged(mid):
+            hi = mid
+        else:
+            lo = mid
+    return {
+        "observed_margin_s": 0.5 * (lo + hi) / rate,
+        "bracket_s": [lo / rate, hi / rate],
+        "tried": tried,
     }

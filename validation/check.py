@@ -18,14 +18,21 @@ from typing import Any
 import numpy as np
 
 from aircraft.config import AircraftConfig
+from controllers.stability import exact_delay_margin
 from validation import metrics
-from validation.certify import stability_result
+from validation.certify import (
+    MARGIN_SEARCH_FACTOR,
+    closed_loop,
+    observed_delay_margin,
+    stability_result,
+)
 from validation.scenario import ScenarioError, load_aircraft, load_scenario
 from validation.simulate import Run, simulate
 
 DEFAULT_BOUNDS = Path(__file__).parent / "bounds.toml"
 BASELINES = Path(__file__).parent / "baselines"
 LATE_FRACTION = 0.25  # late_max_error_m: the last quarter of the horizon
+OBSERVED_MARGIN = "observed_delay_margin_s"
 
 
 @dataclass(frozen=True)
@@ -138,21 +145,33 @@ def compare(
 
 
 def run_case(
-    case: tuple[str, str, str], overrides: dict, configs: dict[str, AircraftConfig]
+    case: tuple[str, str, str],
+    overrides: dict,
+    configs: dict[str, AircraftConfig],
+    wanted: set[str] = frozenset(),
 ) -> tuple[Run, dict[str, float]]:
-    """Run one case and return its run and flat metrics."""
+    """Run one case and return its run and flat metrics.
+
+    ``observed_delay_margin_s`` (a bisection of several runs, see
+    :func:`validation.certify.observed_delay_margin`) is computed only if it is in ``wanted``.
+    """
     scenario, plant, aircraft = case
     s = load_scenario(scenario, overrides)
+    config = None if plant == "ideal" else configs.get(aircraft) or load_aircraft(aircraft)
+    extra = {}
+    if OBSERVED_MARGIN in wanted:
+        exact_s, _, _ = exact_delay_margin(closed_loop(s))
+        found = observed_delay_margin(s, config, MARGIN_SEARCH_FACTOR * exact_s)
+        extra[OBSERVED_MARGIN] = found["observed_margin_s"]
     if plant == "ideal":
         run = simulate(s)[0]
         st = stability_result(s, simulate_checks=False)
-        extra = {k: st[k] for k in ("exact_delay_margin_s", "lmi_max_tau_s")}
+        extra.update({k: st[k] for k in ("exact_delay_margin_s", "lmi_max_tau_s")})
         return run, case_metrics(run, extra)
     from validation.flight import fidelity, fly
 
-    config = configs.get(aircraft) or load_aircraft(aircraft)
     jsb, ideal = fly(s, config)
-    return jsb, case_metrics(jsb, fidelity(jsb, ideal))
+    return jsb, case_metrics(jsb, {**extra, **fidelity(jsb, ideal)})
 
 
 def check(
@@ -170,7 +189,8 @@ def check(
     configs = {c.name: c for c in (load_aircraft(p) for p in aircraft_files or [])}
     rows, diffs, runs = [], [], {}
     for case in dict.fromkeys(b.case for b in bounds):
-        run, values = run_case(case, overrides or {}, configs)
+        wanted = {b.metric for b in bounds if b.case == case}
+        run, values = run_case(case, overrides or {}, configs, wanted)
         runs[case] = run
         for b in (b for b in bounds if b.case == case):
             v = values.get(b.metric)

@@ -21,7 +21,12 @@ from typing import Any
 import numpy as np
 
 from validation import metrics
-from validation.certify import stability_result
+from validation.certify import (
+    DIVERGED_FRACTION,
+    MARGIN_SEARCH_FACTOR,
+    observed_delay_margin,
+    stability_result,
+)
 from validation.scenario import builtin_aircraft, load_aircraft, load_scenario
 from validation.simulate import Run, simulate
 
@@ -29,7 +34,6 @@ SERIES_HZ = 10  # sample rate of the series kept for the figures
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
 CONVERGED_M = {"ideal": 1.0, "jsbsim": 5.0}  # final error that counts as converged
 ERODED_M = 20.0  # final error up to which a claim holds "with margin eroded"
-DIVERGED_FRACTION = 0.5  # observed margin: a run diverged if final error >= this x initial
 RULES = {
     "observer": "holds if every observer error stays below 1 % of its start within 3 s; "
     "eroded within 6 s; fails otherwise",
@@ -144,44 +148,10 @@ def task_fly(name: str, aircraft: str, overrides: dict) -> dict[str, Any]:
     }
 
 
-def _diverged(run: Run) -> bool:
-    err = metrics.position_error_norm(run)
-    return run.failure is not None or err[-1].max() >= DIVERGED_FRACTION * err[0].max()
-
-
 def task_margin(name: str, aircraft: str | None, hi_s: float, tol_steps: int) -> dict[str, Any]:
-    """Observed delay margin: bisect a fixed tau (on the grid) until the formation diverges.
-
-    Diverged means: the run left the envelope, or its final error is at least
-    ``DIVERGED_FRACTION`` of the initial one. ``aircraft=None`` observes the ideal model.
-    """
-    from validation.flight import fly
-
-    base = load_scenario(name)
-    rate = base.simulation.rate_hz
+    """Observed delay margin of a built-in scenario (:func:`certify.observed_delay_margin`)."""
     config = load_aircraft(aircraft) if aircraft else None
-
-    def diverged(steps: int) -> bool:
-        s = load_scenario(name, {"delay.kind": "fixed", "delay.tau_s": steps / rate})
-        run = fly(s, config)[0] if config else simulate(s)[0]
-        return _diverged(run)
-
-    lo, hi = 0, math.ceil(hi_s * rate)
-    tried = []
-    if not diverged(hi):
-        return {"observed_margin_s": None, "at_least_s": hi / rate, "tried": [hi / rate]}
-    while hi - lo > tol_steps:
-        mid = (lo + hi) // 2
-        tried.append(mid / rate)
-        if diverged(mid):
-            hi = mid
-        else:
-            lo = mid
-    return {
-        "observed_margin_s": 0.5 * (lo + hi) / rate,
-        "bracket_s": [lo / rate, hi / rate],
-        "tried": tried,
-    }
+    return observed_delay_margin(load_scenario(name), config, hi_s, tol_steps)
 
 
 def _verdict_convergence(summary: dict | None, plant: str) -> str:
@@ -323,7 +293,7 @@ def judge(results: dict, vset: ValidationSet, stability: dict) -> list[dict[str,
 
 def tasks_for(vset: ValidationSet, exact_margin_s: float) -> list[tuple]:
     """Every independent task of the set, as ``(key, function, args)``, longest first."""
-    hi, tol = 1.5 * exact_margin_s, vset.margin_tol_steps
+    hi, tol = MARGIN_SEARCH_FACTOR * exact_margin_s, vset.margin_tol_steps
     tasks = [
         (("margin", ac), task_margin, (vset.margin_scenario, ac, hi, tol)) for ac in vset.aircraft
     ]
