@@ -112,19 +112,7 @@ READ_KEYS = (
     "nz",
 )
 
-SAMPLE_KEYS = (
-    "lat_rad",
-    "lon_rad",
-    "alt_ft",
-    "agl_ft",
-    "v_north_fps",
-    "v_east_fps",
-    "v_down_fps",
-    "vt_fps",
-    "alpha_rad",
-    "nz",
-    "phi_rad",
-)
+SAMPLE_KEYS = (*READ_KEYS[:8], "alpha_rad", "nz", "phi_rad")  # position, velocity, airspeed, ...
 REPORT_KEYS = (
     "loops_f_east_mps2",
     "loops_f_north_mps2",
