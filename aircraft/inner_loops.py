@@ -1,6 +1,9 @@
 """Inner loops from the Appendix A commands to control surfaces, with envelope protection.
 
-Per aircraft and control period, in plain Python on scalars (it runs inside the JSBSim loop):
+Per aircraft and control period, in plain Python on scalars. This is the reference: what flies
+by default is the JSBSim system ``inner_loops.xml``, the same computation in C++ inside
+``fdm.run()`` with the parameters of :func:`system_parameters` (a test checks that both give
+the same controls on the same states).
 
 1. Eq. A3 inverted (:func:`aircraft.inversion.invert`): ``u`` -> along-track specific force
    ``a_t``, load factor ``n`` and bank ``phi``.
