@@ -335,10 +335,11 @@ class JSBSimAircraft:
         return node
 
     def sample(self) -> tuple[float, ...]:
-        """The values the plant needs every control period, SI units, in :data:`SAMPLE_KEYS` order.
+        """The values the plant needs every control period, SI units, ENU velocity.
 
         ``lat_rad, lon_rad, alt_m, agl_m, v_east, v_north, v_up (m/s), airspeed_mps, alpha_rad,
-        load_factor, phi_rad``: fewer reads than :meth:`read`, for the inner-loop system.
+        load_factor, phi_rad`` (read from :data:`SAMPLE_KEYS`): fewer reads than :meth:`read`,
+        enough when the inner-loop system flies.
         """
         lat, lon, alt, agl, vn, ve, vd, vt, alpha, nz, phi = [get() for get in self._sample]
         m = M_PER_FT

@@ -74,7 +74,7 @@ class JSBSimPlant:
         ``system`` (default): the inner loops run inside JSBSim as the system of
         ``aircraft/inner_loops.xml``, and Python only writes each acceleration command;
         ``python``: the reference :class:`InnerLoops`, which computes the same controls
-        (checked to 1e-12 in the tests) at several times the cost.
+        (checked to 1e-12 in the tests) at about twice the cost (``benchmarks/bench_flight.py``).
     """
 
     name = "jsbsim"
