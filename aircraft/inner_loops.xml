@@ -19,10 +19,13 @@
     3. Lift vector integral on the measured specific force, then bank PD, load-factor PI with
        pitch damping, along-track feed-forward plus PI on throttle, sideslip P on rudder.
   Integrators are forward Euler over wingman/param/dt-s; a component that reads its own output
-  property gets the value of the previous period.
+  property gets the value of the previous period. The channel runs after this frame's
+  propagation and before its auxiliary computations: it sees this frame's attitude and the
+  previous frame's flight-path angle, ground track, alpha, beta, airspeed and Nx/Ny/Nz (what
+  Python reads after fdm.run()). With integration suspended the two coincide, which is how the
+  tests compare it with the Python loops.
 -->
 <system name="wingman-inner-loops">
-
   <property value="0">wingman/go</property>
   <property value="0">wingman/u-east-mps2</property>
   <property value="0">wingman/u-north-mps2</property>
@@ -57,7 +60,6 @@
   <property value="0">wingman/param/trim-elevator</property>
   <property value="0">wingman/param/trim-rudder</property>
   <property value="0">wingman/param/trim-throttle</property>
-
   <channel name="wingman inner loops" execute="wingman/go">
 
     <!-- Path frame Xi of Eq. A3 from JSBSim's inertial flight-path angle and ground track:
@@ -80,62 +82,302 @@
 
     <!-- 1. Inversion: w = Xi^T (u + g e_z); a_t = w_t, n = |(w_l, w_n)| / g, phi = atan2(-w_l, w_n) -->
     <fcs_function name="wingman/a-t-mps2">
-      <function><sum><product><p>wingman/cg</p><p>wingman/cc</p><p>wingman/u-east-mps2</p></product><product><p>wingman/cg</p><p>wingman/sc</p><p>wingman/u-north-mps2</p></product><product><p>wingman/sg</p><sum><p>wingman/u-up-mps2</p><p>wingman/param/g-mps2</p></sum></product></sum></function>
+      <function>
+        <sum>
+          <product><p>wingman/cg</p><p>wingman/cc</p><p>wingman/u-east-mps2</p></product>
+          <product><p>wingman/cg</p><p>wingman/sc</p><p>wingman/u-north-mps2</p></product>
+          <product>
+            <p>wingman/sg</p>
+            <sum><p>wingman/u-up-mps2</p><p>wingman/param/g-mps2</p></sum>
+          </product>
+        </sum>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/w-l-mps2">
-      <function><difference><product><p>wingman/cc</p><p>wingman/u-north-mps2</p></product><product><p>wingman/sc</p><p>wingman/u-east-mps2</p></product></difference></function>
+      <function>
+        <difference>
+          <product><p>wingman/cc</p><p>wingman/u-north-mps2</p></product>
+          <product><p>wingman/sc</p><p>wingman/u-east-mps2</p></product>
+        </difference>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/w-n-mps2">
-      <function><difference><product><p>wingman/cg</p><sum><p>wingman/u-up-mps2</p><p>wingman/param/g-mps2</p></sum></product><product><p>wingman/sg</p><sum><product><p>wingman/cc</p><p>wingman/u-east-mps2</p></product><product><p>wingman/sc</p><p>wingman/u-north-mps2</p></product></sum></product></difference></function>
+      <function>
+        <difference>
+          <product>
+            <p>wingman/cg</p>
+            <sum><p>wingman/u-up-mps2</p><p>wingman/param/g-mps2</p></sum>
+          </product>
+          <product>
+            <p>wingman/sg</p>
+            <sum>
+              <product><p>wingman/cc</p><p>wingman/u-east-mps2</p></product>
+              <product><p>wingman/sc</p><p>wingman/u-north-mps2</p></product>
+            </sum>
+          </product>
+        </difference>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/n">
-      <function><quotient><sqrt><sum><product><p>wingman/w-l-mps2</p><p>wingman/w-l-mps2</p></product><product><p>wingman/w-n-mps2</p><p>wingman/w-n-mps2</p></product></sum></sqrt><p>wingman/param/g-mps2</p></quotient></function>
+      <function>
+        <quotient>
+          <sqrt>
+            <sum>
+              <product><p>wingman/w-l-mps2</p><p>wingman/w-l-mps2</p></product>
+              <product><p>wingman/w-n-mps2</p><p>wingman/w-n-mps2</p></product>
+            </sum>
+          </sqrt>
+          <p>wingman/param/g-mps2</p>
+        </quotient>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/phi-rad">
-      <function><atan2><product><v>-1</v><p>wingman/w-l-mps2</p></product><p>wingman/w-n-mps2</p></atan2></function>
+      <function>
+        <atan2><product><v>-1</v><p>wingman/w-l-mps2</p></product><p>wingman/w-n-mps2</p></atan2>
+      </function>
     </fcs_function>
 
-    <!-- 2. Envelope protection; clip(x, lo, hi) = x &lt; lo ? lo : (x &gt; hi ? hi : x) as in Python -->
+    <!-- 2. Envelope protection; clip(x, lo, hi) = x < lo ? lo : (x > hi ? hi : x) as in Python -->
     <fcs_function name="wingman/a-t-lo-mps2">
-      <function><max><p>wingman/param/a-t-min-mps2</p><product><p>wingman/param/speed-protection-per-s</p><difference><p>wingman/param/speed-min-mps</p><p>wingman/airspeed-mps</p></difference></product></max></function>
+      <function>
+        <max>
+          <p>wingman/param/a-t-min-mps2</p>
+          <product>
+            <p>wingman/param/speed-protection-per-s</p>
+            <difference><p>wingman/param/speed-min-mps</p><p>wingman/airspeed-mps</p></difference>
+          </product>
+        </max>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/a-t-hi-mps2">
-      <function><max><p>wingman/a-t-lo-mps2</p><min><p>wingman/param/a-t-max-mps2</p><product><p>wingman/param/speed-protection-per-s</p><difference><p>wingman/param/speed-max-mps</p><p>wingman/airspeed-mps</p></difference></product></min></max></function>
+      <function>
+        <max>
+          <p>wingman/a-t-lo-mps2</p>
+          <min>
+            <p>wingman/param/a-t-max-mps2</p>
+            <product>
+              <p>wingman/param/speed-protection-per-s</p>
+              <difference><p>wingman/param/speed-max-mps</p><p>wingman/airspeed-mps</p></difference>
+            </product>
+          </min>
+        </max>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/a-t-c-mps2">
-      <function><ifthen><lt><p>wingman/a-t-mps2</p><p>wingman/a-t-lo-mps2</p></lt><p>wingman/a-t-lo-mps2</p><ifthen><gt><p>wingman/a-t-mps2</p><p>wingman/a-t-hi-mps2</p></gt><p>wingman/a-t-hi-mps2</p><p>wingman/a-t-mps2</p></ifthen></ifthen></function>
+      <function>
+        <ifthen>
+          <lt><p>wingman/a-t-mps2</p><p>wingman/a-t-lo-mps2</p></lt>
+          <p>wingman/a-t-lo-mps2</p>
+          <ifthen>
+            <gt><p>wingman/a-t-mps2</p><p>wingman/a-t-hi-mps2</p></gt>
+            <p>wingman/a-t-hi-mps2</p>
+            <p>wingman/a-t-mps2</p>
+          </ifthen>
+        </ifthen>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/phi-c-rad">
-      <function><ifthen><lt><p>wingman/phi-rad</p><product><v>-1</v><p>wingman/param/bank-max-rad</p></product></lt><product><v>-1</v><p>wingman/param/bank-max-rad</p></product><ifthen><gt><p>wingman/phi-rad</p><p>wingman/param/bank-max-rad</p></gt><p>wingman/param/bank-max-rad</p><p>wingman/phi-rad</p></ifthen></ifthen></function>
+      <function>
+        <ifthen>
+          <lt>
+            <p>wingman/phi-rad</p>
+            <product><v>-1</v><p>wingman/param/bank-max-rad</p></product>
+          </lt>
+          <product><v>-1</v><p>wingman/param/bank-max-rad</p></product>
+          <ifthen>
+            <gt><p>wingman/phi-rad</p><p>wingman/param/bank-max-rad</p></gt>
+            <p>wingman/param/bank-max-rad</p>
+            <p>wingman/phi-rad</p>
+          </ifthen>
+        </ifthen>
+      </function>
     </fcs_function>
+
     <!-- Load band: speed has priority over the climb (the total-energy rule of _load_band) -->
     <fcs_function name="wingman/v-dot-wanted-mps2">
-      <function><difference><p>wingman/a-t-mps2</p><product><p>wingman/param/g-mps2</p><p>wingman/sg</p></product></difference></function>
+      <function>
+        <difference>
+          <p>wingman/a-t-mps2</p>
+          <product><p>wingman/param/g-mps2</p><p>wingman/sg</p></product>
+        </difference>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/gamma-hi-rad">
-      <function><min><p>wingman/param/climb-max-rad</p><asin><max><v>-1</v><min><v>1</v><quotient><difference><p>wingman/param/a-t-max-mps2</p><p>wingman/v-dot-wanted-mps2</p></difference><p>wingman/param/g-mps2</p></quotient></min></max></asin></min></function>
+      <function>
+        <min>
+          <p>wingman/param/climb-max-rad</p>
+          <asin>
+            <max>
+              <v>-1</v>
+              <min>
+                <v>1</v>
+                <quotient>
+                  <difference>
+                    <p>wingman/param/a-t-max-mps2</p>
+                    <p>wingman/v-dot-wanted-mps2</p>
+                  </difference>
+                  <p>wingman/param/g-mps2</p>
+                </quotient>
+              </min>
+            </max>
+          </asin>
+        </min>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/gamma-lo-rad">
-      <function><max><product><v>-1</v><p>wingman/param/dive-max-rad</p></product><min><v>0</v><asin><max><v>-1</v><min><v>1</v><quotient><difference><p>wingman/param/a-t-min-mps2</p><p>wingman/v-dot-wanted-mps2</p></difference><p>wingman/param/g-mps2</p></quotient></min></max></asin></min></max></function>
+      <function>
+        <max>
+          <product><v>-1</v><p>wingman/param/dive-max-rad</p></product>
+          <min>
+            <v>0</v>
+            <asin>
+              <max>
+                <v>-1</v>
+                <min>
+                  <v>1</v>
+                  <quotient>
+                    <difference>
+                      <p>wingman/param/a-t-min-mps2</p>
+                      <p>wingman/v-dot-wanted-mps2</p>
+                    </difference>
+                    <p>wingman/param/g-mps2</p>
+                  </quotient>
+                </min>
+              </max>
+            </asin>
+          </min>
+        </max>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/n-level">
-      <function><quotient><p>wingman/cg</p><max><v>0.2</v><cos><p>wingman/phi-c-rad</p></cos></max></quotient></function>
+      <function>
+        <quotient>
+          <p>wingman/cg</p>
+          <max><v>0.2</v><cos><p>wingman/phi-c-rad</p></cos></max>
+        </quotient>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/n-hi">
-      <function><max><min><p>wingman/param/n-max</p><sum><p>accelerations/Nz</p><product><p>wingman/param/alpha-protection-per-rad</p><difference><p>wingman/param/alpha-max-rad</p><p>aero/alpha-rad</p></difference></product></sum><sum><p>wingman/n-level</p><product><p>wingman/param/path-protection-per-rad</p><difference><p>wingman/gamma-hi-rad</p><p>flight-path/gamma-rad</p></difference></product></sum><difference><p>wingman/n-level</p><product><p>wingman/param/speed-pitch-protection-per-mps</p><difference><p>wingman/param/speed-min-mps</p><p>wingman/airspeed-mps</p></difference></product></difference></min><p>wingman/param/n-min</p></max></function>
+      <function>
+        <max>
+          <min>
+            <p>wingman/param/n-max</p>
+            <sum>
+              <p>accelerations/Nz</p>
+              <product>
+                <p>wingman/param/alpha-protection-per-rad</p>
+                <difference><p>wingman/param/alpha-max-rad</p><p>aero/alpha-rad</p></difference>
+              </product>
+            </sum>
+            <sum>
+              <p>wingman/n-level</p>
+              <product>
+                <p>wingman/param/path-protection-per-rad</p>
+                <difference><p>wingman/gamma-hi-rad</p><p>flight-path/gamma-rad</p></difference>
+              </product>
+            </sum>
+            <difference>
+              <p>wingman/n-level</p>
+              <product>
+                <p>wingman/param/speed-pitch-protection-per-mps</p>
+                <difference>
+                  <p>wingman/param/speed-min-mps</p>
+                  <p>wingman/airspeed-mps</p>
+                </difference>
+              </product>
+            </difference>
+          </min>
+          <p>wingman/param/n-min</p>
+        </max>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/n-lo">
-      <function><min><max><p>wingman/param/n-min</p><difference><p>wingman/n-level</p><product><p>wingman/param/path-protection-per-rad</p><difference><p>flight-path/gamma-rad</p><p>wingman/gamma-lo-rad</p></difference></product></difference><sum><p>wingman/n-level</p><product><p>wingman/param/speed-pitch-protection-per-mps</p><difference><p>wingman/airspeed-mps</p><p>wingman/param/speed-max-mps</p></difference></product></sum></max><p>wingman/param/n-max</p></min></function>
+      <function>
+        <min>
+          <max>
+            <p>wingman/param/n-min</p>
+            <difference>
+              <p>wingman/n-level</p>
+              <product>
+                <p>wingman/param/path-protection-per-rad</p>
+                <difference><p>flight-path/gamma-rad</p><p>wingman/gamma-lo-rad</p></difference>
+              </product>
+            </difference>
+            <sum>
+              <p>wingman/n-level</p>
+              <product>
+                <p>wingman/param/speed-pitch-protection-per-mps</p>
+                <difference>
+                  <p>wingman/airspeed-mps</p>
+                  <p>wingman/param/speed-max-mps</p>
+                </difference>
+              </product>
+            </sum>
+          </max>
+          <p>wingman/param/n-max</p>
+        </min>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/n-c">
-      <function><ifthen><lt><p>wingman/n</p><p>wingman/n-lo</p></lt><p>wingman/n-lo</p><ifthen><gt><p>wingman/n</p><p>wingman/n-hi</p></gt><p>wingman/n-hi</p><p>wingman/n</p></ifthen></ifthen></function>
+      <function>
+        <ifthen>
+          <lt><p>wingman/n</p><p>wingman/n-lo</p></lt>
+          <p>wingman/n-lo</p>
+          <ifthen>
+            <gt><p>wingman/n</p><p>wingman/n-hi</p></gt>
+            <p>wingman/n-hi</p>
+            <p>wingman/n</p>
+          </ifthen>
+        </ifthen>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/clipped">
-      <function><or><nq><p>wingman/a-t-c-mps2</p><p>wingman/a-t-mps2</p></nq><nq><p>wingman/n-c</p><p>wingman/n</p></nq><nq><p>wingman/phi-c-rad</p><p>wingman/phi-rad</p></nq></or></function>
+      <function>
+        <or>
+          <nq><p>wingman/a-t-c-mps2</p><p>wingman/a-t-mps2</p></nq>
+          <nq><p>wingman/n-c</p><p>wingman/n</p></nq>
+          <nq><p>wingman/phi-c-rad</p><p>wingman/phi-rad</p></nq>
+        </or>
+      </function>
     </fcs_function>
-    <!-- |forward(clipped) - forward(command)|: Xi is a rotation, so the norm in the path frame -->
+
+    <!-- |forward(clipped) - forward(command)| (0 when nothing was clipped): Xi is a rotation,
+         so the norm in the path frame -->
     <fcs_function name="wingman/clip-mps2">
-      <function><sqrt><sum><pow><difference><p>wingman/a-t-c-mps2</p><p>wingman/a-t-mps2</p></difference><v>2</v></pow><pow><product><p>wingman/param/g-mps2</p><difference><product><p>wingman/n-c</p><sin><p>wingman/phi-c-rad</p></sin></product><product><p>wingman/n</p><sin><p>wingman/phi-rad</p></sin></product></difference></product><v>2</v></pow><pow><product><p>wingman/param/g-mps2</p><difference><product><p>wingman/n-c</p><cos><p>wingman/phi-c-rad</p></cos></product><product><p>wingman/n</p><cos><p>wingman/phi-rad</p></cos></product></difference></product><v>2</v></pow></sum></sqrt></function>
+      <function>
+        <ifthen>
+          <p>wingman/clipped</p>
+          <sqrt>
+            <sum>
+              <pow>
+                <difference><p>wingman/a-t-c-mps2</p><p>wingman/a-t-mps2</p></difference>
+                <v>2</v>
+              </pow>
+              <pow>
+                <product>
+                  <p>wingman/param/g-mps2</p>
+                  <difference>
+                    <product><p>wingman/n-c</p><sin><p>wingman/phi-c-rad</p></sin></product>
+                    <product><p>wingman/n</p><sin><p>wingman/phi-rad</p></sin></product>
+                  </difference>
+                </product>
+                <v>2</v>
+              </pow>
+              <pow>
+                <product>
+                  <p>wingman/param/g-mps2</p>
+                  <difference>
+                    <product><p>wingman/n-c</p><cos><p>wingman/phi-c-rad</p></cos></product>
+                    <product><p>wingman/n</p><cos><p>wingman/phi-rad</p></cos></product>
+                  </difference>
+                </product>
+                <v>2</v>
+              </pow>
+            </sum>
+          </sqrt>
+          <v>0</v>
+        </ifthen>
+      </function>
     </fcs_function>
 
     <!-- Measured specific force: body FRD = g0 (Nx, Ny, -Nz), rotated to NED by the Euler angles, then ENU -->
@@ -158,96 +400,340 @@
       <function><cos><p>attitude/psi-rad</p></cos></function>
     </fcs_function>
     <fcs_function name="wingman/f-north-mps2">
-      <function><product><v>9.80665</v><sum><product><p>wingman/cos-theta</p><p>wingman/cos-psi</p><p>accelerations/Nx</p></product><product><difference><product><p>wingman/sin-phi</p><p>wingman/sin-theta</p><p>wingman/cos-psi</p></product><product><p>wingman/cos-phi</p><p>wingman/sin-psi</p></product></difference><p>accelerations/Ny</p></product><product><v>-1</v><sum><product><p>wingman/cos-phi</p><p>wingman/sin-theta</p><p>wingman/cos-psi</p></product><product><p>wingman/sin-phi</p><p>wingman/sin-psi</p></product></sum><p>accelerations/Nz</p></product></sum></product></function>
+      <function>
+        <product>
+          <v>9.80665</v>
+          <sum>
+            <product><p>wingman/cos-theta</p><p>wingman/cos-psi</p><p>accelerations/Nx</p></product>
+            <product>
+              <difference>
+                <product>
+                  <p>wingman/sin-phi</p>
+                  <p>wingman/sin-theta</p>
+                  <p>wingman/cos-psi</p>
+                </product>
+                <product><p>wingman/cos-phi</p><p>wingman/sin-psi</p></product>
+              </difference>
+              <p>accelerations/Ny</p>
+            </product>
+            <product>
+              <v>-1</v>
+              <sum>
+                <product>
+                  <p>wingman/cos-phi</p>
+                  <p>wingman/sin-theta</p>
+                  <p>wingman/cos-psi</p>
+                </product>
+                <product><p>wingman/sin-phi</p><p>wingman/sin-psi</p></product>
+              </sum>
+              <p>accelerations/Nz</p>
+            </product>
+          </sum>
+        </product>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/f-east-mps2">
-      <function><product><v>9.80665</v><sum><product><p>wingman/cos-theta</p><p>wingman/sin-psi</p><p>accelerations/Nx</p></product><product><sum><product><p>wingman/sin-phi</p><p>wingman/sin-theta</p><p>wingman/sin-psi</p></product><product><p>wingman/cos-phi</p><p>wingman/cos-psi</p></product></sum><p>accelerations/Ny</p></product><product><v>-1</v><difference><product><p>wingman/cos-phi</p><p>wingman/sin-theta</p><p>wingman/sin-psi</p></product><product><p>wingman/sin-phi</p><p>wingman/cos-psi</p></product></difference><p>accelerations/Nz</p></product></sum></product></function>
+      <function>
+        <product>
+          <v>9.80665</v>
+          <sum>
+            <product><p>wingman/cos-theta</p><p>wingman/sin-psi</p><p>accelerations/Nx</p></product>
+            <product>
+              <sum>
+                <product>
+                  <p>wingman/sin-phi</p>
+                  <p>wingman/sin-theta</p>
+                  <p>wingman/sin-psi</p>
+                </product>
+                <product><p>wingman/cos-phi</p><p>wingman/cos-psi</p></product>
+              </sum>
+              <p>accelerations/Ny</p>
+            </product>
+            <product>
+              <v>-1</v>
+              <difference>
+                <product>
+                  <p>wingman/cos-phi</p>
+                  <p>wingman/sin-theta</p>
+                  <p>wingman/sin-psi</p>
+                </product>
+                <product><p>wingman/sin-phi</p><p>wingman/cos-psi</p></product>
+              </difference>
+              <p>accelerations/Nz</p>
+            </product>
+          </sum>
+        </product>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/f-up-mps2">
-      <function><product><v>9.80665</v><sum><product><p>wingman/sin-theta</p><p>accelerations/Nx</p></product><product><v>-1</v><p>wingman/sin-phi</p><p>wingman/cos-theta</p><p>accelerations/Ny</p></product><product><p>wingman/cos-phi</p><p>wingman/cos-theta</p><p>accelerations/Nz</p></product></sum></product></function>
+      <function>
+        <product>
+          <v>9.80665</v>
+          <sum>
+            <product><p>wingman/sin-theta</p><p>accelerations/Nx</p></product>
+            <product>
+              <v>-1</v>
+              <p>wingman/sin-phi</p>
+              <p>wingman/cos-theta</p>
+              <p>accelerations/Ny</p>
+            </product>
+            <product><p>wingman/cos-phi</p><p>wingman/cos-theta</p><p>accelerations/Nz</p></product>
+          </sum>
+        </product>
+      </function>
     </fcs_function>
+
     <!-- ... and its path-frame components Xi^T f -->
     <fcs_function name="wingman/a-t-meas-mps2">
-      <function><sum><product><p>wingman/cg</p><sum><product><p>wingman/cc</p><p>wingman/f-east-mps2</p></product><product><p>wingman/sc</p><p>wingman/f-north-mps2</p></product></sum></product><product><p>wingman/sg</p><p>wingman/f-up-mps2</p></product></sum></function>
+      <function>
+        <sum>
+          <product>
+            <p>wingman/cg</p>
+            <sum>
+              <product><p>wingman/cc</p><p>wingman/f-east-mps2</p></product>
+              <product><p>wingman/sc</p><p>wingman/f-north-mps2</p></product>
+            </sum>
+          </product>
+          <product><p>wingman/sg</p><p>wingman/f-up-mps2</p></product>
+        </sum>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/a-l-meas-mps2">
-      <function><difference><product><p>wingman/cc</p><p>wingman/f-north-mps2</p></product><product><p>wingman/sc</p><p>wingman/f-east-mps2</p></product></difference></function>
+      <function>
+        <difference>
+          <product><p>wingman/cc</p><p>wingman/f-north-mps2</p></product>
+          <product><p>wingman/sc</p><p>wingman/f-east-mps2</p></product>
+        </difference>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/a-n-meas-mps2">
-      <function><difference><product><p>wingman/cg</p><p>wingman/f-up-mps2</p></product><product><p>wingman/sg</p><sum><product><p>wingman/cc</p><p>wingman/f-east-mps2</p></product><product><p>wingman/sc</p><p>wingman/f-north-mps2</p></product></sum></product></difference></function>
+      <function>
+        <difference>
+          <product><p>wingman/cg</p><p>wingman/f-up-mps2</p></product>
+          <product>
+            <p>wingman/sg</p>
+            <sum>
+              <product><p>wingman/cc</p><p>wingman/f-east-mps2</p></product>
+              <product><p>wingman/sc</p><p>wingman/f-north-mps2</p></product>
+            </sum>
+          </product>
+        </difference>
+      </function>
     </fcs_function>
 
     <!-- 3. Lift vector (left, up) with integral action on its measured error, held while clipped -->
     <fcs_function name="wingman/a-l-c-mps2">
-      <function><product><v>-1</v><p>wingman/n-c</p><p>wingman/param/g-mps2</p><sin><p>wingman/phi-c-rad</p></sin></product></function>
+      <function>
+        <product>
+          <v>-1</v>
+          <p>wingman/n-c</p>
+          <p>wingman/param/g-mps2</p>
+          <sin><p>wingman/phi-c-rad</p></sin>
+        </product>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/a-n-c-mps2">
-      <function><product><p>wingman/n-c</p><p>wingman/param/g-mps2</p><cos><p>wingman/phi-c-rad</p></cos></product></function>
+      <function>
+        <product>
+          <p>wingman/n-c</p>
+          <p>wingman/param/g-mps2</p>
+          <cos><p>wingman/phi-c-rad</p></cos>
+        </product>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/i-lat">
-      <function><ifthen><p>wingman/clipped</p><p>wingman/i-lat</p><sum><p>wingman/i-lat</p><product><difference><p>wingman/a-l-c-mps2</p><p>wingman/a-l-meas-mps2</p></difference><p>wingman/param/dt-s</p></product></sum></ifthen></function>
+      <function>
+        <ifthen>
+          <p>wingman/clipped</p>
+          <p>wingman/i-lat</p>
+          <sum>
+            <p>wingman/i-lat</p>
+            <product>
+              <difference><p>wingman/a-l-c-mps2</p><p>wingman/a-l-meas-mps2</p></difference>
+              <p>wingman/param/dt-s</p>
+            </product>
+          </sum>
+        </ifthen>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/i-up">
-      <function><ifthen><p>wingman/clipped</p><p>wingman/i-up</p><sum><p>wingman/i-up</p><product><difference><p>wingman/a-n-c-mps2</p><p>wingman/a-n-meas-mps2</p></difference><p>wingman/param/dt-s</p></product></sum></ifthen></function>
+      <function>
+        <ifthen>
+          <p>wingman/clipped</p>
+          <p>wingman/i-up</p>
+          <sum>
+            <p>wingman/i-up</p>
+            <product>
+              <difference><p>wingman/a-n-c-mps2</p><p>wingman/a-n-meas-mps2</p></difference>
+              <p>wingman/param/dt-s</p>
+            </product>
+          </sum>
+        </ifthen>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/a-l-cmd-mps2">
-      <function><sum><p>wingman/a-l-c-mps2</p><product><p>wingman/param/lift-i</p><p>wingman/i-lat</p></product></sum></function>
+      <function>
+        <sum>
+          <p>wingman/a-l-c-mps2</p>
+          <product><p>wingman/param/lift-i</p><p>wingman/i-lat</p></product>
+        </sum>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/a-n-cmd-mps2">
-      <function><sum><p>wingman/a-n-c-mps2</p><product><p>wingman/param/lift-i</p><p>wingman/i-up</p></product></sum></function>
+      <function>
+        <sum>
+          <p>wingman/a-n-c-mps2</p>
+          <product><p>wingman/param/lift-i</p><p>wingman/i-up</p></product>
+        </sum>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/phi-raw-rad">
-      <function><atan2><product><v>-1</v><p>wingman/a-l-cmd-mps2</p></product><p>wingman/a-n-cmd-mps2</p></atan2></function>
+      <function>
+        <atan2>
+          <product><v>-1</v><p>wingman/a-l-cmd-mps2</p></product>
+          <p>wingman/a-n-cmd-mps2</p>
+        </atan2>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/phi-cmd-rad">
-      <function><ifthen><lt><p>wingman/phi-raw-rad</p><product><v>-1</v><p>wingman/param/bank-max-rad</p></product></lt><product><v>-1</v><p>wingman/param/bank-max-rad</p></product><ifthen><gt><p>wingman/phi-raw-rad</p><p>wingman/param/bank-max-rad</p></gt><p>wingman/param/bank-max-rad</p><p>wingman/phi-raw-rad</p></ifthen></ifthen></function>
+      <function>
+        <ifthen>
+          <lt>
+            <p>wingman/phi-raw-rad</p>
+            <product><v>-1</v><p>wingman/param/bank-max-rad</p></product>
+          </lt>
+          <product><v>-1</v><p>wingman/param/bank-max-rad</p></product>
+          <ifthen>
+            <gt><p>wingman/phi-raw-rad</p><p>wingman/param/bank-max-rad</p></gt>
+            <p>wingman/param/bank-max-rad</p>
+            <p>wingman/phi-raw-rad</p>
+          </ifthen>
+        </ifthen>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/n-raw">
-      <function><quotient><sqrt><sum><product><p>wingman/a-l-cmd-mps2</p><p>wingman/a-l-cmd-mps2</p></product><product><p>wingman/a-n-cmd-mps2</p><p>wingman/a-n-cmd-mps2</p></product></sum></sqrt><p>wingman/param/g-mps2</p></quotient></function>
+      <function>
+        <quotient>
+          <sqrt>
+            <sum>
+              <product><p>wingman/a-l-cmd-mps2</p><p>wingman/a-l-cmd-mps2</p></product>
+              <product><p>wingman/a-n-cmd-mps2</p><p>wingman/a-n-cmd-mps2</p></product>
+            </sum>
+          </sqrt>
+          <p>wingman/param/g-mps2</p>
+        </quotient>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/n-cmd">
-      <function><ifthen><lt><p>wingman/n-raw</p><p>wingman/n-lo</p></lt><p>wingman/n-lo</p><ifthen><gt><p>wingman/n-raw</p><p>wingman/n-hi</p></gt><p>wingman/n-hi</p><p>wingman/n-raw</p></ifthen></ifthen></function>
+      <function>
+        <ifthen>
+          <lt><p>wingman/n-raw</p><p>wingman/n-lo</p></lt>
+          <p>wingman/n-lo</p>
+          <ifthen>
+            <gt><p>wingman/n-raw</p><p>wingman/n-hi</p></gt>
+            <p>wingman/n-hi</p>
+            <p>wingman/n-raw</p>
+          </ifthen>
+        </ifthen>
+      </function>
     </fcs_function>
 
     <!-- Bank -> aileron: PD on phi and roll rate -->
     <fcs_function name="wingman/aileron">
-      <function><sum><p>wingman/param/trim-aileron</p><product><p>wingman/param/bank-p</p><difference><p>wingman/phi-cmd-rad</p><p>attitude/phi-rad</p></difference></product><product><v>-1</v><p>wingman/param/roll-rate-d</p><p>velocities/p-rad_sec</p></product></sum></function>
+      <function>
+        <sum>
+          <p>wingman/param/trim-aileron</p>
+          <product>
+            <p>wingman/param/bank-p</p>
+            <difference><p>wingman/phi-cmd-rad</p><p>attitude/phi-rad</p></difference>
+          </product>
+          <product><v>-1</v><p>wingman/param/roll-rate-d</p><p>velocities/p-rad_sec</p></product>
+        </sum>
+      </function>
       <clipto><min>-1</min><max>1</max></clipto>
       <output>fcs/aileron-cmd-norm</output>
     </fcs_function>
+
     <!-- Load factor -> elevator: PI on measured Nz with pitch damping; integral held while saturated -->
     <fcs_function name="wingman/e-n">
       <function><difference><p>wingman/n-cmd</p><p>accelerations/Nz</p></difference></function>
     </fcs_function>
     <fcs_function name="wingman/elevator-raw">
-      <function><sum><p>wingman/param/trim-elevator</p><product><v>-1</v><p>wingman/param/load-p</p><p>wingman/e-n</p></product><product><v>-1</v><p>wingman/param/load-i</p><p>wingman/i-load</p></product><product><p>wingman/param/pitch-rate-d</p><p>velocities/q-rad_sec</p></product></sum></function>
+      <function>
+        <sum>
+          <p>wingman/param/trim-elevator</p>
+          <product><v>-1</v><p>wingman/param/load-p</p><p>wingman/e-n</p></product>
+          <product><v>-1</v><p>wingman/param/load-i</p><p>wingman/i-load</p></product>
+          <product><p>wingman/param/pitch-rate-d</p><p>velocities/q-rad_sec</p></product>
+        </sum>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/i-load">
-      <function><ifthen><and><gt><p>wingman/elevator-raw</p><v>-1</v></gt><lt><p>wingman/elevator-raw</p><v>1</v></lt></and><sum><p>wingman/i-load</p><product><p>wingman/e-n</p><p>wingman/param/dt-s</p></product></sum><p>wingman/i-load</p></ifthen></function>
+      <function>
+        <ifthen>
+          <and>
+            <gt><p>wingman/elevator-raw</p><v>-1</v></gt>
+            <lt><p>wingman/elevator-raw</p><v>1</v></lt>
+          </and>
+          <sum>
+            <p>wingman/i-load</p>
+            <product><p>wingman/e-n</p><p>wingman/param/dt-s</p></product>
+          </sum>
+          <p>wingman/i-load</p>
+        </ifthen>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/elevator">
       <function><p>wingman/elevator-raw</p></function>
       <clipto><min>-1</min><max>1</max></clipto>
       <output>fcs/elevator-cmd-norm</output>
     </fcs_function>
+
     <!-- Along-track specific force -> throttle: feed-forward + PI; integral held while saturated -->
     <fcs_function name="wingman/e-t-mps2">
-      <function><difference><p>wingman/a-t-c-mps2</p><p>wingman/a-t-meas-mps2</p></difference></function>
+      <function>
+        <difference><p>wingman/a-t-c-mps2</p><p>wingman/a-t-meas-mps2</p></difference>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/throttle-raw">
-      <function><sum><p>wingman/param/trim-throttle</p><product><p>wingman/param/thrust-ff</p><p>wingman/a-t-c-mps2</p></product><product><p>wingman/param/thrust-p</p><p>wingman/e-t-mps2</p></product><product><p>wingman/param/thrust-i</p><p>wingman/i-thrust</p></product></sum></function>
+      <function>
+        <sum>
+          <p>wingman/param/trim-throttle</p>
+          <product><p>wingman/param/thrust-ff</p><p>wingman/a-t-c-mps2</p></product>
+          <product><p>wingman/param/thrust-p</p><p>wingman/e-t-mps2</p></product>
+          <product><p>wingman/param/thrust-i</p><p>wingman/i-thrust</p></product>
+        </sum>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/i-thrust">
-      <function><ifthen><and><gt><p>wingman/throttle-raw</p><v>0</v></gt><lt><p>wingman/throttle-raw</p><v>1</v></lt></and><sum><p>wingman/i-thrust</p><product><p>wingman/e-t-mps2</p><p>wingman/param/dt-s</p></product></sum><p>wingman/i-thrust</p></ifthen></function>
+      <function>
+        <ifthen>
+          <and>
+            <gt><p>wingman/throttle-raw</p><v>0</v></gt>
+            <lt><p>wingman/throttle-raw</p><v>1</v></lt>
+          </and>
+          <sum>
+            <p>wingman/i-thrust</p>
+            <product><p>wingman/e-t-mps2</p><p>wingman/param/dt-s</p></product>
+          </sum>
+          <p>wingman/i-thrust</p>
+        </ifthen>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/throttle">
       <function><p>wingman/throttle-raw</p></function>
       <clipto><min>0</min><max>1</max></clipto>
       <output>fcs/throttle-cmd-norm</output>
     </fcs_function>
+
     <!-- Sideslip -> rudder -->
     <fcs_function name="wingman/rudder">
-      <function><difference><p>wingman/param/trim-rudder</p><product><p>wingman/param/sideslip-p</p><p>aero/beta-rad</p></product></difference></function>
+      <function>
+        <difference>
+          <p>wingman/param/trim-rudder</p>
+          <product><p>wingman/param/sideslip-p</p><p>aero/beta-rad</p></product>
+        </difference>
+      </function>
       <clipto><min>-1</min><max>1</max></clipto>
       <output>fcs/rudder-cmd-norm</output>
     </fcs_function>
@@ -257,6 +743,5 @@
       <function><v>0</v></function>
       <output>wingman/go</output>
     </fcs_function>
-
   </channel>
 </system>
