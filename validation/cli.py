@@ -22,6 +22,7 @@ from validation.scenario import (
     Scenario,
     ScenarioError,
     aircraft_path,
+    builtin_specs,
     load_aircraft,
     load_scenario,
     parse_override,
@@ -323,7 +324,8 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--out", default="out/check", help="where a failure leaves its evidence")
     chk.set_defaults(func=_cmd_check)
     mcp = sub.add_parser("montecarlo", help="Monte Carlo batch over delays, gusts, turbulence")
-    mcp.add_argument("spec", help="built-in spec (smoke, delays, gusts, turbulence) or a path")
+    specs = ", ".join(builtin_specs())
+    mcp.add_argument("spec", help=f"built-in spec ({specs}) or a path")
     mcp.add_argument("--n", type=int, help="number of samples (default: the spec's)")
     mcp.add_argument("--workers", type=int, help="local processes (default: one per core)")
     mcp.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")

@@ -345,6 +345,11 @@ def builtin_aircraft() -> list[str]:
     return _builtin(resources.files("aircraft"))
 
 
+def builtin_specs() -> list[str]:
+    """Names of the Monte Carlo specs shipped in ``validation/montecarlo``."""
+    return _builtin(resources.files("validation") / "montecarlo")
+
+
 def builtin_names() -> list[str]:
     """Names of the scenarios shipped in ``validation/scenarios``."""
     return _builtin(resources.files("validation") / "scenarios")
