@@ -4,7 +4,9 @@ The closed loop is ``wingman fly small-signal`` on the JSBSim plant only (observ
 delay lines, Appendix A inversion, inner loops and every JSBSim step of 5 aircraft); the bare
 loop runs ``fdm.run()`` on 5 trimmed aircraft for the same number of steps, in the same process.
 Both inner-loop paths are measured: the JSBSim system (``inner_loops.xml``, the default) and the
-reference Python loops. Runs are interleaved and repeated; the medians are reported.
+reference Python loops; and, as the ceiling of any controller written around it, the 5 aircraft
+with the system and a fixed command but no observer or controller. Runs are interleaved and
+repeated; the medians are reported.
 ``--json`` prints ``{"closed_loop_steps_per_s", "bare_steps_per_s", "ratio"}`` for the default
 path (steps are aircraft-steps) plus the same for the Python path. Target (issue 4): ratio >= 0.5.
 """
@@ -19,6 +21,7 @@ import sys
 import time
 
 from aircraft.adapter import JSBSimAircraft
+from aircraft.inner_loops import system_parameters
 from validation.flight import FDM_DT_S, adapt_to_aircraft, jsbsim_factory
 from validation.scenario import load_aircraft, load_scenario
 from validation.simulate import simulate
@@ -32,25 +35,43 @@ def _closed_s(scenario, config, inner_loops: str) -> float:
     return time.perf_counter() - t0
 
 
+def _trimmed(config, seed: int) -> JSBSimAircraft:
+    return JSBSimAircraft(
+        config.model,
+        FDM_DT_S,
+        math.radians(47),
+        math.radians(8),
+        config.trim.altitude_m,
+        config.trim.speed_mps,
+        math.radians(90),
+        config.trim.mixture,
+        seed,
+    )
+
+
 def _bare_s(config, n_aircraft: int, steps: int) -> float:
-    fleet = [
-        JSBSimAircraft(
-            config.model,
-            FDM_DT_S,
-            math.radians(47),
-            math.radians(8),
-            config.trim.altitude_m,
-            config.trim.speed_mps,
-            math.radians(90),
-            config.trim.mixture,
-            i,
-        )
-        for i in range(n_aircraft)
-    ]
+    fleet = [_trimmed(config, i) for i in range(n_aircraft)]
     t0 = time.perf_counter()
     for _ in range(steps):
         for ac in fleet:
             ac.fdm.run()
+    elapsed = time.perf_counter() - t0
+    for ac in fleet:
+        ac.close()
+    return elapsed
+
+
+def _floor_s(config, n_aircraft: int, steps: int, steps_per_period: int) -> float:
+    """JSBSim plus the inner-loop system alone: a fixed command each period, no controller."""
+    fleet = [_trimmed(config, i) for i in range(n_aircraft)]
+    dt_s = steps_per_period * FDM_DT_S
+    for ac in fleet:
+        ac.engage_inner_loops(system_parameters(config, ac.trim_controls, dt_s, ac.gravity_mps2))
+    t0 = time.perf_counter()
+    for _ in range(steps // steps_per_period):
+        for ac in fleet:
+            ac.command(0.1, 0.0, 0.0)
+            ac.run(steps_per_period)
     elapsed = time.perf_counter() - t0
     for ac in fleet:
         ac.close()
@@ -66,9 +87,10 @@ def measure(
     s = adapt_to_aircraft(load_scenario(scenario, overrides), config)
     n_aircraft = s.n_followers + 1
     steps = round(horizon_s / FDM_DT_S)
-    times: dict[str, list[float]] = {name: [] for name in ("bare", *PATHS)}
+    times: dict[str, list[float]] = {name: [] for name in ("bare", "floor", *PATHS)}
     for _ in range(repeats):
         times["bare"].append(_bare_s(config, n_aircraft, steps))
+        times["floor"].append(_floor_s(config, n_aircraft, steps, round(1 / (rate_hz * FDM_DT_S))))
         for path in PATHS:
             times[path].append(_closed_s(s, config, path))
     rate = {name: n_aircraft * steps / statistics.median(t) for name, t in times.items()}
@@ -78,6 +100,7 @@ def measure(
         "ratio": rate["system"] / rate["bare"],
         "python_loops_steps_per_s": rate["python"],
         "python_loops_ratio": rate["python"] / rate["bare"],
+        "system_floor_ratio": rate["floor"] / rate["bare"],
         "repeats": repeats,
     }
 
@@ -107,6 +130,10 @@ def main() -> int:
     print(
         f"  closed loop, Python loops  {res['python_loops_steps_per_s']:10.0f}   "
         f"ratio {res['python_loops_ratio']:.2f}"
+    )
+    print(
+        f"  JSBSim + system, no controller {res['system_floor_ratio']:.2f} of bare: the ceiling "
+        "for any Python around it"
     )
     return 0
 
