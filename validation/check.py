@@ -33,6 +33,7 @@ DEFAULT_BOUNDS = Path(__file__).parent / "bounds.toml"
 BASELINES = Path(__file__).parent / "baselines"
 LATE_FRACTION = 0.25  # late_max_error_m: the last quarter of the horizon
 OBSERVED_MARGIN = "observed_delay_margin_s"
+CERTIFIED = ("exact_delay_margin_s", "lmi_max_tau_s")
 
 
 @dataclass(frozen=True)
@@ -152,8 +153,9 @@ def run_case(
 ) -> tuple[Run, dict[str, float]]:
     """Run one case and return its run and flat metrics.
 
-    ``observed_delay_margin_s`` (a bisection of several runs, see
-    :func:`validation.certify.observed_delay_margin`) is computed only if it is in ``wanted``.
+    The costly metrics are computed only if they are in ``wanted``: ``observed_delay_margin_s``
+    (a bisection of several runs, see :func:`validation.certify.observed_delay_margin`) and,
+    for the ideal model, the certified margins of ``CERTIFIED`` (an LMI bisection).
     """
     scenario, plant, aircraft = case
     s = load_scenario(scenario, overrides)
@@ -165,8 +167,9 @@ def run_case(
         extra[OBSERVED_MARGIN] = found["observed_margin_s"]
     if plant == "ideal":
         run = simulate(s)[0]
-        st = stability_result(s, simulate_checks=False)
-        extra.update({k: st[k] for k in ("exact_delay_margin_s", "lmi_max_tau_s")})
+        if wanted & set(CERTIFIED):
+            st = stability_result(s, simulate_checks=False)
+            extra.update({k: st[k] for k in CERTIFIED})
         return run, case_metrics(run, extra)
     from validation.flight import fidelity, fly
 
@@ -197,7 +200,7 @@ def check(
             if v is None and b.metric not in values:
                 raise ScenarioError(
                     f"{bounds_file}: unknown metric {b.metric!r} "
-                    f"(known: {', '.join(sorted(values))})"
+                    f"(known: {', '.join(sorted({*values, OBSERVED_MARGIN}))})"
                 )
             v = float("inf") if v is None else float(v)
             ok = (b.max is None or v <= b.max) and (b.min is None or v >= b.min)
