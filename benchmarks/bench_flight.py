@@ -5,8 +5,9 @@ delay lines, Appendix A inversion, inner loops and every JSBSim step of 5 aircra
 loop runs ``fdm.run()`` on 5 trimmed aircraft for the same number of steps, in the same process.
 Both inner-loop paths are measured: the JSBSim system (``inner_loops.xml``, the default) and the
 reference Python loops; and, as the ceiling of any controller written around it, the 5 aircraft
-with the system and a fixed command but no observer or controller. Runs are interleaved and
-repeated; the medians are reported.
+with the system and a fixed command but no observer or controller. Every timing starts with the
+aircraft trimmed (loading and trimming are not steps). Runs are interleaved and repeated; the
+medians are reported.
 ``--json`` prints ``{"closed_loop_steps_per_s", "bare_steps_per_s", "ratio"}`` for the default
 path (steps are aircraft-steps) plus the same for the Python path. Target (issue 4): ratio >= 0.5.
 """
@@ -30,9 +31,16 @@ PATHS = ("system", "python")
 
 
 def _closed_s(scenario, config, inner_loops: str) -> float:
-    t0 = time.perf_counter()
-    simulate(scenario, jsbsim_factory(scenario, config, inner_loops))
-    return time.perf_counter() - t0
+    """Seconds from the trimmed plant to the recorded runs (set-up excluded, as for bare)."""
+    factory, built = jsbsim_factory(scenario, config, inner_loops), []
+
+    def timed_factory(s, n_runs):
+        plant = factory(s, n_runs)
+        built.append(time.perf_counter())
+        return plant
+
+    simulate(scenario, timed_factory)
+    return time.perf_counter() - built[0]
 
 
 def _trimmed(config, seed: int) -> JSBSimAircraft:
