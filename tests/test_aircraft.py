@@ -1,7 +1,9 @@
 import dataclasses
 import json
 import math
+import os
 
+import jsbsim
 import numpy as np
 import pytest
 
@@ -93,6 +95,17 @@ def test_inner_loop_system_computes_what_the_python_loops_compute(name):
     ac.close()
     assert worst < 1e-12
     assert 0.1 < np.mean(clipped) < 0.9  # both branches of the protection were exercised
+
+
+def test_closing_an_aircraft_removes_its_directory_and_not_the_wheels_files():
+    wheel = os.path.join(jsbsim.get_default_root_dir(), "aircraft", "J3Cub")
+    before = sorted(os.walk(wheel))
+    ac = trimmed("J3Cub")  # its model links the wheel's Engines and Systems folders
+    work = ac._tmp.name
+    assert os.path.islink(os.path.join(work, "aircraft", "J3Cub", "Engines"))
+    ac.close()
+    assert not os.path.exists(work)
+    assert sorted(os.walk(wheel)) == before
 
 
 def test_inner_loop_parameters_and_choice_are_checked():
