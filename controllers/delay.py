@@ -137,7 +137,7 @@ class DelayLine:
                 raise ValueError(f"delay outside [0, {self._len - 1}] steps")
             src = k - delay
             available = np.array([src >= 0 or self._prehistory])
-            return self._buf[max(src, 0) % self._len], available
+            return self._buf[max(src, 0) % self._len].copy(), available
         if steps.min() < 0 or steps.max() >= self._len:
             raise ValueError(f"delay outside [0, {self._len - 1}] steps")
         src = k - steps

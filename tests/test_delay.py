@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from controllers.delay import DelayLine, delay_steps, random_delay_steps
+from controllers.laws import CoupledLaw, coupled_command
 from validation.scenario import load_scenario
 from validation.simulate import simulate
 
@@ -22,6 +23,42 @@ def test_delay_line_delivers_exactly_what_was_sent_d_steps_earlier():
                     assert available[r, i, j] == (src >= 0)
                     if src >= 0:
                         np.testing.assert_array_equal(values[r, i, j], sent[src, r, j])
+
+
+@pytest.mark.parametrize("runs", [1, 3], ids=["one run (scalar path)", "batch"])
+@pytest.mark.parametrize("prehistory", [False, True])
+def test_delay_line_with_one_delay_per_run(runs, prehistory):
+    rng = np.random.default_rng(11)
+    sent = rng.normal(size=(30, runs, 2, 3))
+    line = DelayLine(runs, 2, 3, max_delay_steps=6, prehistory=prehistory)
+    for k in range(30):
+        line.push(k, sent[k])
+        steps = rng.integers(0, 7, size=runs)
+        values, available = line.read(k, steps)
+        for r in range(runs):
+            src = k - steps[r]
+            assert available[r] == (src >= 0 or prehistory)
+            if available[r]:
+                np.testing.assert_array_equal(values[r], sent[max(src, 0), r])
+        values[:] = np.nan  # what was read is a copy: the line is unchanged
+    with pytest.raises(ValueError):
+        line.read(29, np.full(runs, 7))
+
+
+def test_coupled_law_operator_equals_eq_11():
+    rng = np.random.default_rng(5)
+    pi = rng.normal(size=(4, 4))
+    law = CoupledLaw(pi, 0.02, 0.1)
+    for runs in (1, 3):
+        rho = rng.normal(size=(runs, 4, 6))
+        available = np.arange(runs) != 1
+        np.testing.assert_allclose(
+            law(rho, available), coupled_command(pi, 0.02, 0.1, rho, available), atol=1e-14
+        )
+    own, first, yes = rng.normal(size=(1, 4, 6)), rho[:1], available[:1]
+    np.testing.assert_array_equal(
+        law(first, yes, own), coupled_command(pi, 0.02, 0.1, first, yes, own)
+    )
 
 
 def test_delay_line_prehistory_returns_first_message():
