@@ -39,8 +39,11 @@ def _closed_s(scenario, config, inner_loops: str) -> float:
         built.append(time.perf_counter())
         return plant
 
-    simulate(scenario, timed_factory)
-    return time.perf_counter() - built[0]
+    run = simulate(scenario, timed_factory)[0]
+    elapsed = time.perf_counter() - built[0]
+    if run.failure is not None:  # a shorter run would inflate the steps per second
+        raise RuntimeError(f"the benchmark run left the envelope: {run.failure}")
+    return elapsed
 
 
 def _trimmed(config, seed: int) -> JSBSimAircraft:
