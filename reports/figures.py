@@ -28,32 +28,30 @@ def to_data_uri(fig) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
+def _both_plants(ax, ideal: dict, jsb: dict | None, series, plot: str = "plot", **kwargs) -> None:
+    """One line per follower: ideal solid, JSBSim dashed; ``series(run, i)`` gives ``(x, y)``."""
+    draw = getattr(ax, plot)
+    for i in range(ideal["p_m"].shape[1]):
+        draw(*series(ideal, i), color=COLORS[i], label=f"UAV{i + 1} ideal", **kwargs)
+        if jsb is not None:
+            draw(*series(jsb, i), "--", color=COLORS[i], label=f"UAV{i + 1} JSBSim", **kwargs)
+
+
+def _finish(ax, xlabel: str, ylabel: str, title: str) -> None:
+    """Axis labels, title, a two-column legend and a light grid."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+
+
 def trajectories(ideal: dict, jsb: dict | None, title: str) -> str:
     """x-y trajectories (Fig. 8b / 16b analogue): ideal solid, JSBSim dashed, leader black."""
     fig, ax = _new((6.4, 4.2))
     ax.plot(ideal["p0_m"][:, 0], ideal["p0_m"][:, 1], "k-", lw=1.5, label="leader UAV0")
-    for i in range(ideal["p_m"].shape[1]):
-        ax.plot(
-            ideal["p_m"][:, i, 0],
-            ideal["p_m"][:, i, 1],
-            color=COLORS[i],
-            lw=1.2,
-            label=f"UAV{i + 1} ideal",
-        )
-        if jsb is not None:
-            ax.plot(
-                jsb["p_m"][:, i, 0],
-                jsb["p_m"][:, i, 1],
-                "--",
-                color=COLORS[i],
-                lw=1.2,
-                label=f"UAV{i + 1} JSBSim",
-            )
-    ax.set_xlabel("x east (m)")
-    ax.set_ylabel("y north (m)")
-    ax.set_title(title)
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(alpha=0.3)
+    _both_plants(ax, ideal, jsb, lambda r, i: (r["p_m"][:, i, 0], r["p_m"][:, i, 1]), lw=1.2)
+    _finish(ax, "x east (m)", "y north (m)", title)
     return to_data_uri(fig)
 
 
@@ -61,18 +59,9 @@ def error_norms(ideal: dict, jsb: dict | None, title: str) -> str:
     """Position error norm of each follower vs time, both plants, and JSBSim minus ideal."""
     fig, axes = _new((9.6, 3.6), 1, 2 if jsb is not None else 1, squeeze=False)
     ax = axes[0, 0]
-    for i in range(ideal["err_m"].shape[1]):
-        ax.plot(ideal["t_s"], ideal["err_m"][:, i], color=COLORS[i], label=f"UAV{i + 1} ideal")
-        if jsb is not None:
-            ax.plot(
-                jsb["t_s"], jsb["err_m"][:, i], "--", color=COLORS[i], label=f"UAV{i + 1} JSBSim"
-            )
+    _both_plants(ax, ideal, jsb, lambda r, i: (r["t_s"], r["err_m"][:, i]))
     ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("|sigma_i position| (m)")
-    ax.set_title(title)
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(alpha=0.3)
+    _finish(ax, "t (s)", "|sigma_i position| (m)", title)
     if jsb is not None:
         ax = axes[0, 1]
         k = min(len(jsb["t_s"]), len(ideal["t_s"]))
@@ -155,28 +144,13 @@ def coupling_sweep(series_by_gain: dict[float, dict], title: str, state: int = 0
 def observer(ideal: dict, jsb: dict | None, title: str) -> str:
     """Fig. 11 analogue: observer error norm of each follower, log scale."""
     fig, ax = _new((6.4, 3.4))
-    for i in range(ideal["obs_err"].shape[1]):
-        ax.semilogy(
-            ideal["t_s"],
-            np.maximum(ideal["obs_err"][:, i], 1e-6),
-            color=COLORS[i],
-            label=f"UAV{i + 1} ideal",
-        )
-        if jsb is not None:
-            ax.semilogy(
-                jsb["t_s"],
-                np.maximum(jsb["obs_err"][:, i], 1e-6),
-                "--",
-                color=COLORS[i],
-                label=f"UAV{i + 1} JSBSim",
-            )
+    floor = 1e-6  # log scale: an exact zero would vanish
+    _both_plants(
+        ax, ideal, jsb, lambda r, i: (r["t_s"], np.maximum(r["obs_err"][:, i], floor)), "semilogy"
+    )
     ax.axvline(3.0, color="k", lw=0.8, ls=":", label="3 s (paper)")
     ax.set_xlim(0, 10)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("|xhat_0i - x_0| (m, m/s)")
-    ax.set_title(title)
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(alpha=0.3)
+    _finish(ax, "t (s)", "|xhat_0i - x_0| (m, m/s)", title)
     return to_data_uri(fig)
 
 
@@ -204,23 +178,7 @@ def states(ideal: dict, jsb: dict | None, title: str) -> str:
         for row, (key, lead, unit) in enumerate((("p_m", "p0_m", "m"), ("v_mps", "v0_mps", "m/s"))):
             ax = axes[row, j]
             ax.plot(ideal["t_s"], ideal[lead][:, j], "k-", lw=1.2, label="leader")
-            for i in range(ideal[key].shape[1]):
-                ax.plot(
-                    ideal["t_s"],
-                    ideal[key][:, i, j],
-                    color=COLORS[i],
-                    lw=1,
-                    label=f"UAV{i + 1} ideal",
-                )
-                if jsb is not None:
-                    ax.plot(
-                        jsb["t_s"],
-                        jsb[key][:, i, j],
-                        "--",
-                        color=COLORS[i],
-                        lw=1,
-                        label=f"UAV{i + 1} JSBSim",
-                    )
+            _both_plants(ax, ideal, jsb, lambda r, i, k=key, j=j: (r["t_s"], r[k][:, i, j]), lw=1)
             ax.set_ylabel(f"{'v' if row else 'p'}_{axis} ({unit})")
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
@@ -235,10 +193,7 @@ def trajectories_3d(ideal: dict, jsb: dict | None, title: str) -> str:
     fig = Figure(figsize=(6.4, 5.0))
     ax = fig.add_subplot(projection="3d")
     ax.plot(*ideal["p0_m"].T, "k-", lw=1.5, label="leader")
-    for i in range(ideal["p_m"].shape[1]):
-        ax.plot(*ideal["p_m"][:, i].T, color=COLORS[i], lw=1, label=f"UAV{i + 1} ideal")
-        if jsb is not None:
-            ax.plot(*jsb["p_m"][:, i].T, "--", color=COLORS[i], lw=1, label=f"UAV{i + 1} JSBSim")
+    _both_plants(ax, ideal, jsb, lambda r, i: r["p_m"][:, i].T, lw=1)
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.set_zlabel("z up (m)")
