@@ -12,10 +12,10 @@ import argparse
 import json
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 from validation.scenario import load_scenario
 from validation.simulate import simulate_summaries
+from validation.workers import process_pool
 
 
 def _batch(args: tuple[str, list[int]]) -> list[dict]:
@@ -32,7 +32,7 @@ def measure(n_batch: int, n_single: int, scenario: str, workers: int) -> dict[st
     t0 = time.perf_counter()
     batch = simulate_summaries(s, seeds=seeds)
     t_batch = time.perf_counter() - t0
-    with ProcessPoolExecutor(workers) as pool:
+    with process_pool(workers) as pool:
         pool.submit(sum, [0]).result()  # start the workers before timing
         chunks = [(scenario, seeds[w::workers]) for w in range(workers)]
         t0 = time.perf_counter()

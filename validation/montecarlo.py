@@ -335,11 +335,13 @@ def run_batch(
                     rows = lost_rows(chunks[i], exc)
                 record(i, rows)
     else:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import as_completed
+
+        from validation.workers import process_pool
 
         pending = dict(enumerate(chunks))
         for attempt in range(2):  # a crashed worker process breaks the pool: retry once
-            with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+            with process_pool(workers or os.cpu_count()) as pool:
                 futures = {pool.submit(run_chunk, spec, c): i for i, c in pending.items()}
                 for fut in as_completed(futures):
                     i = futures[fut]

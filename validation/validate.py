@@ -13,7 +13,7 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,7 @@ from validation.certify import (
 )
 from validation.scenario import builtin_aircraft, load_aircraft, load_scenario
 from validation.simulate import Run, simulate
+from validation.workers import process_pool
 
 SERIES_HZ = 10  # sample rate of the series kept for the figures
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
@@ -320,7 +321,7 @@ def run_tasks(tasks: list[tuple], workers: int) -> dict:
     """Run tasks on a process pool with progress and ETA on stderr."""
     results: dict = {}
     start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with process_pool(workers) as pool:
         futures = {pool.submit(_run_task, fn, args): key for key, fn, args in tasks}
         for i, fut in enumerate(as_completed(futures), 1):
             key = futures[fut]

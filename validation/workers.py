@@ -1,0 +1,26 @@
+"""The local process pool every batch runs on: one worker per core, one BLAS thread per worker.
+
+Parallelism comes from the processes. NumPy and SciPy each load their own OpenBLAS, which by
+default starts a thread per core and lets it spin after each call; with one worker process per
+core those threads compete with the workers themselves. Dask's nanny avoids this by starting
+its workers with ``OPENBLAS_NUM_THREADS=1``; :func:`process_pool` does the same for the local
+pool with threadpoolctl (measured in the note of the Monte Carlo benchmark:
+``benchmarks/bench_montecarlo.py``, 2 local workers).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+
+
+def one_blas_thread() -> None:
+    """Pool initializer: limit every loaded BLAS (NumPy's and SciPy's) to one thread."""
+    import scipy.linalg  # noqa: F401  (loads SciPy's OpenBLAS, so the limit covers it too)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
+
+
+def process_pool(workers: int | None) -> ProcessPoolExecutor:
+    """A process pool of ``workers`` processes (one per core if None), one BLAS thread each."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=one_blas_thread)
