@@ -15,6 +15,7 @@ import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
 
 from reports import figures
+from validation.workers import process_pool
 
 VERDICT_CLASS = {
     "holds": "ok",
@@ -84,53 +85,50 @@ def _gap_rows(results: dict, aircraft: tuple[str, ...], scenarios: tuple[str, ..
     return rows
 
 
-def build_report(out: Path, summary: dict[str, Any], results: dict, vset) -> Path:
-    """Write ``index.html`` and the per-scenario pages under ``out``; returns the index path."""
-    env = _env()
-    footer = {k: summary[k] for k in ("wingman_version", "jsbsim_version", "command")}
+def _scenario_page(
+    out: Path, name: str, ac: str, res: dict, ideal: dict | None, info: dict
+) -> dict:
+    """Draw and write the page of one scenario flown on one aircraft; returns its index entry."""
+    jsb, twin = res["series"], res["ideal_series"]
+    figs = [
+        figures.trajectories(twin, jsb, f"{name}: x-y, ideal vs JSBSim {ac}"),
+        figures.trajectories_3d(twin, jsb, f"{name}: 3-D trajectories"),
+        figures.states(twin, jsb, f"{name}: states, ideal vs JSBSim {ac}"),
+        figures.error_norms(twin, jsb, f"{name}: position errors"),
+    ]
+    if np.ptp(twin["tau_s"]) > 0:
+        figs.append(figures.delay_profile(twin, f"{name}: random delay"))
+    if "u_mps2" in jsb:
+        figs.append(figures.acceleration_tracking(jsb, f"{name}, {ac}: UAV1 acceleration"))
+        figs.append(figures.envelope(jsb, f"{name}, {ac}: inner-loop envelope"))
+    fname = page_name(name, ac)
+    template = _env().get_template("scenario.html.j2")
+    html = template.render(
+        scenario=name,
+        aircraft=ac,
+        run=res["summary"],
+        ideal=res["ideal_summary"],
+        ideal_alone=ideal,
+        figures=figs,
+        footer=info["footer"],
+        scenario_hash=info["scenario_hashes"].get(name),
+        seed=info["seeds"].get(name),
+        reproduce=f"wingman fly {name} --aircraft {ac} --json",
+    )
+    (out / fname).write_text(html)
+    run = res["summary"]
+    return {
+        "scenario": name,
+        "name": run["name"],
+        "aircraft": ac,
+        "file": fname,
+        "status": run["status"],
+    }
+
+
+def _front_figures(summary: dict[str, Any], results: dict, vset) -> list[str]:
+    """The index page's figures: delay margins, observer, coupling sweep, delay variants."""
     plants = ["ideal", *vset.aircraft]
-    pages = []
-    for name in vset.scenarios:
-        ideal = results.get(("ideal", name))
-        for ac in vset.aircraft:
-            res = results.get(("fly", name, ac))
-            if res is None:
-                continue
-            jsb, twin = res["series"], res["ideal_series"]
-            figs = [
-                figures.trajectories(twin, jsb, f"{name}: x-y, ideal vs JSBSim {ac}"),
-                figures.trajectories_3d(twin, jsb, f"{name}: 3-D trajectories"),
-                figures.states(twin, jsb, f"{name}: states, ideal vs JSBSim {ac}"),
-                figures.error_norms(twin, jsb, f"{name}: position errors"),
-            ]
-            if np.ptp(twin["tau_s"]) > 0:
-                figs.append(figures.delay_profile(twin, f"{name}: random delay"))
-            if "u_mps2" in jsb:
-                figs.append(figures.acceleration_tracking(jsb, f"{name}, {ac}: UAV1 acceleration"))
-                figs.append(figures.envelope(jsb, f"{name}, {ac}: inner-loop envelope"))
-            fname = page_name(name, ac)
-            html = env.get_template("scenario.html.j2").render(
-                scenario=name,
-                aircraft=ac,
-                run=res["summary"],
-                ideal=res["ideal_summary"],
-                ideal_alone=None if ideal is None else ideal["summary"],
-                figures=figs,
-                footer=footer,
-                scenario_hash=summary["scenario_hashes"].get(name),
-                seed=summary["seeds"].get(name),
-                reproduce=f"wingman fly {name} --aircraft {ac} --json",
-            )
-            (out / fname).write_text(html)
-            pages.append(
-                {
-                    "scenario": name,
-                    "name": res["summary"]["name"],
-                    "aircraft": ac,
-                    "file": fname,
-                    "status": res["summary"]["status"],
-                }
-            )
     front = []
     obs_ideal = results.get(("ideal", "observer-zero"))
     if obs_ideal is not None:
@@ -176,9 +174,39 @@ def build_report(out: Path, summary: dict[str, Any], results: dict, vset) -> Pat
         if obs is not None:
             bars[f"observed {plant}"] = obs.get("observed_margin_s") or obs.get("at_least_s")
     front.insert(0, figures.margins(bars, "Delay margin three ways"))
-    html = env.get_template("index.html.j2").render(
+    return front
+
+
+def build_report(
+    out: Path, summary: dict[str, Any], results: dict, vset, workers: int | None = 1
+) -> Path:
+    """Write ``index.html`` and the per-scenario pages under ``out``; returns the index path.
+
+    The scenario pages are drawn on ``workers`` processes (one per core if None; 1 draws them
+    in this process) while this process draws the index: matplotlib takes about 0.35 s a
+    figure, and the full validation set has about 160 of them.
+    """
+    footer = {k: summary[k] for k in ("wingman_version", "jsbsim_version", "command")}
+    info = {k: summary[k] for k in ("scenario_hashes", "seeds")} | {"footer": footer}
+    jobs = [
+        (out, name, ac, results[("fly", name, ac)], ideal.get("summary"), info)
+        for name in vset.scenarios
+        for ideal in [results.get(("ideal", name), {})]
+        for ac in vset.aircraft
+        if ("fly", name, ac) in results
+    ]
+    if workers == 1:
+        pages = [_scenario_page(*job) for job in jobs]
+        front = _front_figures(summary, results, vset)
+    else:
+        with process_pool(workers) as pool:
+            futures = [pool.submit(_scenario_page, *job) for job in jobs]
+            front = _front_figures(summary, results, vset)
+            pages = [f.result() for f in futures]
+    template = _env().get_template("index.html.j2")
+    html = template.render(
         summary=summary,
-        plants=plants,
+        plants=["ideal", *vset.aircraft],
         pages=pages,
         figures=front,
         footer=footer,

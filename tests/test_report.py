@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from reports import build
 from reports.build import short
 from validation.cli import main
 from validation.validate import (
@@ -65,26 +66,42 @@ def test_a_run_that_fails_in_jsbsim_gives_fails():
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    """One small validation run (an escaped-name scenario and the observer) on the c172p."""
+def report_run(tmp_path_factory):
+    """One small validation run (an escaped-name scenario and the observer) on the c172p.
+
+    Returns the output folder and the arguments validate gave the report builder.
+    """
     root = tmp_path_factory.mktemp("report")
     evil = root / "evil.toml"
     evil.write_text(f'base = "paper"\nname = "{EVIL}"\ndescription = "{EVIL} notes"\n')
     out = root / "out"
-    code = main(
-        [
-            "validate",
-            str(evil),
-            "observer-zero",
-            "--aircraft",
-            "c172p",
-            "--out",
-            str(out),
-            "--quick",
-        ]
-    )
+    calls, build_report = [], build.build_report
+
+    def keep_inputs(*args):  # what validate hands the report, for the pool-vs-serial test
+        calls.append(args)
+        return build_report(*args)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(build, "build_report", keep_inputs)
+        argv = ["validate", str(evil), "observer-zero", "--aircraft", "c172p", "--quick"]
+        code = main([*argv, "--out", str(out), "--workers", "2"])
     assert code == 0
-    return out
+    return out, calls[0]
+
+
+@pytest.fixture(scope="module")
+def report(report_run):
+    return report_run[0]
+
+
+def test_pages_drawn_on_the_pool_equal_pages_drawn_in_one_process(report_run, tmp_path):
+    report, (_, summary, results, vset, workers) = report_run
+    assert workers == 2
+    build.build_report(tmp_path, summary, results, vset, workers=1)
+    pages = sorted(p.name for p in report.glob("*.html"))
+    assert pages == sorted(p.name for p in tmp_path.glob("*.html"))
+    for name in pages:
+        assert (tmp_path / name).read_bytes() == (report / name).read_bytes(), name
 
 
 def test_report_builds_with_audit_and_pages(report):

@@ -377,7 +377,8 @@ def validate(
     print("stability of the paper scenario", file=sys.stderr)
     stability = stability_result(load_scenario("paper"), simulate_checks=not quick)
     tasks = tasks_for(vset, stability["exact_delay_margin_s"])
-    results = run_tasks(tasks, workers or os.cpu_count() or 1)
+    workers = workers or os.cpu_count() or 1
+    results = run_tasks(tasks, workers)
     audit = judge(results, vset, stability)
     table4 = {"paper": PAPER_TABLE4}
     for plant in ("ideal", *vset.aircraft):
@@ -424,7 +425,7 @@ def validate(
     tmp.write_text(json.dumps(summary, indent=2, allow_nan=False))
     tmp.replace(out / "summary.json")
     save_series(out / "data", results)
-    build_report(out, summary, results, vset)
+    build_report(out, summary, results, vset, workers)
     return summary
 
 
