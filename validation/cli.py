@@ -247,6 +247,8 @@ def _cmd_table4(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from validation.validate import validate
 
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
     out = Path(args.out)
     command = "wingman validate " + " ".join(
         [
