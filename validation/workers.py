@@ -10,14 +10,20 @@ pool with threadpoolctl (measured in the note of the Monte Carlo benchmark:
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ProcessPoolExecutor
 
 
 def one_blas_thread() -> None:
-    """Pool initializer: limit every loaded BLAS (NumPy's and SciPy's) to one thread."""
-    import scipy.linalg  # noqa: F401  (loads SciPy's OpenBLAS, so the limit covers it too)
+    """Pool initializer: one thread for every BLAS of this worker process.
+
+    The environment variable covers the libraries loaded later in the worker (SciPy's, on the
+    first run that needs it); threadpoolctl covers those already loaded (NumPy's, inherited
+    from the parent).
+    """
     from threadpoolctl import threadpool_limits
 
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
     threadpool_limits(limits=1, user_api="blas")
 
 
