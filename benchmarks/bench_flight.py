@@ -4,10 +4,12 @@ The closed loop is ``wingman fly small-signal`` on the JSBSim plant only (observ
 delay lines, Appendix A inversion, inner loops and every JSBSim step of 5 aircraft); the bare
 loop runs ``fdm.run()`` on 5 trimmed aircraft for the same number of steps, in the same process.
 Both inner-loop paths are measured: the JSBSim system (``inner_loops.xml``, the default) and the
-reference Python loops; and, as the ceiling of any controller written around it, the 5 aircraft
-with the system and a fixed command but no observer or controller. Every timing starts with the
-aircraft trimmed (loading and trimming are not steps). Runs are interleaved and repeated; the
-medians are reported.
+reference Python loops; and two ceilings for any controller written around them, both with a
+fixed command and no observer or controller: the 5 aircraft with the system alone ("floor"),
+and the whole JSBSim plant of the loop (``JSBSimPlant.advance``: leader autopilot, commands,
+state reads, envelope checks, logs; "plant only"). Every timing starts with the aircraft trimmed
+(loading and trimming are not steps). Runs are interleaved and repeated; the medians are
+reported.
 ``--json`` prints ``{"closed_loop_steps_per_s", "bare_steps_per_s", "ratio"}`` for the default
 path (steps are aircraft-steps) plus the same for the Python path. Target (issue 4): ratio >= 0.5.
 """
@@ -20,6 +22,8 @@ import math
 import statistics
 import sys
 import time
+
+import numpy as np
 
 from aircraft.adapter import JSBSimAircraft
 from aircraft.inner_loops import system_parameters
@@ -89,6 +93,18 @@ def _floor_s(config, n_aircraft: int, steps: int, steps_per_period: int) -> floa
     return elapsed
 
 
+def _plant_only_s(scenario, config) -> float:
+    """The JSBSim plant of the loop with zero follower commands: no observer, controller, delay."""
+    plant = jsbsim_factory(scenario, config)(scenario, 1)
+    u = np.zeros((1, scenario.n_followers, 3))
+    t0 = time.perf_counter()
+    for _ in range(scenario.n_steps):
+        plant.advance(u)
+    elapsed = time.perf_counter() - t0
+    plant.close()
+    return elapsed
+
+
 def measure(
     scenario: str, aircraft: str, horizon_s: float, rate_hz: int, repeats: int
 ) -> dict[str, float]:
@@ -98,10 +114,11 @@ def measure(
     s = adapt_to_aircraft(load_scenario(scenario, overrides), config)
     n_aircraft = s.n_followers + 1
     steps = round(horizon_s / FDM_DT_S)
-    times: dict[str, list[float]] = {name: [] for name in ("bare", "floor", *PATHS)}
+    times: dict[str, list[float]] = {name: [] for name in ("bare", "floor", "plant", *PATHS)}
     for _ in range(repeats):
         times["bare"].append(_bare_s(config, n_aircraft, steps))
         times["floor"].append(_floor_s(config, n_aircraft, steps, round(1 / (rate_hz * FDM_DT_S))))
+        times["plant"].append(_plant_only_s(s, config))
         for path in PATHS:
             times[path].append(_closed_s(s, config, path))
     rate = {name: n_aircraft * steps / statistics.median(t) for name, t in times.items()}
@@ -112,6 +129,7 @@ def measure(
         "python_loops_steps_per_s": rate["python"],
         "python_loops_ratio": rate["python"] / rate["bare"],
         "system_floor_ratio": rate["floor"] / rate["bare"],
+        "plant_only_ratio": rate["plant"] / rate["bare"],
         "repeats": repeats,
     }
 
@@ -142,10 +160,9 @@ def main() -> int:
         f"  closed loop, Python loops  {res['python_loops_steps_per_s']:10.0f}   "
         f"ratio {res['python_loops_ratio']:.2f}"
     )
-    print(
-        f"  JSBSim + system, no controller {res['system_floor_ratio']:.2f} of bare: the ceiling "
-        "for any Python around it"
-    )
+    print("  ceilings, fixed command and no observer or controller:")
+    print(f"    JSBSim + system            ratio {res['system_floor_ratio']:.2f}")
+    print(f"    the whole JSBSim plant     ratio {res['plant_only_ratio']:.2f}")
     return 0
 
 
