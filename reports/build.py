@@ -8,6 +8,7 @@ Images are PNG data URIs, so the pages open offline with no fetch.
 from __future__ import annotations
 
 import itertools
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,6 @@ import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
 
 from reports import figures
-from validation.workers import process_pool
 
 VERDICT_CLASS = {
     "holds": "ok",
@@ -178,13 +178,13 @@ def _front_figures(summary: dict[str, Any], results: dict, vset) -> list[str]:
 
 
 def build_report(
-    out: Path, summary: dict[str, Any], results: dict, vset, workers: int | None = 1
+    out: Path, summary: dict[str, Any], results: dict, vset, pool: Executor | None = None
 ) -> Path:
     """Write ``index.html`` and the per-scenario pages under ``out``; returns the index path.
 
-    The scenario pages are drawn on ``workers`` processes (one per core if None; 1 draws them
-    in this process) while this process draws the index: matplotlib takes about 0.35 s a
-    figure, and the full validation set has about 160 of them.
+    With a process ``pool`` the scenario pages are drawn on it while this process draws the
+    index (matplotlib takes about 0.35 s a figure, and the full validation set has about 160);
+    without one, everything is drawn here.
     """
     footer = {k: summary[k] for k in ("wingman_version", "jsbsim_version", "command")}
     info = {k: summary[k] for k in ("scenario_hashes", "seeds")} | {"footer": footer}
@@ -195,14 +195,13 @@ def build_report(
         for ac in vset.aircraft
         if ("fly", name, ac) in results
     ]
-    if workers == 1:
+    if pool is None:
         pages = [_scenario_page(*job) for job in jobs]
         front = _front_figures(summary, results, vset)
     else:
-        with process_pool(workers) as pool:
-            futures = [pool.submit(_scenario_page, *job) for job in jobs]
-            front = _front_figures(summary, results, vset)
-            pages = [f.result() for f in futures]
+        futures = [pool.submit(_scenario_page, *job) for job in jobs]
+        front = _front_figures(summary, results, vset)
+        pages = [f.result() for f in futures]
     template = _env().get_template("index.html.j2")
     html = template.render(
         summary=summary,

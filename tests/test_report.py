@@ -95,9 +95,9 @@ def report(report_run):
 
 
 def test_pages_drawn_on_the_pool_equal_pages_drawn_in_one_process(report_run, tmp_path):
-    report, (_, summary, results, vset, workers) = report_run
-    assert workers == 2
-    build.build_report(tmp_path, summary, results, vset, workers=1)
+    report, (_, summary, results, vset, pool) = report_run
+    assert pool is not None  # validate drew the pages on its process pool
+    build.build_report(tmp_path, summary, results, vset)
     pages = sorted(p.name for p in report.glob("*.html"))
     assert pages == sorted(p.name for p in tmp_path.glob("*.html"))
     for name in pages:

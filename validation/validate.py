@@ -425,7 +425,8 @@ def validate(
     tmp.write_text(json.dumps(summary, indent=2, allow_nan=False))
     tmp.replace(out / "summary.json")
     save_series(out / "data", results)
-    build_report(out, summary, results, vset, workers)
+    with process_pool(workers) as pool:
+        build_report(out, summary, results, vset, pool)
     return summary
 
 

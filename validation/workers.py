@@ -1,11 +1,11 @@
 """The local process pool every batch runs on: one worker per core, one BLAS thread per worker.
 
 Parallelism comes from the processes. NumPy and SciPy each load their own OpenBLAS, which by
-default starts a thread per core and lets it spin after each call; with one worker process per
-core those threads compete with the workers themselves. Dask's nanny avoids this by starting
-its workers with ``OPENBLAS_NUM_THREADS=1``; :func:`process_pool` does the same for the local
-pool with threadpoolctl (measured in the note of the Monte Carlo benchmark:
-``benchmarks/bench_montecarlo.py``, 2 local workers).
+default keeps a thread per core that spins for a while after a threaded call; with one worker
+process per core those threads compete with the workers themselves. Dask's nanny avoids this by
+starting its workers with ``OPENBLAS_NUM_THREADS=1``, and :func:`process_pool` does the same for
+the local pool. Measured with ``benchmarks/bench_montecarlo.py`` (smoke spec, 2 workers, 2
+cores): 560-720 runs/min without the limit, 850-1090 with it.
 """
 
 from __future__ import annotations
