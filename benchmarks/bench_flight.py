@@ -11,7 +11,8 @@ state reads, envelope checks, logs; "plant only"). Every timing starts with the 
 (loading and trimming are not steps). Runs are interleaved and repeated; the medians are
 reported.
 ``--json`` prints ``{"closed_loop_steps_per_s", "bare_steps_per_s", "ratio"}`` for the default
-path (steps are aircraft-steps) plus the same for the Python path. Target (issue 4): ratio >= 0.5.
+path (steps are aircraft-steps), the same for the Python path, and the two ceilings' ratios
+(``system_floor_ratio``, ``plant_only_ratio``). Target (issue 4): ratio >= 0.5.
 """
 
 from __future__ import annotations
