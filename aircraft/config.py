@@ -1,6 +1,6 @@
 """Per-aircraft configuration (one TOML per supported aircraft beside this file).
 
-The dataclasses are plain data; :func:`validation.scenario.load_aircraft` reads and checks the
+The dataclasses are plain data; :func:`validation.loop.scenario.load_aircraft` reads and checks the
 TOML. ``[authority]`` and ``[gains]`` are written by ``wingman identify NAME``, which
 measures them on the JSBSim model at the trim point (see that module).
 """

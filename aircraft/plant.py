@@ -1,6 +1,6 @@
 """The JSBSim plant of the simulation loop: a leader and N followers, each its own FDM.
 
-It has the interface of :class:`validation.plants.Plant` (``measure``/``advance``) so the same
+It has the interface of :class:`validation.loop.plants.Plant` (``measure``/``advance``) so the same
 observer, controller and delay lines drive it. The leader flies its constant-velocity reference
 ``x_0' = A x_0`` on its own autopilot (:func:`aircraft.inner_loops.leader_command`); followers
 fly the formation commands. All aircraft go through the Appendix A inversion and the inner

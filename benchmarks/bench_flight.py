@@ -28,9 +28,9 @@ import numpy as np
 
 from aircraft.adapter import JSBSimAircraft
 from aircraft.inner_loops import system_parameters
-from validation.flight import FDM_DT_S, adapt_to_aircraft, jsbsim_factory
-from validation.scenario import load_aircraft, load_scenario
-from validation.simulate import simulate
+from validation.loop.flight import FDM_DT_S, adapt_to_aircraft, jsbsim_factory
+from validation.loop.scenario import load_aircraft, load_scenario
+from validation.loop.simulate import simulate
 
 PATHS = ("system", "python")
 

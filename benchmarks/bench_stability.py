@@ -10,8 +10,8 @@ import json
 import sys
 import time
 
-from validation.certify import stability_result
-from validation.scenario import load_scenario
+from validation.loop.scenario import load_scenario
+from validation.studies.certify import stability_result
 
 
 def main() -> int:

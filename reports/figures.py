@@ -1,6 +1,6 @@
 """Figures of the report (matplotlib, Agg), returned as PNG data URIs to embed in the HTML.
 
-Each function takes the decimated series of :mod:`validation.validate` (dicts of arrays) and
+Each function takes the decimated series of :mod:`validation.studies.validate` (dicts of arrays) and
 draws both plants on the same axes where both exist. Axes are labelled with units.
 """
 

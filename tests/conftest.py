@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from validation.simulate import Run
+from validation.loop.simulate import Run
 
 
 @pytest.fixture

@@ -13,9 +13,9 @@ from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2
 from aircraft.inner_loops import InnerLoops, system_parameters
 from aircraft.inversion import forward, invert
 from validation.cli import main
-from validation.flight import fly
-from validation.plants import one_minus_cosine_mps
-from validation.scenario import GustSpec, builtin_aircraft, load_aircraft, load_scenario
+from validation.loop.flight import fly
+from validation.loop.plants import one_minus_cosine_mps
+from validation.loop.scenario import GustSpec, builtin_aircraft, load_aircraft, load_scenario
 
 AIRCRAFT = builtin_aircraft()
 LAT, LON = math.radians(47.0), math.radians(8.0)

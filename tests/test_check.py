@@ -4,9 +4,9 @@ from pathlib import Path
 
 import pytest
 
-from validation.check import DEFAULT_BOUNDS, baseline_path, check, compare, load_bounds
 from validation.cli import main
-from validation.scenario import ScenarioError
+from validation.loop.scenario import ScenarioError
+from validation.studies.check import DEFAULT_BOUNDS, baseline_path, check, compare, load_bounds
 
 C172P = (Path(__file__).parents[1] / "aircraft" / "c172p.toml").read_text()
 GAINS = (

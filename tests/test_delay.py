@@ -3,8 +3,8 @@ import pytest
 
 from controllers.delay import DelayLine, delay_steps, random_delay_steps
 from controllers.laws import CoupledLaw, coupled_command
-from validation.scenario import load_scenario
-from validation.simulate import simulate
+from validation.loop.scenario import load_scenario
+from validation.loop.simulate import simulate
 
 
 def test_delay_line_delivers_exactly_what_was_sent_d_steps_earlier():

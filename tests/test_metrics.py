@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from validation import metrics
-from validation.plants import one_minus_cosine_integral_m, one_minus_cosine_mps
-from validation.scenario import GustSpec
+from validation.loop import metrics
+from validation.loop.plants import one_minus_cosine_integral_m, one_minus_cosine_mps
+from validation.loop.scenario import GustSpec
 
 
 def test_iae_itae_of_constant_and_linear_errors(make_run):

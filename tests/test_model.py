@@ -7,9 +7,9 @@ from controllers.model import (
     state_matrices,
     step_double_integrator,
 )
-from validation.metrics import position_error_norm
-from validation.scenario import load_scenario
-from validation.simulate import simulate
+from validation.loop.metrics import position_error_norm
+from validation.loop.scenario import load_scenario
+from validation.loop.simulate import simulate
 
 
 def test_step_matches_constant_acceleration_closed_form():

@@ -8,8 +8,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from validation import montecarlo as mc
 from validation.cli import main
+from validation.studies import montecarlo as mc
 
 VOLATILE = ["traceback", "wingman_version", "jsbsim_version", "run_time_s"]
 IDEAL_SPEC = """name = "resume"

@@ -8,7 +8,7 @@ import pytest
 from reports import build
 from reports.build import short
 from validation.cli import main
-from validation.validate import (
+from validation.studies.validate import (
     ValidationSet,
     _verdict_convergence,
     _verdict_coupling,

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from validation.cli import main
-from validation.scenario import ScenarioError, builtin_names, load_scenario
-from validation.simulate import simulate
+from validation.loop.scenario import ScenarioError, builtin_names, load_scenario
+from validation.loop.simulate import simulate
 
 PAPER = (Path(__file__).parents[1] / "validation" / "scenarios" / "paper.toml").read_text()
 

@@ -11,9 +11,9 @@ from controllers.stability import (
     mode_margin,
     spectral_abscissa,
 )
-from validation.certify import closed_loop, stability_result
 from validation.cli import main
-from validation.scenario import load_scenario
+from validation.loop.scenario import load_scenario
+from validation.studies.certify import closed_loop, stability_result
 
 CYCLE = {  # followers in a directed ring (complex eigenvalues of L), UAV1 pinned
     "topology.adjacency": [

@@ -6,9 +6,9 @@ from scipy.linalg import solve_continuous_are
 from controllers.model import axis_matrices
 from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
 from controllers.topology import Topology, TopologyError
-from validation.metrics import observer_convergence_s
-from validation.scenario import load_scenario
-from validation.simulate import simulate
+from validation.loop.metrics import observer_convergence_s
+from validation.loop.scenario import load_scenario
+from validation.loop.simulate import simulate
 
 PAPER_LAMBDA = np.array(
     [

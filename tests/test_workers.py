@@ -2,7 +2,7 @@
 
 from threadpoolctl import threadpool_info
 
-from validation.workers import process_pool
+from validation.studies.workers import process_pool
 
 
 def _blas_threads() -> list[int]:

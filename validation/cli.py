@@ -16,9 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from validation import metrics
-from validation.certify import stability_result
-from validation.scenario import (
+from validation.loop import metrics
+from validation.loop.scenario import (
     Scenario,
     ScenarioError,
     aircraft_path,
@@ -27,7 +26,8 @@ from validation.scenario import (
     load_scenario,
     parse_override,
 )
-from validation.simulate import simulate
+from validation.loop.simulate import simulate
+from validation.studies.certify import stability_result
 
 # Table 4 of the paper (IAE, ITAE per axis), for the side-by-side comparison.
 PAPER_TABLE4 = {
@@ -141,7 +141,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:
-    from validation.flight import fly_result  # imports JSBSim only when flying
+    from validation.loop.flight import fly_result  # imports JSBSim only when flying
 
     config = load_aircraft(args.aircraft)
     save = Path(args.save) if args.save else None
@@ -171,7 +171,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from validation.check import DEFAULT_BOUNDS, check, format_tables
+    from validation.studies.check import DEFAULT_BOUNDS, check, format_tables
 
     result = check(
         Path(args.bounds) if args.bounds else DEFAULT_BOUNDS,
@@ -193,7 +193,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from aircraft.adapter import jsbsim_version
     from reports.montecarlo import build_summary
-    from validation import montecarlo as mc
+    from validation.studies import montecarlo as mc
 
     if args.workers is not None and args.scheduler:
         raise ScenarioError("--workers and --scheduler exclude each other")
@@ -245,7 +245,7 @@ def _cmd_table4(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from validation.validate import validate
+    from validation.studies.validate import validate
 
     if args.workers is not None and args.workers < 1:
         raise ScenarioError(f"--workers must be >= 1, got {args.workers}")

@@ -16,10 +16,10 @@ import numpy as np
 
 from aircraft.config import AircraftConfig
 from aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
-from validation import metrics
-from validation.plants import LimitedIdealPlant
-from validation.scenario import Scenario
-from validation.simulate import Run, simulate
+from validation.loop import metrics
+from validation.loop.plants import LimitedIdealPlant
+from validation.loop.scenario import Scenario
+from validation.loop.simulate import Run, simulate
 
 FDM_DT_S = 1.0 / 120.0
 
@@ -36,7 +36,7 @@ def adapt_to_aircraft(scenario: Scenario, config: AircraftConfig) -> Scenario:
 
 
 def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str = "system"):
-    """Plant factory for :func:`validation.simulate.simulate` flying ``config`` on JSBSim.
+    """Plant factory for :func:`validation.loop.simulate.simulate` flying ``config`` on JSBSim.
 
     ``inner_loops`` chooses the JSBSim system (default) or the reference Python loops.
     """

@@ -24,9 +24,9 @@ from controllers.stability import (
     norm_bound_max_tau,
     spectral_abscissa,
 )
-from validation import metrics
-from validation.scenario import Scenario
-from validation.simulate import Run, simulate
+from validation.loop import metrics
+from validation.loop.scenario import Scenario
+from validation.loop.simulate import Run, simulate
 
 DIVERGED_FRACTION = 0.5  # observed margin: a run diverged if final error >= this x initial
 MARGIN_SEARCH_FACTOR = 1.5  # the observed-margin bisection starts at this x the exact margin
@@ -179,7 +179,7 @@ def observed_delay_margin(
 
     Diverged means: the run left the envelope, or its final error is at least
     ``DIVERGED_FRACTION`` of the initial one. ``config=None`` observes the ideal model;
-    otherwise the scenario is flown on that aircraft (:func:`validation.flight.fly`).
+    otherwise the scenario is flown on that aircraft (:func:`validation.loop.flight.fly`).
 
     Returns
     -------
@@ -187,7 +187,7 @@ def observed_delay_margin(
         ``observed_margin_s`` (middle of the final bracket, or None if ``hi_s`` did not
         diverge, then ``at_least_s``), ``bracket_s`` and the delays ``tried``.
     """
-    from validation.flight import fly
+    from validation.loop.flight import fly
 
     rate = scenario.simulation.rate_hz
 

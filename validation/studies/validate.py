@@ -20,16 +20,16 @@ from typing import Any
 
 import numpy as np
 
-from validation import metrics
-from validation.certify import (
+from validation.loop import metrics
+from validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario
+from validation.loop.simulate import Run, simulate
+from validation.studies.certify import (
     DIVERGED_FRACTION,
     MARGIN_SEARCH_FACTOR,
     observed_delay_margin,
     stability_result,
 )
-from validation.scenario import builtin_aircraft, load_aircraft, load_scenario
-from validation.simulate import Run, simulate
-from validation.workers import process_pool
+from validation.studies.workers import process_pool
 
 SERIES_HZ = 10  # sample rate of the series kept for the figures
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
@@ -133,7 +133,7 @@ def task_ideal(name: str, overrides: dict) -> dict[str, Any]:
 
 def task_fly(name: str, aircraft: str, overrides: dict) -> dict[str, Any]:
     """One JSBSim run with its ideal twin, the fidelity metrics and the gap decomposition."""
-    from validation.flight import adapt_to_aircraft, fidelity, fly, gap_runs
+    from validation.loop.flight import adapt_to_aircraft, fidelity, fly, gap_runs
 
     s, config = load_scenario(name, overrides), load_aircraft(aircraft)
     jsb, ideal = fly(s, config)

@@ -4,7 +4,7 @@ All metrics work on ``sigma_i = x_i - x_0 - f_i`` (Eq. 10), the error against th
 on the run's own time grid (trapezoidal rule). The scalar metrics are computed by
 :class:`SummaryAccumulator`, which takes the time series in consecutive chunks: the simulation
 loop feeds it directly for large batches (nothing recorded), and :func:`summary` feeds it a
-whole recorded :class:`~validation.simulate.Run`, so both paths share one implementation.
+whole recorded :class:`~validation.loop.simulate.Run`, so both paths share one implementation.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from validation.simulate import Run
+    from validation.loop.simulate import Run
 
 AXES = ("x", "y", "z")
 EXACT_START_TOL = 1e-6  # observer error (mixed m, m/s) treated as exact round-off

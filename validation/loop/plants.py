@@ -2,7 +2,7 @@
 
 A plant exposes ``measure() -> (x, x0)`` (followers ``(R, N, 6)``, leader ``(R, 6)``, ENU,
 inertial) and ``advance(u_mps2)`` (one control period with the command held). The loop in
-:mod:`validation.simulate` knows nothing else about it, so a JSBSim plant plugs in unchanged.
+:mod:`validation.loop.simulate` knows nothing else about it, so a JSBSim plant plugs in unchanged.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from controllers.model import leader_state, step_double_integrator
-from validation.scenario import GustSpec, Scenario
+from validation.loop.scenario import GustSpec, Scenario
 
 
 class Plant(Protocol):

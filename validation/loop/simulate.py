@@ -16,9 +16,9 @@ from aircraft.envelope import EnvelopeExceeded
 from controllers.delay import DelayLine, delay_steps, random_delay_steps
 from controllers.laws import CoupledLaw, formation_errors
 from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
-from validation.metrics import SummaryAccumulator
-from validation.plants import IdealPlant, Plant
-from validation.scenario import Scenario
+from validation.loop.metrics import SummaryAccumulator
+from validation.loop.plants import IdealPlant, Plant
+from validation.loop.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,7 @@ class _Recorder:
 
 
 class _Summariser:
-    """Loop sink that feeds :class:`~validation.metrics.SummaryAccumulator` in time chunks."""
+    """Loop sink that feeds :class:`~validation.loop.metrics.SummaryAccumulator` in time chunks."""
 
     def __init__(self, scenario: Scenario, n_runs: int, chunk: int) -> None:
         m = scenario.metrics
@@ -267,12 +267,12 @@ def simulate_summaries(
     """Like :func:`simulate`, but keep only the scalar metrics (for large batches).
 
     Memory stays at ``chunk_steps`` samples whatever the horizon; the metrics equal
-    :func:`validation.metrics.summary` of the recorded runs.
+    :func:`validation.loop.metrics.summary` of the recorded runs.
 
     Returns
     -------
     list of dict
-        One :meth:`~validation.metrics.SummaryAccumulator.results` entry per seed.
+        One :meth:`~validation.loop.metrics.SummaryAccumulator.results` entry per seed.
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
     sink = _Summariser(scenario, len(seeds), chunk_steps)

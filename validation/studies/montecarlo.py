@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from validation.scenario import ScenarioError, builtin_aircraft, load_scenario, read_toml
+from validation.loop.scenario import ScenarioError, builtin_aircraft, load_scenario, read_toml
 
 HELD_M = 5.0  # a formation "holds" if the run stays in the envelope and ends within this
 CHUNK = 4  # runs per task: keeps scheduling overhead small against a run's own time
@@ -124,7 +124,7 @@ def _known_key(dotted: str) -> bool:
     import dataclasses
     import typing
 
-    from validation.scenario import Scenario
+    from validation.loop.scenario import Scenario
 
     section, _, key = dotted.partition(".")
     hints = typing.get_type_hints(Scenario)
@@ -177,7 +177,7 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
     """One run as a row: sampled inputs, seed, plant, status, failure, metrics."""
     from importlib.metadata import version
 
-    from validation import metrics
+    from validation.loop import metrics
 
     start = time.perf_counter()
     row: dict[str, Any] = {
@@ -204,13 +204,13 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
             row[f"in.{v.key}"] = val
         s = load_scenario(spec.base, overrides)
         if plant == "ideal":
-            from validation.simulate import simulate
+            from validation.loop.simulate import simulate
 
             run, fid = simulate(s)[0], {}
         else:
             from aircraft.adapter import jsbsim_version
-            from validation.flight import fidelity, fly
-            from validation.scenario import load_aircraft
+            from validation.loop.flight import fidelity, fly
+            from validation.loop.scenario import load_aircraft
 
             run, ideal = fly(s, load_aircraft(plant))
             fid = fidelity(run, ideal)
@@ -337,7 +337,7 @@ def run_batch(
     else:
         from concurrent.futures import as_completed
 
-        from validation.workers import process_pool
+        from validation.studies.workers import process_pool
 
         pending = dict(enumerate(chunks))
         for attempt in range(2):  # a crashed worker process breaks the pool: retry once

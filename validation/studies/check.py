@@ -19,18 +19,18 @@ import numpy as np
 
 from aircraft.config import AircraftConfig
 from controllers.stability import exact_delay_margin
-from validation import metrics
-from validation.certify import (
+from validation.loop import metrics
+from validation.loop.scenario import ScenarioError, load_aircraft, load_scenario
+from validation.loop.simulate import Run, simulate
+from validation.studies.certify import (
     MARGIN_SEARCH_FACTOR,
     closed_loop,
     observed_delay_margin,
     stability_result,
 )
-from validation.scenario import ScenarioError, load_aircraft, load_scenario
-from validation.simulate import Run, simulate
 
-DEFAULT_BOUNDS = Path(__file__).parent / "bounds.toml"
-BASELINES = Path(__file__).parent / "baselines"
+DEFAULT_BOUNDS = Path(__file__).parents[1] / "bounds.toml"
+BASELINES = Path(__file__).parents[1] / "baselines"
 LATE_FRACTION = 0.25  # late_max_error_m: the last quarter of the horizon
 OBSERVED_MARGIN = "observed_delay_margin_s"
 CERTIFIED = ("exact_delay_margin_s", "lmi_max_tau_s")
@@ -154,7 +154,7 @@ def run_case(
     """Run one case and return its run and flat metrics.
 
     The costly metrics are computed only if they are in ``wanted``: ``observed_delay_margin_s``
-    (a bisection of several runs, see :func:`validation.certify.observed_delay_margin`) and,
+    (a bisection of several runs, see :func:`validation.studies.certify.observed_delay_margin`) and,
     for the ideal model, the certified margins of ``CERTIFIED`` (an LMI bisection).
     """
     scenario, plant, aircraft = case
@@ -171,7 +171,7 @@ def run_case(
             st = stability_result(s, simulate_checks=False)
             extra.update({k: st[k] for k in CERTIFIED})
         return run, case_metrics(run, extra)
-    from validation.flight import fidelity, fly
+    from validation.loop.flight import fidelity, fly
 
     jsb, ideal = fly(s, config)
     return jsb, case_metrics(jsb, {**extra, **fidelity(jsb, ideal)})
@@ -248,7 +248,7 @@ def check(
 
 def _leave_evidence(out: Path, result: dict, runs: dict) -> None:
     """On failure, the tables and every case's time series under ``out`` for inspection."""
-    from validation.flight import save_runs
+    from validation.loop.flight import save_runs
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "check.json").write_text(json.dumps(result, indent=2, default=str))

@@ -1,0 +1,1 @@
+"""One run: scenarios, plants, the simulation loop, metrics and the "held" criterion."""

@@ -1,0 +1,1 @@
+"""Many runs and verdicts: validate, margins, Monte Carlo, regression check, certify."""
