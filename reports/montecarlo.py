@@ -13,7 +13,9 @@ from jinja2 import Environment, PackageLoader, select_autoescape
 from reports.figures import COLORS, _new, to_data_uri
 
 
-def _hist(df, column: str, label: str) -> str:
+def _hist(df, column: str, label: str) -> str | None:
+    if df[column].dropna().empty:
+        return None
     fig, ax = _new((6.4, 3.4))
     for i, (plant, group) in enumerate(df.groupby(["plant", "aircraft"])):
         vals = np.sort(group[column].dropna().to_numpy())
@@ -60,9 +62,14 @@ def _scatter(df) -> str | None:
     return to_data_uri(fig)
 
 
-def _failure_curve(df, column: str, wilson) -> str:
+def _failure_curve(df, column: str, wilson) -> str | None:
+    values = df[column].dropna()
+    if values.empty:
+        return None
     fig, ax = _new((6.4, 3.4))
-    edges = np.unique(np.quantile(df[column].dropna(), np.linspace(0, 1, 9)))
+    edges = np.unique(np.quantile(values, np.linspace(0, 1, 9)))
+    if edges.size == 1:  # a single value (or one sample): one bin around it
+        edges = np.array([edges[0], edges[0]])
     for i, (plant, group) in enumerate(df.groupby(["plant", "aircraft"])):
         xs, ps, lo, hi = [], [], [], []
         for a, b in itertools.pairwise(edges):
@@ -72,8 +79,9 @@ def _failure_curve(df, column: str, wilson) -> str:
                 low, high = wilson(fails, len(sel))
                 xs.append(0.5 * (a + b))
                 ps.append(fails / len(sel))
-                lo.append(ps[-1] - low)
-                hi.append(high - ps[-1])
+                # the interval holds the estimate; round-off must not give a negative bar
+                lo.append(max(0.0, ps[-1] - low))
+                hi.append(max(0.0, high - ps[-1]))
         ax.errorbar(
             xs,
             ps,
@@ -102,10 +110,14 @@ def reproduce_command(base: str, plant: str, overrides: dict) -> str:
 
 def build_summary(out: Path, spec, df, wilson, overrides_of, footer: dict) -> Path:
     """Write ``out/summary.html`` for a batch (``df`` from :func:`read_results`)."""
-    metric_cols = ["final_error_m", "iae_x", "iae_y", "iae_z"]
+    metric_cols = ["final_error_m", "iae_x", "iae_y", "iae_z", "sample", "plant", "aircraft"]
     df = df.reindex(columns=[*df.columns, *(c for c in metric_cols if c not in df)])
+    if "held" not in df:
+        df = df.assign(held=False, status="error")
+    numeric = ["final_error_m", "iae_x", "iae_y", "iae_z"]
+    df[numeric] = df[numeric].apply(pd.to_numeric, errors="coerce")
     figs = [_hist(df, "final_error_m", "final position error (m)")]
-    df = df.assign(iae_total=df[["iae_x", "iae_y", "iae_z"]].sum(axis=1))
+    df = df.assign(iae_total=df[["iae_x", "iae_y", "iae_z"]].sum(axis=1, min_count=3))
     figs.append(_hist(df, "iae_total", "IAE x + y + z (m s)"))
     scatter = _scatter(df)
     if scatter:
@@ -114,6 +126,7 @@ def build_summary(out: Path, spec, df, wilson, overrides_of, footer: dict) -> Pa
         col = f"in.{v.key}"
         if col in df and pd.api.types.is_numeric_dtype(df[col]):
             figs.append(_failure_curve(df, col, wilson))
+    figs = [f for f in figs if f is not None]
     worst = df.sort_values("final_error_m", ascending=False, na_position="first").head(10)
     rows = []
     for r in worst.to_dict("records"):

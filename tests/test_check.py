@@ -122,7 +122,7 @@ def test_malformed_bounds_file_is_exit_2(tmp_path, capsys):
     bad = tmp_path / "bounds.toml"
     bad.write_text('[[bound]]\nscenario = "paper"\nplant = "moon"\nmetric = "x"\nwhy = "?"\n')
     code, cap = run_check(capsys, "--bounds", str(bad))
-    assert code == 2 and "plant ideal|jsbsim" in cap.err
+    assert code == 2 and "plant must be ideal or jsbsim" in cap.err
     with pytest.raises(ScenarioError):
         load_bounds(tmp_path / "missing.toml")
 

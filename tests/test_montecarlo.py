@@ -97,16 +97,25 @@ def test_killed_batch_resumes_without_loss_or_duplicates(tmp_path):
     pd.testing.assert_frame_equal(a, b)
 
 
-def test_a_run_that_raises_becomes_a_failed_row(tmp_path):
+def test_a_run_that_raises_becomes_a_failed_row(tmp_path, monkeypatch):
+    import validation.loop.simulate as sim
+
+    real = sim.simulate
+
+    def raise_on_long_delays(scenario, *args, **kwargs):
+        if scenario.delay.tau_s > 0.5:
+            raise RuntimeError("stand-in for a run that raises")
+        return real(scenario, *args, **kwargs)
+
+    monkeypatch.setattr(sim, "simulate", raise_on_long_delays)  # inherited by forked workers
     spec = tmp_path / "s.toml"
-    spec.write_text(
-        IDEAL_SPEC.replace("n = 24", "n = 3") + "[[vary]]\nkey = "
-        '"controller.coupling_form"\ndist = "choice"\nvalues = ["sideways"]\n'
-    )
-    assert main(["montecarlo", str(spec), "--out", str(tmp_path / "o")]) == 0
+    spec.write_text(IDEAL_SPEC.replace("n = 24", "n = 6"))
+    assert main(["montecarlo", str(spec), "--workers", "1", "--out", str(tmp_path / "o")]) == 0
     df = rows(tmp_path / "o")
-    assert len(df) == 3 and set(df.status) == {"error"}
-    assert df.failure_reason.str.contains("coupling_form").all()
+    raised = df["in.delay.tau_s"] > 0.5
+    assert raised.any() and (~raised).any() and len(df) == 6
+    assert set(df.status[raised]) == {"error"} and set(df.status[~raised]) == {"ok"}
+    assert df.failure_reason[raised].str.contains("stand-in").all()
 
 
 def test_dask_local_cluster_gives_the_same_rows(tmp_path):
@@ -137,7 +146,7 @@ def test_dask_local_cluster_gives_the_same_rows(tmp_path):
     [
         ('[[vary]]\nkey = "delay.tau_s"\ndist = "lognormal"\n', "unknown distribution"),
         ("n = -5\n", "n must be a positive integer"),
-        ('[[vary]]\nkey = "delay.tau_s"\ndist = "uniform"\nlow = 2.0\nhigh = 1.0\n', "low <= high"),
+        ('[[vary]]\nkey = "delay.tau_s"\ndist = "uniform"\nlow = 2.0\nhigh = 1.0\n', "low < high"),
         ('plants = ["concorde"]\n', "unknown plant"),
         ('[[vary]]\nkey = "delay.nope"\ndist = "uniform"\nlow = 0\nhigh = 1\n', "delay.nope"),
     ],

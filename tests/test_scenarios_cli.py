@@ -153,7 +153,7 @@ def test_malformed_scenarios_exit_2_with_one_clear_line(case, tmp_path, capsys):
         (["ideal", "paper", "--set", "delay.kind=sometimes"], "delay.kind"),
         (["ideal", "paper", "--set", "justtext"], "--set expects"),
         (["ideal", "paper", "--sweep", "controller.coupling_gain=1:0:0.1"], "--sweep expects"),
-        (["validate", "--quick", "--workers", "0"], "--workers must be >= 1"),
+        (["validate", "--quick", "--workers", "0"], "--workers must be in [1, 256]"),
     ],
 )
 def test_bad_names_and_overrides_exit_2(argv, needle, capsys):

@@ -1,45 +1,46 @@
 """The ``wingman`` command line: thin wrappers over functions that tests call directly.
 
-Exit codes: 0 ok, 1 a check failed, 2 bad input (one line on stderr, no traceback).
-``--json`` prints exactly one JSON object on stdout; progress goes to stderr.
+Exit codes (:data:`EXIT_CODES`): 0 ok, 1 a check failed, 2 bad input (one line on stderr naming
+the file, key and problem), 3 an internal error (one line; the traceback only with ``--debug``).
+``--json`` prints exactly one strict JSON object on stdout; progress goes to stderr. Python
+warnings never reach the terminal raw: they are counted in one note on stderr (``--debug`` shows
+them).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
+import traceback
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from aircraft.envelope import TrimFailureError
 from validation.loop import metrics
 from validation.loop.scenario import (
     Scenario,
     ScenarioError,
     aircraft_path,
     builtin_specs,
+    is_path,
     load_aircraft,
     load_scenario,
+    paper_table4,
     parse_override,
 )
 from validation.loop.simulate import simulate
+from validation.output import dumps, safe_name, writable_dir
 from validation.studies.certify import stability_result
 
-# Table 4 of the paper (IAE, ITAE per axis), for the side-by-side comparison.
-PAPER_TABLE4 = {
-    "traditional": {
-        "iae": {"x": 2947.45, "y": 3733.19, "z": 2593.72},
-        "itae": {"x": 25278.20, "y": 21745.97, "z": 13259.36},
-    },
-    "proposed": {
-        "iae": {"x": 1848.44, "y": 3469.69, "z": 2321.50},
-        "itae": {"x": 7806.41, "y": 16323.34, "z": 10846.91},
-    },
-}
+EXIT_CODES = {0: "ok", 1: "a check failed", 2: "bad input", 3: "internal error"}
+BAD_INPUT = (ScenarioError, TrimFailureError)
+MAX_SWEEP_POINTS = 1000
+MAX_WORKERS = 256
 
 
 def ideal_result(scenario: Scenario) -> dict[str, Any]:
@@ -48,6 +49,8 @@ def ideal_result(scenario: Scenario) -> dict[str, Any]:
     return {
         "scenario": scenario.name,
         "plant": run.plant,
+        "status": "failed" if run.failure else "ok",
+        "failure": run.failure,
         "coupling_gain": scenario.controller.coupling_gain,
         "coupling_form": scenario.controller.coupling_form,
         "law": scenario.controller.law,
@@ -66,25 +69,36 @@ def table4(overrides: dict[str, Any]) -> dict[str, Any]:
         run = simulate(load_scenario(name, overrides))[0]
         m = metrics.summary(run)
         rows[method] = {"iae": m["iae"], "itae": m["itae"]}
-    return {"paper": PAPER_TABLE4, "ideal": rows}
+    return {"paper": paper_table4(), "ideal": rows}
 
 
 def parse_sweep(text: str) -> tuple[str, list[Any]]:
-    """Parse ``section.key=v1,v2,...`` or ``section.key=start:stop:step`` (stop included)."""
+    """Parse ``section.key=v1,v2,...`` or ``section.key=start:stop:step`` (stop included).
+
+    At most :data:`MAX_SWEEP_POINTS` values; the bounds and step must be finite numbers.
+    """
     key, _ = parse_override(text)
     raw = text.partition("=")[2].strip()
+    bad = ScenarioError(f"--sweep expects key=v1,v2,... or key=start:stop:step, got {text!r}")
+    if ":" not in raw:
+        values = raw.split(",")
+        if len(values) > MAX_SWEEP_POINTS:
+            raise ScenarioError(
+                f"--sweep: {len(values)} points, more than the cap of {MAX_SWEEP_POINTS}"
+            )
+        return key, [parse_override(f"{key}={v}")[1] for v in values]
     try:
-        if ":" in raw:
-            start, stop, step = (float(v) for v in raw.split(":"))
-            if step <= 0 or stop < start:
-                raise ValueError
-            count = int(np.floor((stop - start) / step + 1e-9)) + 1
-            return key, [round(start + i * step, 12) for i in range(count)]
-        return key, [parse_override(f"{key}={v}")[1] for v in raw.split(",")]
+        start, stop, step = (float(v) for v in raw.split(":"))
     except ValueError:
+        raise bad from None
+    if not all(np.isfinite([start, stop, step])) or step <= 0 or stop < start:
+        raise bad
+    count = int(np.floor((stop - start) / step + 1e-9)) + 1
+    if count > MAX_SWEEP_POINTS:
         raise ScenarioError(
-            f"--sweep expects key=v1,v2,... or key=start:stop:step, got {text!r}"
-        ) from None
+            f"--sweep {text}: {count} points, more than the cap of {MAX_SWEEP_POINTS}"
+        )
+    return key, [round(start + i * step, 12) for i in range(count)]
 
 
 def _overrides(pairs: Sequence[str]) -> dict[str, Any]:
@@ -101,7 +115,7 @@ def _fmt(v: Any) -> str:
 
 def _emit(result: dict[str, Any], as_json: bool) -> None:
     if as_json:
-        print(json.dumps(result, allow_nan=False))
+        print(dumps(result))
         return
     for key, value in result.items():
         print(f"{key:24s} {_fmt(value)}")
@@ -113,16 +127,15 @@ def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[st
         _emit(fn(load_scenario(args.scenario, overrides)), args.json)
         return 0
     key, values = parse_sweep(args.sweep)
+    # every point is checked before the first one runs
+    scenarios = [load_scenario(args.scenario, {**overrides, key: value}) for value in values]
     results = []
-    for i, value in enumerate(values):
+    for i, (value, scenario) in enumerate(zip(values, scenarios, strict=True)):
         print(f"[{i + 1}/{len(values)}] {key}={value}", file=sys.stderr)
-        results.append(fn(load_scenario(args.scenario, {**overrides, key: value})))
+        results.append(fn(scenario))
     if args.json:
         print(
-            json.dumps(
-                {"scenario": args.scenario, "sweep": key, "values": values, "results": results},
-                allow_nan=False,
-            )
+            dumps({"scenario": args.scenario, "sweep": key, "values": values, "results": results})
         )
     else:
         cols = [k for k, v in results[0].items() if not isinstance(v, list | dict)]
@@ -130,6 +143,11 @@ def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[st
         for value, res in zip(values, results, strict=True):
             print("  ".join(f"{_fmt(v):>14.14s}" for v in [value, *(res[c] for c in cols)]))
     return 0
+
+
+def _check_workers(workers: int | None) -> None:
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ScenarioError(f"--workers must be in [1, {MAX_WORKERS}], got {workers}")
 
 
 def _cmd_ideal(args: argparse.Namespace) -> int:
@@ -144,8 +162,9 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     from validation.loop.flight import fly_result  # imports JSBSim only when flying
 
     config = load_aircraft(args.aircraft)
-    save = Path(args.save) if args.save else None
-    result = fly_result(load_scenario(args.scenario, _overrides(args.set)), config, save)
+    scenario = load_scenario(args.scenario, _overrides(args.set))
+    save = writable_dir(Path(args.save), "--save") if args.save else None
+    result = fly_result(scenario, config, save)
     _emit(result, args.json)
     return 0
 
@@ -154,6 +173,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from aircraft.identify import identify, toml_table, write_tables
 
     config = load_aircraft(args.name)
+    target = Path(args.name) if is_path(args.name) else aircraft_path(args.name)
+    if args.write and not os.access(target, os.W_OK):
+        raise ScenarioError(f"{target}: cannot write the identified tables there")
     print(
         f"identifying {config.name} at {config.trim.altitude_m:.0f} m, "
         f"{config.trim.speed_mps:.1f} m/s",
@@ -165,14 +187,15 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     print(f"# sensitivities: {report['sensitivities']}")
     print(f"# 63 % rise of the acceleration steps (s): {report['rise_time_s']}")
     if args.write:
-        write_tables(aircraft_path(args.name), updated)
-        print(f"wrote {aircraft_path(args.name)}", file=sys.stderr)
+        write_tables(target, updated)
+        print(f"wrote {target}", file=sys.stderr)
     return 0
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
     from validation.studies.check import DEFAULT_BOUNDS, check, format_tables
 
+    writable_dir(Path(args.out), "--out")
     result = check(
         Path(args.bounds) if args.bounds else DEFAULT_BOUNDS,
         args.scenarios,
@@ -182,7 +205,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
         Path(args.out),
     )
     if args.json:
-        print(json.dumps(result, allow_nan=True, default=str))
+        print(dumps(result, default=str))
     else:
         print(format_tables(result))
     if not result["ok"]:
@@ -197,10 +220,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler:
         raise ScenarioError("--workers and --scheduler exclude each other")
-    if args.workers is not None and args.workers < 1:
-        raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
+    _check_workers(args.workers)
     spec = mc.load_spec(args.spec, args.n)
-    out = Path(args.out or f"out/montecarlo/{spec.name}")
+    out = writable_dir(Path(args.out or f"out/montecarlo/{safe_name(spec.name)}"), "--out")
+    if args.scheduler:
+        mc.parse_scheduler(args.scheduler)
     where = args.scheduler or f"{args.workers or os.cpu_count()} local processes"
     print(
         f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where} -> {out}",
@@ -216,12 +240,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         "command": f"wingman montecarlo {args.spec} --n {spec.n} --out {out}",
     }
     build_summary(out, spec, df, mc.wilson_interval, lambda k: mc.sample_overrides(spec, k), footer)
-    held = df.groupby(["plant", "aircraft"])["held"].mean()
-    for (plant, ac), frac in held.items():
-        print(
-            f"{plant} {ac}: formation held in {100 * frac:.1f} % of "
-            f"{int((df.plant == plant).sum() if not ac else (df.aircraft == ac).sum())} runs"
-        )
+    for (plant, ac), group in df.groupby(["plant", "aircraft"]) if len(df) else []:
+        held = group["held"].astype(bool)
+        print(f"{plant} {ac}: formation held in {100 * held.mean():.1f} % of {len(group)} runs")
     print(f"results: {out} (parquet parts), {out / 'summary.html'}", file=sys.stderr)
     return 0
 
@@ -229,7 +250,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 def _cmd_table4(args: argparse.Namespace) -> int:
     result = table4(_overrides(args.set))
     if args.json:
-        print(json.dumps(result))
+        print(dumps(result))
         return 0
     print(
         f"{'metric':8s} {'method':12s} {'axis':4s} {'paper':>10s} {'ideal':>10s} "
@@ -247,9 +268,8 @@ def _cmd_table4(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from validation.studies.validate import validate
 
-    if args.workers is not None and args.workers < 1:
-        raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
-    out = Path(args.out)
+    _check_workers(args.workers)
+    out = writable_dir(Path(args.out), "--out")
     command = "wingman validate " + " ".join(
         [
             *args.scenarios,
@@ -269,7 +289,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``wingman`` (on call, never at import)."""
-    parser = argparse.ArgumentParser(prog="wingman", description=__doc__.splitlines()[0])
+    parser = _OneLineParser(prog="wingman", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     def add_set(p: argparse.ArgumentParser, help_text: str) -> None:
@@ -348,14 +368,55 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line and exits 2 (the bad-input code)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Print ``wingman: error: ...`` (with where ``--help`` is) and exit 2."""
+        self.exit(2, f"wingman: error: {message} (see {self.prog} --help)\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``wingman`` console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``wingman`` console script; returns the exit code (:data:`EXIT_CODES`).
+
+    ``--debug`` anywhere on the line shows tracebacks and Python warnings as they are.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     try:
-        return args.func(args)
-    except ScenarioError as exc:
-        print(f"wingman: error: {exc}", file=sys.stderr)
-        return 2
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, or a usage error already printed in one line
+        return int(exc.code or 0)
+    with warnings.catch_warnings(record=not debug) as caught:
+        if not debug:
+            warnings.simplefilter("always")
+        try:
+            code = args.func(args)
+        except BAD_INPUT as exc:
+            print(f"wingman: error: {exc}", file=sys.stderr)
+            code = 2
+        except KeyboardInterrupt:
+            print("wingman: interrupted", file=sys.stderr)
+            code = 130
+        except Exception as exc:
+            if debug:
+                traceback.print_exc()
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            print(
+                f"wingman: internal error: {type(exc).__name__}: {first} "
+                "(rerun with --debug for the traceback)",
+                file=sys.stderr,
+            )
+            code = 3
+    if caught:
+        kinds = sorted({w.category.__name__ for w in caught})
+        print(
+            f"wingman: note: {len(caught)} Python warning(s) ({', '.join(kinds)}) were "
+            "suppressed; --debug shows them",
+            file=sys.stderr,
+        )
+    return code
 
 
 def console() -> None:

@@ -43,41 +43,68 @@ class SummaryAccumulator:
         self._bands: tuple[np.ndarray, np.ndarray] | None = None
         self._times: list[np.ndarray] = []
         self._last_out = [np.full(n_runs, -1), np.full(n_runs, -1)]
+        self._last_valid = np.full(n_runs, -1)
         self._count = 0
         self._final = np.zeros(n_runs)
 
-    def update(self, t_s: np.ndarray, sigma: np.ndarray, observer_error: np.ndarray) -> None:
-        """Add samples ``t_s (k,)``, ``sigma (k, R, N, 6)``, ``|e_i|`` as ``(k, R, N)``."""
-        abs_pos = np.abs(sigma[..., :3]).sum(axis=2)
-        t = t_s
+    def update(
+        self,
+        t_s: np.ndarray,
+        sigma: np.ndarray,
+        observer_error: np.ndarray,
+        valid: np.ndarray | None = None,
+    ) -> None:
+        """Add samples ``t_s (k,)``, ``sigma (k, R, N, 6)``, ``|e_i|`` as ``(k, R, N)``.
+
+        ``valid (k, R)`` marks the samples each run still has: a run that failed has none
+        after its failure (the mask is a prefix in time), and they count nowhere.
+        """
+        if valid is None:
+            valid = np.ones(sigma.shape[:2], dtype=bool)
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverged run ends at inf, not NaN
+            self._update(t_s, sigma, observer_error, valid)
+
+    def _update(self, t_s, sigma, observer_error, valid) -> None:
+        abs_pos = np.where(valid[..., None], np.abs(sigma[..., :3]).sum(axis=2), 0.0)
+        t, ok = t_s, valid
         if self._prev is not None:
             t = np.concatenate([[self._prev[0]], t_s])
             abs_pos = np.concatenate([self._prev[1][None], abs_pos])
+            ok = np.concatenate([self._prev[2][None], valid])
         if t.size > 1:
-            self._iae += np.trapezoid(abs_pos, t, axis=0)
-            self._itae += np.trapezoid(abs_pos * t[:, None, None], t, axis=0)
-        self._prev = (float(t[-1]), abs_pos[-1])
+            # trapezoids between consecutive samples that the run still has (validity is a prefix)
+            seg = (0.5 * (abs_pos[1:] + abs_pos[:-1]) * np.diff(t)[:, None, None]) * ok[1:, :, None]
+            self._iae += seg.sum(axis=0)
+            tw = abs_pos * t[:, None, None]
+            segt = (0.5 * (tw[1:] + tw[:-1]) * np.diff(t)[:, None, None]) * ok[1:, :, None]
+            self._itae += segt.sum(axis=0)
+        self._prev = (float(t[-1]), abs_pos[-1], ok[-1])
         pos = sigma[..., :3]
-        pos_sq = np.einsum("krni,krni->krn", pos, pos)
+        pos_sq = np.where(valid[..., None], np.einsum("krni,krni->krn", pos, pos), 0.0)
+        obs = np.where(valid[..., None], observer_error, 0.0)
         if self._bands is None:
             self._bands = (
                 (self._fractions[0] ** 2) * pos_sq[0].max(axis=-1),
-                np.maximum(self._fractions[1] * observer_error[0], EXACT_START_TOL),
+                np.maximum(self._fractions[1] * obs[0], EXACT_START_TOL),
             )
         outside = (
             np.any(pos_sq > self._bands[0][:, None], axis=-1),
-            np.any(observer_error > self._bands[1], axis=-1),
+            np.any(obs > self._bands[1], axis=-1),
         )
         idx = self._count + np.arange(t_s.size)[:, None]
         for j, out in enumerate(outside):
             self._last_out[j] = np.maximum(self._last_out[j], np.where(out, idx, -1).max(axis=0))
+        self._last_valid = np.maximum(self._last_valid, np.where(valid, idx, -1).max(axis=0))
         self._max = np.maximum(self._max, np.sqrt(pos_sq.max(axis=(0, 2))))
-        self._final = np.sqrt(pos_sq[-1].max(axis=-1))
+        last = np.where(valid, np.arange(t_s.size)[:, None], -1).max(axis=0)  # (R,)
+        has = last >= 0
+        runs = np.flatnonzero(has)
+        self._final[runs] = np.sqrt(pos_sq[last[runs], runs].max(axis=-1))
         self._times.append(t_s)
         self._count += t_s.size
 
-    def _entry_time(self, t: np.ndarray, last_out: int) -> float | None:
-        if last_out == self._count - 1:
+    def _entry_time(self, t: np.ndarray, last_out: int, last_valid: int) -> float | None:
+        if last_out >= last_valid:
             return None
         return float(t[last_out + 1])
 
@@ -88,8 +115,10 @@ class SummaryAccumulator:
             {
                 "iae": dict(zip(AXES, map(float, self._iae[r]), strict=True)),
                 "itae": dict(zip(AXES, map(float, self._itae[r]), strict=True)),
-                "observer_convergence_s": self._entry_time(t, self._last_out[1][r]),
-                "settling_time_s": self._entry_time(t, self._last_out[0][r]),
+                "observer_convergence_s": self._entry_time(
+                    t, self._last_out[1][r], self._last_valid[r]
+                ),
+                "settling_time_s": self._entry_time(t, self._last_out[0][r], self._last_valid[r]),
                 "final_error_m": float(self._final[r]),
                 "max_error_m": float(self._max[r]),
             }

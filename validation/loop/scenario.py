@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 import typing
 from dataclasses import dataclass, field
@@ -24,6 +25,19 @@ from controllers.delay import delay_steps
 from controllers.topology import CouplingForm, Topology, TopologyError
 
 Vec3 = tuple[float, float, float]
+
+# Resource caps, checked before any run (each error message states its cap).
+MAX_FILE_BYTES = 1_000_000  # a scenario, aircraft, spec or bounds file
+MAX_SAMPLES = 1_000_000  # samples of one run: horizon x rate + 1
+MAX_FOLLOWER_SAMPLES = 4_000_000  # samples x followers of one recorded run (about 0.5 GB)
+MAX_FOLLOWERS = 256
+MAX_DELAY_STEPS = 100_000  # the delay line keeps this many messages per link
+# Physical ranges (inclusive): numbers outside them are typos, not experiments.
+MAX_POSITION_M = 1.0e6
+MAX_SPEED_MPS = 400.0
+MAX_GAIN = 1.0e4
+MAX_DELAY_S = 600.0
+MAX_GUST_MPS = 100.0
 
 
 class ScenarioError(ValueError):
@@ -272,26 +286,73 @@ def _build(cls: type, table: dict[str, Any], section: str, where: str) -> Any:
 
 
 def _check(s: Scenario, where: str) -> None:
-    """Cross-field checks; each error names the key(s) involved."""
+    """Cross-field checks, ranges and resource caps; each error names the key(s) involved."""
 
     def fail(msg: str) -> None:
         raise ScenarioError(f"{where}: {msg}")
 
+    def within(key: str, value: float, lo: float, hi: float, unit: str = "", open_lo=False):
+        low_ok = value > lo if open_lo else value >= lo
+        if not (low_ok and value <= hi):
+            bracket = "(" if open_lo else "["
+            fail(
+                f"{key} must be in {bracket}{lo:g}, {hi:g}]{' ' + unit if unit else ''}, "
+                f"got {value!r}"
+            )
+
+    def each(key: str, rows, bound: float, unit: str) -> None:
+        for i, row in enumerate(rows):
+            for j, value in enumerate(row if isinstance(row, tuple) else (row,)):
+                if abs(value) > bound:
+                    at = f"[{i}][{j}]" if isinstance(row, tuple) else f"[{i}]"
+                    fail(
+                        f"{key}{at} must be within +-{bound:g}{' ' + unit if unit else ''}, "
+                        f"got {value!r}"
+                    )
+
     sim, d, n = s.simulation, s.delay, s.n_followers
-    if sim.horizon_s <= 0:
-        fail(f"simulation.horizon_s must be > 0, got {sim.horizon_s}")
-    if sim.rate_hz <= 0:
-        fail(f"simulation.rate_hz must be > 0, got {sim.rate_hz}")
-    if sim.seed < 0:
-        fail(f"simulation.seed must be >= 0, got {sim.seed}")
+    within("simulation.rate_hz", sim.rate_hz, 1, 1000, "Hz")
+    within("simulation.horizon_s", sim.horizon_s, 0, 86_400, "s", open_lo=True)
+    if not 0 <= sim.seed < 2**63:
+        fail(f"simulation.seed must be an integer in [0, 2**63), got {sim.seed}")
+    if s.n_steps < 1:
+        fail(
+            f"simulation.horizon_s = {sim.horizon_s} s is shorter than one control period "
+            f"(1/{sim.rate_hz} s)"
+        )
+    if s.n_steps + 1 > MAX_SAMPLES:
+        fail(
+            f"simulation.horizon_s x simulation.rate_hz gives {s.n_steps + 1} samples, "
+            f"more than the cap of {MAX_SAMPLES}"
+        )
     if n < 1:
         fail("formation.offsets_m needs at least one follower")
+    if n > MAX_FOLLOWERS:
+        fail(f"formation.offsets_m has {n} followers, more than the cap of {MAX_FOLLOWERS}")
+    if (s.n_steps + 1) * n > MAX_FOLLOWER_SAMPLES:
+        fail(
+            f"{s.n_steps + 1} samples x {n} followers exceeds the cap of "
+            f"{MAX_FOLLOWER_SAMPLES} follower samples per run: shorten the horizon or the rate"
+        )
+    each("leader.position_m", [s.leader.position_m], MAX_POSITION_M, "m")
+    each("leader.velocity_mps", [s.leader.velocity_mps], MAX_SPEED_MPS, "m/s")
     for key in ("initial_position_m", "initial_velocity_mps"):
         got = len(getattr(s.formation, key))
         if got != n and not (key == "initial_velocity_mps" and got == 0):
             fail(f"formation.{key} has {got} rows, formation.offsets_m has {n}")
-    if len(s.controller.feedback_gains) != n:
-        fail(f"controller.feedback_gains has {len(s.controller.feedback_gains)} values, need {n}")
+    each("formation.offsets_m", s.formation.offsets_m, MAX_POSITION_M, "m")
+    each("formation.initial_position_m", s.formation.initial_position_m, MAX_POSITION_M, "m")
+    each("formation.initial_velocity_mps", s.formation.initial_velocity_mps, MAX_SPEED_MPS, "m/s")
+    c = s.controller
+    if len(c.feedback_gains) != n:
+        fail(f"controller.feedback_gains has {len(c.feedback_gains)} values, need {n}")
+    each("controller.feedback_gains", c.feedback_gains, MAX_GAIN, "")
+    for key in ("position_gain", "velocity_gain", "coupling_gain"):
+        within(f"controller.{key}", getattr(c, key), -MAX_GAIN, MAX_GAIN)
+    o = s.observer
+    within("observer.gain", o.gain, 0, MAX_GAIN)
+    for key in ("lqr_q_position", "lqr_q_velocity", "lqr_r", "lqr_c_factor"):
+        within(f"observer.{key}", getattr(o, key), 0, 1e6, open_lo=True)
     adj = s.topology.adjacency
     if any(len(row) != len(adj) for row in adj):
         fail("topology.adjacency must be square")
@@ -302,9 +363,13 @@ def _check(s: Scenario, where: str) -> None:
         )
     if len(s.topology.pinning) != n:
         fail(f"topology.pinning has {len(s.topology.pinning)} values, need {n}")
+    for key, rows in (("adjacency", adj), ("pinning", s.topology.pinning)):
+        if any(
+            v < 0 or v > 1e3 for row in rows for v in (row if isinstance(row, tuple) else [row])
+        ):
+            fail(f"topology.{key} entries must be in [0, 1000]")
     for key in ("tau_s", "min_s", "max_s", "period_s"):
-        if getattr(d, key) < 0:
-            fail(f"delay.{key} must be >= 0, got {getattr(d, key)}")
+        within(f"delay.{key}", getattr(d, key), 0, MAX_DELAY_S, "s")
     try:
         if d.kind == "fixed":
             delay_steps(d.tau_s, sim.rate_hz)
@@ -319,16 +384,28 @@ def _check(s: Scenario, where: str) -> None:
                 fail(f"delay.link_extra_s must be {n}x{n} (receiver x sender followers)")
             for row in extra:
                 for value in row:
+                    within("delay.link_extra_s", value, 0, MAX_DELAY_S, "s")
                     delay_steps(value, sim.rate_hz)
     except ValueError as exc:
         fail(f"delay: {exc}")
+    if round(s.nominal_tau_s() * sim.rate_hz) > MAX_DELAY_STEPS:
+        fail(
+            f"the delay of {s.nominal_tau_s():g} s is {round(s.nominal_tau_s() * sim.rate_hz)} "
+            f"control steps, more than the cap of {MAX_DELAY_STEPS}"
+        )
     g = s.gust
-    if g.duration_s <= 0 or g.start_s < 0:
-        fail("gust.start_s must be >= 0 and gust.duration_s > 0")
+    within("gust.amplitude_mps", g.amplitude_mps, -MAX_GUST_MPS, MAX_GUST_MPS, "m/s")
+    within("gust.start_s", g.start_s, 0, 86_400, "s")
+    within("gust.duration_s", g.duration_s, 0, 3600, "s", open_lo=True)
+    each("gust.direction", [g.direction], MAX_POSITION_M, "")
     if g.amplitude_mps != 0 and not any(g.direction):
         fail("gust.direction must be a non-zero vector")
+    t = s.turbulence
+    within("turbulence.severity", t.severity, 1, 7)
+    within("turbulence.wind_20ft_mps", t.wind_20ft_mps, 0, 50, "m/s")
     for key in ("settling_fraction", "observer_fraction"):
-        if not 0 < getattr(s.metrics, key) < 1:
+        within(f"metrics.{key}", getattr(s.metrics, key), 0, 1, open_lo=True)
+        if getattr(s.metrics, key) >= 1:
             fail(f"metrics.{key} must be in (0, 1)")
     try:
         s.build_topology().require_spanning_tree()
@@ -355,28 +432,62 @@ def builtin_names() -> list[str]:
     return _builtin(resources.files("validation") / "scenarios")
 
 
+def decode_toml(data: bytes, where: str, kind: str) -> dict[str, Any]:
+    """Parse a user's TOML bytes; undecodable or malformed text is a ScenarioError naming it."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{where}: not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}); "
+            f"a {kind} file is TOML"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+
+
+def is_path(name_or_path: str) -> bool:
+    """Whether a command-line name means a file path (ends in .toml or has a separator)."""
+    return name_or_path.endswith(".toml") or "/" in name_or_path or os.sep in name_or_path
+
+
+def read_file_bytes(path: Path, kind: str) -> bytes:
+    """The bytes of a user's file, refusing folders, unreadable and oversized files."""
+    try:
+        size = path.stat().st_size
+        if path.is_dir():
+            raise ScenarioError(f"{path}: is a folder, not a {kind} file")
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(
+                f"{path}: {size} bytes, more than the cap of {MAX_FILE_BYTES} for a {kind} file"
+            )
+        return path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read {kind} file ({exc.strerror})") from None
+
+
 def read_toml(name_or_path: str, folder, kind: str) -> tuple[dict[str, Any], str]:
     """Read a built-in TOML of ``folder`` by name, or any TOML file by path.
 
     Returns the table and the name to use in messages; every problem is a ScenarioError that
     names the file (``kind`` says what was wanted: scenario, aircraft, ...).
     """
-    if name_or_path.endswith(".toml") or "/" in name_or_path:
+    if is_path(name_or_path):
         where = name_or_path
-        try:
-            text = Path(name_or_path).read_text()
-        except OSError as exc:
-            raise ScenarioError(f"{where}: cannot read {kind} file ({exc.strerror})") from None
+        data = read_file_bytes(Path(name_or_path), kind)
     else:
         names = _builtin(folder)
         if name_or_path not in names:
             raise ScenarioError(f"unknown {kind} {name_or_path!r}; built-in: {', '.join(names)}")
         where = f"{name_or_path}.toml"
-        text = (folder / where).read_text()
-    try:
-        return tomllib.loads(text), where
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+        data = (folder / where).read_bytes()
+    return decode_toml(data, where, kind), where
+
+
+def paper_table4() -> dict[str, Any]:
+    """Table 4 of the paper (IAE, ITAE per axis, traditional and proposed), from its data file."""
+    return tomllib.loads((resources.files("validation") / "table4.toml").read_text())
 
 
 def aircraft_path(name: str) -> Path:
@@ -396,21 +507,33 @@ def load_aircraft(name_or_path: str) -> AircraftConfig:
     return _build(AircraftConfig, table, "", where)
 
 
-def _read_table(name_or_path: str) -> tuple[dict[str, Any], str]:
+def _read_table(name_or_path: str, chain: tuple[str, ...] = ()) -> tuple[dict[str, Any], str]:
+    """A scenario's table with its ``base`` chain merged in; a cycle is an error.
+
+    A ``base`` that is a path is read relative to the folder of the file that names it.
+    """
     folder = resources.files("validation") / "scenarios"
+    identity = str(Path(name_or_path).resolve()) if is_path(name_or_path) else name_or_path
+    if identity in chain:
+        raise ScenarioError(
+            f"{name_or_path}: base includes itself ({' -> '.join([*chain, identity])})"
+        )
     table, where = read_toml(name_or_path, folder, "scenario")
+    own_name = table.pop("name", Path(name_or_path).stem)
     base = table.pop("base", None)
     if base is not None:
-        if not isinstance(base, str):
-            raise ScenarioError(f"{where}: base: expected a scenario name, got {base!r}")
-        merged, _ = _read_table(base)
+        if not isinstance(base, str) or not base:
+            raise ScenarioError(f"{where}: base: expected a scenario name or path, got {base!r}")
+        if is_path(base) and is_path(name_or_path) and not Path(base).is_absolute():
+            base = str(Path(name_or_path).parent / base)
+        merged, _ = _read_table(base, (*chain, identity))
         for key, value in table.items():
             if isinstance(value, dict) and isinstance(merged.get(key), dict):
                 merged[key] = {**merged[key], **value}
             else:
                 merged[key] = value
         table = merged
-    table.setdefault("name", Path(name_or_path).stem)
+    table["name"] = own_name
     return table, where
 
 

@@ -106,7 +106,7 @@ class _Recorder:
         self.x, self.xhat = np.empty((*shape, n, 6)), np.empty((*shape, n, 6))
         self.x0, self.u = np.empty((*shape, 6)), np.empty((*shape, n, 3))
 
-    def __call__(self, k: int, x: np.ndarray, x0: np.ndarray, xhat: np.ndarray, u: np.ndarray):
+    def __call__(self, k: int, x, x0, xhat, u, alive: np.ndarray) -> None:
         self.x[k], self.x0[k], self.xhat[k], self.u[k] = x, x0, xhat, u
 
 
@@ -120,15 +120,17 @@ class _Summariser:
         n = scenario.n_followers
         self._sigma = np.empty((chunk, n_runs, n, 6))
         self._obs = np.empty((chunk, n_runs, n, 6))
+        self._alive = np.empty((chunk, n_runs), dtype=bool)
         self._offsets = scenario.offsets()
         self._start = 0
         self._filled = 0
 
-    def __call__(self, k: int, x: np.ndarray, x0: np.ndarray, xhat: np.ndarray, u: np.ndarray):
+    def __call__(self, k: int, x, x0, xhat, u, alive: np.ndarray) -> None:
         j = k - self._start
         np.subtract(x, x0[:, None, :], out=self._sigma[j])
         self._sigma[j] -= self._offsets
         np.subtract(xhat, x0[:, None, :], out=self._obs[j])
+        self._alive[j] = alive
         self._filled = j + 1
         if j + 1 == self._chunk:
             self.flush()
@@ -140,9 +142,21 @@ class _Summariser:
             return
         t = (self._start + np.arange(m)) * self._dt
         obs = self._obs[:m]
-        self.acc.update(t, self._sigma[:m], np.sqrt(np.einsum("krni,krni->krn", obs, obs)))
+        obs_err = np.sqrt(np.einsum("krni,krni->krn", obs, obs))
+        self.acc.update(t, self._sigma[:m], obs_err, self._alive[:m])
         self._start += m
         self._filled = 0
+
+
+@dataclass
+class _Outcome:
+    """How the runs of one call of the loop ended."""
+
+    plant: str
+    delays: np.ndarray  # (K+1, R) delay in control steps
+    samples: np.ndarray  # (R,) samples recorded per run (a failed run stops early)
+    failures: list[dict | None]
+    extras: dict
 
 
 def _loop(
@@ -150,12 +164,13 @@ def _loop(
     plant_factory: Callable[[Scenario, int], Plant],
     seeds: list[int],
     sink: Callable[..., None],
-) -> tuple[str, np.ndarray, int, dict | None, dict]:
+) -> _Outcome:
     """Step observer + Eq. 11 + delay lines around a plant; hand every sample to ``sink``.
 
-    Returns the plant's name, the ``(K+1, R)`` delay table in steps, the number of samples
-    recorded, the failure (or None) and the plant's extra logs. A plant that leaves its
-    envelope (:class:`~aircraft.envelope.EnvelopeExceeded`) ends the run there.
+    A run fails, and records no further samples, when its plant leaves the envelope
+    (:class:`~aircraft.envelope.EnvelopeExceeded` for a one-run plant, or the plant's own
+    ``failures()`` for a batched one) or when its state stops being finite (reason ``nan``);
+    the other runs of the batch go on.
     """
     n_runs, n = len(seeds), scenario.n_followers
     c = scenario.controller
@@ -173,19 +188,49 @@ def _loop(
     line = DelayLine(n_runs, n, width, int(links.max()), scenario.delay.prehistory == "initial")
 
     plant = plant_factory(scenario, n_runs)
+    ended = _Ended(n_runs, scenario.n_steps + 1, scenario.dt_s)
     try:
-        done, failure = _steps(scenario, plant, law, offsets, observer, links, line, sink)
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite states end a run
+            _steps(scenario, plant, law, offsets, observer, links, line, sink, ended)
     finally:
         extras = plant.extras() if hasattr(plant, "extras") else {}
         if hasattr(plant, "close"):
             plant.close()
-    return plant.name, delays, done, failure, extras
+    return _Outcome(plant.name, delays, ended.samples, ended.failures, extras)
 
 
-def _steps(scenario, plant, law, offsets, observer, links, line, sink) -> tuple[int, dict | None]:
+class _Ended:
+    """Per-run bookkeeping of failures: when each run stopped and why."""
+
+    def __init__(self, n_runs: int, n_samples: int, dt_s: float) -> None:
+        self.samples = np.full(n_runs, n_samples)
+        self.failures: list[dict | None] = [None] * n_runs
+        self.alive = np.ones(n_runs, dtype=bool)
+        self._dt = dt_s
+
+    def fail(self, r: int, samples: int, failure: dict) -> None:
+        if self.alive[r]:
+            self.alive[r] = False
+            self.samples[r] = samples
+            self.failures[r] = failure
+
+    def non_finite(self, k: int, x: np.ndarray, x0: np.ndarray) -> None:
+        """End the runs whose measured state at step ``k`` is not finite (reason ``nan``)."""
+        bad = ~(np.isfinite(x).all(axis=(1, 2)) & np.isfinite(x0).all(axis=1)) & self.alive
+        for r in np.flatnonzero(bad):
+            detail = "non-finite state (the loop diverged numerically)"
+            self.fail(
+                int(r),
+                k,
+                {"reason": "nan", "time_s": k * self._dt, "aircraft": None, "detail": detail},
+            )
+
+
+def _steps(scenario, plant, law, offsets, observer, links, line, sink, ended: _Ended) -> None:
     c, n, k_max = scenario.controller, scenario.n_followers, scenario.n_steps
     unaware = c.law == "delay_unaware"
     diag = np.arange(n)
+    batched_failures = getattr(plant, "failures", None)
     x, x0 = plant.measure()
     if scenario.observer.init == "leader":
         xhat = x0[:, None, :].repeat(n, axis=1)
@@ -194,6 +239,9 @@ def _steps(scenario, plant, law, offsets, observer, links, line, sink) -> tuple[
     for k in range(k_max + 1):
         if k:
             x, x0 = plant.measure()
+        ended.non_finite(k, x, x0)
+        if not ended.alive.any():
+            return
         rho = formation_errors(x, xhat, offsets)
         line.push(k, np.concatenate([rho, x], axis=-1) if unaware else rho)
         received, available = line.read(k, links[k])
@@ -203,14 +251,19 @@ def _steps(scenario, plant, law, offsets, observer, links, line, sink) -> tuple[
             mine = received if received.ndim == 3 else received[:, diag, diag]
             own = mine[..., :6] + x - mine[..., 6:]
         u = law(received[..., :6], available, own)
-        sink(k, x, x0, xhat, u)
+        sink(k, x, x0, xhat, u, ended.alive.copy())
         if k < k_max:
             try:
                 plant.advance(u)
             except EnvelopeExceeded as exc:
-                return k + 1, exc.as_dict()
+                for r in np.flatnonzero(ended.alive):
+                    ended.fail(int(r), k + 1, exc.as_dict())
+                return
+            if batched_failures is not None:
+                for r, failure in enumerate(batched_failures()):
+                    if failure is not None:
+                        ended.fail(r, k + 1, failure)
             xhat = observer.step(xhat, x0)
-    return k_max + 1, None
 
 
 def simulate(
@@ -237,24 +290,23 @@ def simulate(
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
     rec = _Recorder(scenario.n_steps + 1, len(seeds), scenario.n_followers)
-    plant_name, delays, done, failure, extras = _loop(scenario, plant_factory, seeds, rec)
-    t_s = np.arange(done) * scenario.dt_s
+    out = _loop(scenario, plant_factory, seeds, rec)
     offsets = scenario.offsets()
     return [
         Run(
             scenario=scenario.name,
-            plant=plant_name,
-            t_s=t_s,
+            plant=out.plant,
+            t_s=np.arange(done) * scenario.dt_s,
             x=rec.x[:done, r],
             x0=rec.x0[:done, r],
             xhat=rec.xhat[:done, r],
             u_mps2=rec.u[:done, r],
-            tau_s=delays[:done, r] * scenario.dt_s,
+            tau_s=out.delays[:done, r] * scenario.dt_s,
             offsets=offsets,
-            failure=failure,
-            extras=extras,
+            failure=out.failures[r],
+            extras=out.extras,
         )
-        for r in range(len(seeds))
+        for r, done in enumerate(out.samples.tolist())
     ]
 
 
@@ -276,6 +328,6 @@ def simulate_summaries(
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
     sink = _Summariser(scenario, len(seeds), chunk_steps)
-    _, _, _, failure, _ = _loop(scenario, plant_factory, seeds, sink)
+    out = _loop(scenario, plant_factory, seeds, sink)
     sink.flush()
-    return [{**r, "failure": failure} for r in sink.acc.results()]
+    return [{**r, "failure": f} for r, f in zip(sink.acc.results(), out.failures, strict=True)]

@@ -10,7 +10,7 @@ sample. Runs are deterministic, which is what allows tight bounds. A missing bas
 from __future__ import annotations
 
 import json
-import tomllib
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,13 @@ import numpy as np
 from aircraft.config import AircraftConfig
 from controllers.stability import exact_delay_margin
 from validation.loop import metrics
-from validation.loop.scenario import ScenarioError, load_aircraft, load_scenario
+from validation.loop.scenario import (
+    ScenarioError,
+    decode_toml,
+    load_aircraft,
+    load_scenario,
+    read_file_bytes,
+)
 from validation.loop.simulate import Run, simulate
 from validation.studies.certify import (
     MARGIN_SEARCH_FACTOR,
@@ -54,27 +60,120 @@ class Bound:
         return self.scenario, self.plant, self.aircraft
 
 
-def load_bounds(path: Path) -> tuple[list[Bound], dict[str, Any]]:
-    """Read a bounds file; returns the bounds and its ``[baseline]`` table."""
+RUN_METRICS = (
+    *(f"{k}.{a}" for k in ("iae", "itae") for a in "xyz"),
+    "final_error_m",
+    "max_error_m",
+    "settling_time_s",
+    "late_max_error_m",
+    "status_ok",
+    OBSERVED_MARGIN,
+)
+PLANT_METRICS = {
+    "ideal": (*RUN_METRICS, *CERTIFIED),
+    "jsbsim": (*RUN_METRICS, "accel_tracking_rms_mps2", "max_deviation_m", "saturation_fraction"),
+}
+BOUND_KEYS = {"scenario", "plant", "aircraft", "metric", "why", "max", "min"}
+
+
+def _finite(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+
+
+def _bound(row: Any, where: str) -> Bound:
+    """One ``[[bound]]`` table, typed and checked against the known scenarios and metrics."""
+    if not isinstance(row, dict):
+        raise ScenarioError(f"{where}: must be a table")
+    unknown, missing = set(row) - BOUND_KEYS, {"scenario", "plant", "metric", "why"} - set(row)
+    if unknown or missing:
+        raise ScenarioError(
+            f"{where}: needs scenario, plant, metric, why and a max or min "
+            f"(unknown: {sorted(unknown)}, missing: {sorted(missing)})"
+        )
+    for key in ("scenario", "plant", "metric", "why", "aircraft"):
+        if key in row and (not isinstance(row[key], str) or not row[key].strip()):
+            raise ScenarioError(f"{where}: {key} must be a non-empty string, got {row[key]!r}")
+    plant = row["plant"]
+    if plant not in PLANT_METRICS:
+        raise ScenarioError(f"{where}: plant must be ideal or jsbsim, got {plant!r}")
+    if plant == "jsbsim":
+        if "aircraft" not in row:
+            raise ScenarioError(f"{where}: a jsbsim bound needs aircraft")
+        load_aircraft(row["aircraft"])
+    if row["metric"] not in PLANT_METRICS[plant]:
+        raise ScenarioError(
+            f"{where}: unknown metric {row['metric']!r} for plant {plant} "
+            f"(known: {', '.join(PLANT_METRICS[plant])})"
+        )
+    if "max" not in row and "min" not in row:
+        raise ScenarioError(f"{where}: needs a max or a min")
+    for key in ("max", "min"):
+        if key in row and not _finite(row[key]):
+            raise ScenarioError(f"{where}: {key} must be a finite number, got {row[key]!r}")
+    if "max" in row and "min" in row and row["min"] > row["max"]:
+        raise ScenarioError(f"{where}: min {row['min']} exceeds max {row['max']}")
     try:
-        table = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read bounds file ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
-    bounds = []
-    for i, row in enumerate(table.get("bound", [])):
-        unknown = set(row) - {"scenario", "plant", "aircraft", "metric", "why", "max", "min"}
-        if unknown or not {"scenario", "plant", "metric", "why"} <= set(row):
-            raise ScenarioError(
-                f"{path}: bound[{i}] needs scenario, plant, metric, why "
-                f"(unknown: {sorted(unknown)})"
-            )
-        if row["plant"] not in ("ideal", "jsbsim") or ("max" not in row and "min" not in row):
-            raise ScenarioError(f"{path}: bound[{i}]: plant ideal|jsbsim and a max or min")
-        bounds.append(Bound(**{"aircraft": "", **row}))
-    baseline = table.get("baseline", {"rate_hz": 2, "tolerance_m": {"ideal": 1e-6, "jsbsim": 0.5}})
+        load_scenario(row["scenario"])
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: scenario: {exc}") from None
+    return Bound(**{"aircraft": "", **row})
+
+
+def _baseline_table(table: Any, where: str) -> dict[str, Any]:
+    """The ``[baseline]`` table: sample rate and the per-plant tolerances, all present."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where}: [baseline] must be a table")
+    rate, tol = table.get("rate_hz"), table.get("tolerance_m")
+    if isinstance(rate, bool) or not isinstance(rate, int) or not 1 <= rate <= 1000:
+        raise ScenarioError(f"{where}: baseline.rate_hz must be an integer in [1, 1000]")
+    if not isinstance(tol, dict) or set(tol) != set(PLANT_METRICS):
+        raise ScenarioError(f"{where}: baseline.tolerance_m needs exactly ideal and jsbsim")
+    channel = table.get("channel_tolerance_m", {})
+    if not isinstance(channel, dict) or not set(channel) <= set(PLANT_METRICS):
+        raise ScenarioError(f"{where}: baseline.channel_tolerance_m: tables ideal and jsbsim")
+    values = [*tol.values(), *(v for t in channel.values() for v in dict(t).values())]
+    if not all(_finite(v) and v >= 0 for v in values):
+        raise ScenarioError(f"{where}: baseline tolerances must be finite numbers >= 0 (m)")
+    return table
+
+
+def load_bounds(path: Path) -> tuple[list[Bound], dict[str, Any]]:
+    """Read and check a bounds file; returns the bounds and its ``[baseline]`` table.
+
+    Raises
+    ------
+    ScenarioError
+        On an unreadable or malformed file, an unknown key, scenario, aircraft or metric, a
+        bound that is not a finite number, missing tolerances, or a file that bounds nothing.
+    """
+    table = decode_toml(read_file_bytes(path, "bounds"), str(path), "bounds")
+    rows = table.get("bound", [])
+    if set(table) - {"bound", "baseline"} or not isinstance(rows, list):
+        raise ScenarioError(f"{path}: only [[bound]] and [baseline] tables are allowed")
+    bounds = [_bound(row, f"{path}: bound[{i}]") for i, row in enumerate(rows)]
+    if not bounds:
+        raise ScenarioError(f"{path}: no [[bound]]: a check of nothing cannot pass")
+    default = {"rate_hz": 2, "tolerance_m": {"ideal": 1e-6, "jsbsim": 0.5}}
+    baseline = _baseline_table(table.get("baseline", default), str(path))
     return bounds, baseline
+
+
+def read_baseline(path: Path) -> dict[str, list[float]]:
+    """A stored baseline: ``t_s`` and channels of equal length, all numbers; else exit 2."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ScenarioError(f"{path}: corrupt baseline ({type(exc).__name__})") from None
+    ok = isinstance(data, dict) and isinstance(data.get("t_s"), list)
+    ok = ok and all(
+        isinstance(v, list) and len(v) == len(data["t_s"]) and all(map(_finite, v))
+        for v in data.values()
+    )
+    if not ok:
+        raise ScenarioError(
+            f"{path}: corrupt baseline (needs t_s and channels of numbers of equal length)"
+        )
+    return data
 
 
 def case_metrics(run: Run, extra: dict[str, float]) -> dict[str, float]:
@@ -126,6 +225,16 @@ def compare(
             }
         ]
     t = np.array(value["t_s"])
+    for name in sorted(set(value) - set(reference)):
+        rows.append(
+            {
+                "channel": f"{name} (not in the baseline)",
+                "time_s": float("nan"),
+                "reference": float("nan"),
+                "value": float("nan"),
+                "delta": float("inf"),
+            }
+        )
     for name, ref in reference.items():
         if name == "t_s":
             continue
@@ -188,7 +297,13 @@ def check(
     """Run every case of the bounds file; returns the bound and baseline tables and ``ok``."""
     bounds, baseline = load_bounds(bounds_file)
     if scenarios:
-        bounds = [b for b in bounds if b.scenario in scenarios]
+        chosen = [b for b in bounds if b.scenario in scenarios]
+        if not chosen:
+            raise ScenarioError(
+                f"--scenarios {' '.join(scenarios)} selects no case of {bounds_file} "
+                f"(its scenarios: {', '.join(sorted({b.scenario for b in bounds}))})"
+            )
+        bounds = chosen
     configs = {c.name: c for c in (load_aircraft(p) for p in aircraft_files or [])}
     rows, diffs, runs = [], [], {}
     for case in dict.fromkeys(b.case for b in bounds):
@@ -237,7 +352,7 @@ def check(
         else:
             tol = baseline["tolerance_m"][case[1]]
             per_channel = baseline.get("channel_tolerance_m", {}).get(case[1], {})
-            for d in compare(json.loads(path.read_text()), series, tol, per_channel):
+            for d in compare(read_baseline(path), series, tol, per_channel):
                 diffs.append({"case": "/".join(c for c in case if c), **d})
     ok = all(r["pass"] for r in rows) and not diffs
     result = {"ok": ok, "bounds": rows, "baseline_diffs": diffs}

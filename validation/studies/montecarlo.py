@@ -11,8 +11,12 @@ or on a ``dask.distributed`` cluster; each finished chunk is written as its own 
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
+import re
+import sys
 import time
 import traceback
 from dataclasses import dataclass
@@ -22,7 +26,15 @@ from typing import Any
 
 import numpy as np
 
-from validation.loop.scenario import ScenarioError, builtin_aircraft, load_scenario, read_toml
+from validation.loop.scenario import (
+    ScenarioError,
+    builtin_aircraft,
+    is_path,
+    load_scenario,
+    read_file_bytes,
+    read_toml,
+)
+from validation.output import dumps
 
 HELD_M = 5.0  # a formation "holds" if the run stays in the envelope and ends within this
 CHUNK = 4  # runs per task: keeps scheduling overhead small against a run's own time
@@ -58,65 +70,174 @@ class Spec:
     seed: int
     vary: tuple[Vary, ...]
     overrides: dict
+    text: str = ""  # the spec file's full text, stored with the batch
+
+    @property
+    def sha256(self) -> str:
+        """Hash of the spec's text (what ``--resume`` compares)."""
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+
+MAX_SAMPLES = 1_000_000  # samples of one batch
+VARY_FIELDS = {
+    "uniform": {"low", "high"},
+    "choice": {"values"},
+    "normal_perturbation": {"sigma"},
+    "horizontal_direction": set(),
+}
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _vary(v: Any, where: str) -> Vary:
+    """One ``[[vary]]`` table, typed and checked (its values are tried on the base scenario)."""
+    if not isinstance(v, dict):
+        raise ScenarioError(f"{where}: must be a table with key and dist, got {v!r}")
+    dist, key = v.get("dist"), v.get("key")
+    if dist not in DISTRIBUTIONS:
+        raise ScenarioError(
+            f"{where}: unknown distribution {dist!r} (one of {', '.join(DISTRIBUTIONS)})"
+        )
+    if not isinstance(key, str):
+        raise ScenarioError(f"{where}: needs key (a scenario key such as delay.tau_s)")
+    unknown = set(v) - {"key", "dist"} - VARY_FIELDS[dist]
+    missing = VARY_FIELDS[dist] - set(v)
+    if unknown or missing:
+        raise ScenarioError(
+            f"{where}: {dist} takes {sorted(VARY_FIELDS[dist]) or 'no parameters'}"
+            f"{f'; unknown: {sorted(unknown)}' if unknown else ''}"
+            f"{f'; missing: {sorted(missing)}' if missing else ''}"
+        )
+    low = high = sigma = 0.0
+    values: tuple = ()
+    if dist == "uniform":
+        low, high = _number(v["low"], f"{where}: low"), _number(v["high"], f"{where}: high")
+        if not low < high:
+            raise ScenarioError(f"{where}: uniform needs low < high, got {low} and {high}")
+    elif dist == "choice":
+        if not isinstance(v["values"], list) or not v["values"]:
+            raise ScenarioError(f"{where}: choice needs a non-empty list of values")
+        values = tuple(v["values"])
+    elif dist == "normal_perturbation":
+        sigma = _number(v["sigma"], f"{where}: sigma")
+        if sigma < 0:
+            raise ScenarioError(f"{where}: normal_perturbation needs sigma >= 0, got {sigma}")
+    return Vary(key, dist, low, high, values, sigma)
+
+
+def spec_text(name_or_path: str) -> str:
+    """The full text of a spec file (built-in or a path), as stored with its batch."""
+    folder = resources.files("validation") / "montecarlo"
+    if is_path(name_or_path):
+        return read_file_bytes(Path(name_or_path), "Monte Carlo spec").decode("utf-8", "replace")
+    return (folder / f"{name_or_path}.toml").read_text()
 
 
 def load_spec(name_or_path: str, n: int | None = None) -> Spec:
-    """Load and check a spec; ``n`` overrides its sample count."""
+    """Load and check a spec; ``n`` overrides its sample count.
+
+    Every field is typed and every distribution is tried on the base scenario at its extremes
+    (each choice value, both ends of a uniform range), so a bad spec fails here, before any run.
+    """
     folder = resources.files("validation") / "montecarlo"
     t, where = read_toml(name_or_path, folder, "Monte Carlo spec")
     known = {"name", "base", "plants", "n", "seed", "vary", "set"}
     if set(t) - known:
         raise ScenarioError(f"{where}: unknown key(s) {sorted(set(t) - known)}")
     count = t.get("n", 100) if n is None else n
-    if not isinstance(count, int) or count < 1:
-        raise ScenarioError(f"{where}: n must be a positive integer, got {count!r}")
-    plants = tuple(t.get("plants", ["ideal"]))
+    if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_SAMPLES:
+        raise ScenarioError(
+            f"{where}: n must be a positive integer (at most {MAX_SAMPLES}), got {count!r}"
+        )
+    seed = t.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise ScenarioError(f"{where}: seed must be a non-negative integer, got {seed!r}")
+    for key in ("name", "base"):
+        if key in t and (not isinstance(t[key], str) or not t[key]):
+            raise ScenarioError(f"{where}: {key} must be a non-empty string, got {t[key]!r}")
+    plants = t.get("plants", ["ideal"])
+    if not isinstance(plants, list) or not plants or not all(isinstance(p, str) for p in plants):
+        raise ScenarioError(f"{where}: plants must be a non-empty list of names, got {plants!r}")
+    if len(set(plants)) != len(plants):
+        raise ScenarioError(f"{where}: plants lists a plant twice: {plants}")
     for p in plants:
         if p != "ideal" and p not in builtin_aircraft():
-            raise ScenarioError(f"{where}: unknown plant {p!r} (ideal or an aircraft)")
-    vary = []
-    for i, v in enumerate(t.get("vary", [])):
-        where_v = f"{where}: vary[{i}]"
-        if v.get("dist") not in DISTRIBUTIONS:
             raise ScenarioError(
-                f"{where_v}: unknown distribution {v.get('dist')!r} "
-                f"(one of {', '.join(DISTRIBUTIONS)})"
+                f"{where}: unknown plant {p!r} (ideal or an aircraft: "
+                f"{', '.join(builtin_aircraft())})"
             )
-        if set(v) - {"key", "dist", "low", "high", "values", "sigma"} or "key" not in v:
-            raise ScenarioError(
-                f"{where_v}: needs key and dist; unknown: "
-                f"{sorted(set(v) - {'key', 'dist', 'low', 'high', 'values', 'sigma'})}"
-            )
-        if v["dist"] == "uniform" and not (v.get("low", 0) <= v.get("high", -1)):
-            raise ScenarioError(f"{where_v}: uniform needs low <= high")
-        if v["dist"] == "choice" and not v.get("values"):
-            raise ScenarioError(f"{where_v}: choice needs values")
-        if v["dist"] == "normal_perturbation" and not v.get("sigma", -1) >= 0:
-            raise ScenarioError(f"{where_v}: normal_perturbation needs sigma >= 0")
-        vary.append(
-            Vary(
-                v["key"],
-                v["dist"],
-                float(v.get("low", 0)),
-                float(v.get("high", 0)),
-                tuple(v.get("values", ())),
-                float(v.get("sigma", 0)),
-            )
-        )
+    raw_vary = t.get("vary", [])
+    if not isinstance(raw_vary, list):
+        raise ScenarioError(f"{where}: vary must be an array of tables ([[vary]])")
+    vary = [_vary(v, f"{where}: vary[{i}]") for i, v in enumerate(raw_vary)]
+    fixed = t.get("set", {})
+    if not isinstance(fixed, dict):
+        raise ScenarioError(f"{where}: set must be a table of scenario keys")
     spec = Spec(
         t.get("name", Path(where).stem),
         t.get("base", "paper"),
-        plants,
+        tuple(plants),
         count,
-        int(t.get("seed", 0)),
+        seed,
         tuple(vary),
-        dict(t.get("set", {})),
+        dict(fixed),
+        spec_text(name_or_path),
     )
     for key in [v.key for v in vary] + list(spec.overrides):
         if not _known_key(key):
             raise ScenarioError(f"{where}: {key} is not a scenario key")
-    sample_overrides(spec, 0)  # the base scenario must load with the fixed overrides
+    try:
+        base = load_scenario(spec.base, spec.overrides)
+        for v in vary:  # the extremes of every distribution must make a valid scenario
+            for value in _extremes(v, base):
+                load_scenario(spec.base, {**spec.overrides, **_value_overrides(v, value)})
+        sample_overrides(spec, 0)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
     return spec
+
+
+def _value_overrides(v: Vary, value: Any) -> dict[str, Any]:
+    """The scenario overrides that one drawn value means.
+
+    A drawn delay is a fixed one; a named turbulence level is the MIL-spec model at its severity.
+    """
+    if v.key == "delay.tau_s":
+        return {"delay.kind": "fixed", v.key: value}
+    if v.key == "turbulence.kind" and value in TURBULENCE_SEVERITY:
+        return {"turbulence.severity": TURBULENCE_SEVERITY[value], v.key: "milspec"}
+    return {v.key: value}
+
+
+def _numeric(base, dotted: str) -> np.ndarray:
+    """The base scenario's value of a key as a float array (for normal_perturbation)."""
+    section, _, key = dotted.partition(".")
+    try:
+        return np.array(getattr(getattr(base, section), key), float)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"normal_perturbation needs a numeric key, {dotted} is not") from None
+
+
+def _extremes(v: Vary, base) -> list[Any]:
+    """Values a distribution can take at its ends (choice: every value)."""
+    if v.dist == "choice":
+        return list(v.values)
+    if v.dist == "normal_perturbation":
+        _numeric(base, v.key)
+        return []
+    if v.dist == "uniform":
+        rate = base.simulation.rate_hz
+        if v.key == "delay.link_extra_s":
+            n = base.n_followers
+            return [[[round(x * rate) / rate] * n for _ in range(n)] for x in (v.low, v.high)]
+        if v.key == "delay.tau_s":
+            return [round(x * rate) / rate for x in (v.low, v.high)]
+        return [v.low, v.high]
+    return []
 
 
 def _known_key(dotted: str) -> bool:
@@ -143,8 +264,8 @@ def sample_overrides(spec: Spec, k: int) -> dict[str, Any]:
     rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(k,)))
     base = load_scenario(spec.base, spec.overrides)
     out: dict[str, Any] = dict(spec.overrides)
+    rate = base.simulation.rate_hz
     for v in spec.vary:
-        rate = base.simulation.rate_hz
         if v.dist == "uniform" and v.key == "delay.link_extra_s":
             # per-link extra delays: one draw per follower link, on the control grid
             n = base.n_followers
@@ -155,20 +276,15 @@ def sample_overrides(spec: Spec, k: int) -> dict[str, Any]:
             value = float(rng.uniform(v.low, v.high))
             if v.key == "delay.tau_s":  # a fixed delay must lie on the control grid
                 value = round(value * rate) / rate
-                out["delay.kind"] = "fixed"
         elif v.dist == "choice":
             value = v.values[int(rng.integers(len(v.values)))]
-            if v.key == "turbulence.kind" and value in TURBULENCE_SEVERITY:
-                out["turbulence.severity"] = TURBULENCE_SEVERITY[value]
-                value = "milspec"
         elif v.dist == "horizontal_direction":
             az = float(rng.uniform(0.0, 2 * math.pi))
             value = [math.cos(az), math.sin(az), 0.0]
         else:
-            section, _, key = v.key.partition(".")
-            current = np.array(getattr(getattr(base, section), key), float)
+            current = _numeric(base, v.key)
             value = _flatten((current + rng.normal(0.0, v.sigma, current.shape)).tolist())
-        out[v.key] = value
+        out.update(_value_overrides(v, value))
     out["simulation.seed"] = int(rng.integers(2**31 - 1))
     return out
 
@@ -241,12 +357,34 @@ def run_chunk(spec: Spec, pairs: list[tuple[int, str]]) -> list[dict[str, Any]]:
     return [run_one(spec, k, p) for k, p in pairs]
 
 
+def _readable_parts(out: Path) -> list[Path]:
+    """The complete parts of ``out``; a part that cannot be read is named and set aside.
+
+    Its runs are then missing from the batch, so ``--resume`` recomputes them.
+    """
+    import pyarrow.parquet as pq
+
+    good = []
+    for part in sorted(out.glob("part-*.parquet")):
+        try:
+            pq.read_metadata(part)
+            good.append(part)
+        except Exception as exc:  # any unreadable file: pyarrow raises several types
+            part.replace(part.with_suffix(".corrupt"))
+            print(
+                f"wingman: {part.name} is corrupt ({type(exc).__name__}): set aside as "
+                f"{part.with_suffix('.corrupt').name}; its runs are recomputed",
+                file=sys.stderr,
+            )
+    return good
+
+
 def done_pairs(out: Path) -> set[tuple[int, str]]:
-    """(sample, plant) pairs already stored in ``out`` (only complete parts count)."""
+    """(sample, plant) pairs already stored in ``out`` (only complete, readable parts count)."""
     import pyarrow.parquet as pq
 
     done = set()
-    for part in sorted(out.glob("part-*.parquet")):
+    for part in _readable_parts(out):
         t = pq.read_table(part, columns=["sample", "plant", "aircraft"]).to_pylist()
         done |= {(r["sample"], r["aircraft"] or r["plant"]) for r in t}
     return done
@@ -264,14 +402,120 @@ def write_part(out: Path, rows: list[dict], index: int) -> Path:
 
 
 def read_results(out: Path):
-    """All stored rows as one pandas DataFrame, sorted by sample and plant."""
+    """All stored rows as one pandas DataFrame, sorted by sample and plant, one row per run."""
     import pandas as pd
 
-    parts = sorted(out.glob("part-*.parquet"))
+    parts = _readable_parts(out)
     if not parts:
         return pd.DataFrame()
     df = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+    df = df.drop_duplicates(["sample", "plant", "aircraft"], keep="first")
     return df.sort_values(["sample", "plant", "aircraft"]).reset_index(drop=True)
+
+
+MANIFEST = "manifest.json"
+
+
+def manifest(spec: Spec) -> dict[str, Any]:
+    """What identifies a batch: the spec (text and hash), its base scenario, N, the version."""
+    from importlib.metadata import version
+
+    base = load_scenario(spec.base, spec.overrides)
+    return {
+        "spec": spec.name,
+        "spec_sha256": spec.sha256,
+        "base_scenario_sha256": hashlib.sha256(repr(base).encode()).hexdigest(),
+        "n": spec.n,
+        "wingman_version": version("wingman"),
+        "spec_text": spec.text,
+    }
+
+
+def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
+    """Refuse to mix runs of another spec, N or version into ``out``; returns a note or None.
+
+    Raises
+    ------
+    ScenarioError
+        If ``out`` holds runs and ``resume`` is off, or they come from another spec, base
+        scenario or Wingman version, or from a larger N (a larger N extends the batch).
+    """
+    if not any(out.glob("part-*.parquet")):
+        return None
+    if not resume:
+        raise ScenarioError(f"{out} already holds results: use --resume, or another --out")
+    path = out / MANIFEST
+    try:
+        stored = json.loads(path.read_text())
+    except OSError:
+        raise ScenarioError(
+            f"{out} holds runs but no {MANIFEST}: cannot tell which spec made them; "
+            "use another --out"
+        ) from None
+    except json.JSONDecodeError:
+        raise ScenarioError(f"{path}: corrupt (not JSON); use another --out") from None
+    now = manifest(spec)
+    differs = [
+        what
+        for key, what in (
+            (
+                "spec_sha256",
+                f"the spec text (stored {str(stored.get('spec_sha256'))[:12]}, "
+                f"now {now['spec_sha256'][:12]})",
+            ),
+            ("base_scenario_sha256", f"the base scenario {spec.base!r}"),
+            (
+                "wingman_version",
+                f"the Wingman version (stored {stored.get('wingman_version')}, "
+                f"now {now['wingman_version']})",
+            ),
+        )
+        if stored.get(key) != now[key]
+    ]
+    if differs:
+        raise ScenarioError(
+            f"--resume {out}: {'; '.join(differs)} differ from the stored batch's; "
+            "use another --out"
+        )
+    if not isinstance(stored.get("n"), int) or spec.n < stored["n"]:
+        raise ScenarioError(
+            f"--resume {out}: --n {spec.n} is smaller than the stored batch's n = "
+            f"{stored.get('n')}; give --n {stored.get('n')} or more"
+        )
+    if spec.n > stored["n"]:
+        return f"extending the batch from {stored['n']} to {spec.n} samples"
+    return None
+
+
+def parse_scheduler(address: str) -> str:
+    """Check a ``dask.distributed`` scheduler address (``[tcp://]host:port``); returns it."""
+    m = re.fullmatch(r"(?:(tcp|tls)://)?([A-Za-z0-9_.\-]+|\[[0-9A-Fa-f:]+\]):(\d{1,5})", address)
+    if m is None or not 1 <= int(m.group(3)) <= 65535:
+        raise ScenarioError(
+            f"--scheduler {address!r}: expected [tcp://]host:port, e.g. tcp://127.0.0.1:8786"
+        )
+    return f"{m.group(1) or 'tcp'}://{m.group(2)}:{m.group(3)}"
+
+
+SCHEDULER_TIMEOUT_S = 10
+
+
+def _client(address: str):
+    """A ``distributed.Client`` on ``address``, or exit 2 if nothing answers in 10 s."""
+    from distributed import Client
+
+    try:
+        return Client(parse_scheduler(address), timeout=f"{SCHEDULER_TIMEOUT_S}s")
+    except (OSError, TimeoutError) as exc:
+        raise ScenarioError(
+            f"--scheduler {address}: no scheduler answered within {SCHEDULER_TIMEOUT_S} s "
+            f"({type(exc).__name__})"
+        ) from None
+
+
+def _next_index(out: Path) -> int:
+    indices = [int(p.name.split("-")[1]) for p in out.glob("part-*.parquet")]
+    return max(indices, default=-1) + 1
 
 
 def lost_rows(pairs: list[tuple[int, str]], exc: BaseException) -> list[dict[str, Any]]:
@@ -301,14 +545,17 @@ def run_batch(
     from tqdm import tqdm
 
     out.mkdir(parents=True, exist_ok=True)
-    if any(out.glob("part-*.parquet")) and not resume:
-        raise ScenarioError(f"{out} already holds results: use --resume, or another --out")
+    note = check_resume(out, spec, resume)
+    if note:
+        print(f"wingman: {note}", file=sys.stderr)
+    client = _client(scheduler) if scheduler else None
     for tmp in out.glob("*.tmp"):  # half-written parts of a killed batch never count
         tmp.unlink()
+    (out / MANIFEST).write_text(dumps(manifest(spec), indent=2))
     done = done_pairs(out)
     todo = [(k, p) for k in range(spec.n) for p in spec.plants if (k, p) not in done]
     chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
-    start = len(list(out.glob("part-*.parquet")))
+    start = _next_index(out)
     bar = tqdm(total=len(todo), disable=not progress, unit="run", file=None)
     failures = 0
 
@@ -319,10 +566,10 @@ def run_batch(
         bar.update(len(rows))
         bar.set_postfix(not_held=failures)
 
-    if scheduler:
-        from distributed import Client, as_completed
+    if client is not None:
+        from distributed import as_completed
 
-        with Client(scheduler) as client:
+        with client:
             futures = {
                 client.submit(run_chunk, spec, c, retries=1, pure=False): i
                 for i, c in enumerate(chunks)

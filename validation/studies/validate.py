@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from validation.loop import metrics
-from validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario
+from validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario, paper_table4
 from validation.loop.simulate import Run, simulate
 from validation.studies.certify import (
     DIVERGED_FRACTION,
@@ -367,7 +367,6 @@ def validate(
     """Run the validation set and write ``summary.json`` and the HTML report under ``out``."""
     from aircraft.adapter import jsbsim_version
     from reports.build import build_report
-    from validation.cli import PAPER_TABLE4
 
     for name in scenarios or []:
         load_scenario(name)  # bad names fail before any work starts
@@ -380,7 +379,7 @@ def validate(
     workers = workers or os.cpu_count() or 1
     results = run_tasks(tasks, workers)
     audit = judge(results, vset, stability)
-    table4 = {"paper": PAPER_TABLE4}
+    table4 = {"paper": paper_table4()}
     for plant in ("ideal", *vset.aircraft):
         rows = {}
         for method, name in (("traditional", "traditional"), ("proposed", "paper")):

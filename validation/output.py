@@ -1,0 +1,76 @@
+"""What Wingman writes: strict JSON, safe file names, output folders checked before any work.
+
+Every JSON document Wingman prints or stores goes through :func:`dumps`: a non-finite number
+becomes ``null`` (the run's status says why), so the output parses with any strict parser.
+Names taken from scenarios and specs become file names only through :func:`safe_name`, so they
+can never leave the output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from validation.loop.scenario import ScenarioError
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.+-]")
+
+
+def strict(obj: Any) -> Any:
+    """``obj`` with numpy types as Python ones, tuples as lists and non-finite floats as None."""
+    if isinstance(obj, dict):
+        return {str(k): strict(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict(obj.tolist())
+    if isinstance(obj, np.generic):
+        return strict(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def dumps(obj: Any, **kwargs: Any) -> str:
+    """Strict JSON text of ``obj`` (no NaN or Infinity tokens: they are ``null``)."""
+    return json.dumps(strict(obj), allow_nan=False, **kwargs)
+
+
+def safe_name(name: str) -> str:
+    """A file name for ``name`` that stays in its folder (no separators, no leading dot)."""
+    safe = _UNSAFE.sub("_", name).lstrip(".") or "_"
+    return safe[:120]
+
+
+def writable_dir(path: Path, option: str) -> Path:
+    """Create ``path`` if needed and prove it writable now, before any run starts.
+
+    Raises
+    ------
+    ScenarioError
+        If ``path`` is an existing file or cannot be created or written (exit 2 at the door).
+    """
+    if path.exists() and not path.is_dir():
+        raise ScenarioError(f"{option} {path}: exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ScenarioError(f"{option} {path}: cannot write there ({reason})") from None
+    return path
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder, then rename."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
