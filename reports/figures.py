@@ -11,6 +11,7 @@ import io
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
@@ -22,7 +23,12 @@ def _new(figsize: tuple[float, float], *grid, **kwargs):
 
 
 def to_data_uri(fig) -> str:
-    """Render a figure to a PNG data URI and close it."""
+    """Render a figure to a PNG data URI and close it.
+
+    Every text is drawn literally (no mathtext): names from user files may hold ``$``.
+    """
+    for text in fig.findobj(Text):
+        text.set_parse_math(False)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()

@@ -12,10 +12,17 @@ from aircraft.frames import EnuFrame
 from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2
 from aircraft.inner_loops import InnerLoops, system_parameters
 from aircraft.inversion import forward, invert
+from aircraft.plant import JSBSimPlant
 from validation.cli import main
 from validation.loop.flight import fly
 from validation.loop.plants import one_minus_cosine_mps
-from validation.loop.scenario import GustSpec, builtin_aircraft, load_aircraft, load_scenario
+from validation.loop.scenario import (
+    GustSpec,
+    ScenarioError,
+    builtin_aircraft,
+    load_aircraft,
+    load_scenario,
+)
 
 AIRCRAFT = builtin_aircraft()
 LAT, LON = math.radians(47.0), math.radians(8.0)
@@ -183,8 +190,17 @@ def test_acceleration_step_rises_63_percent_within_1_5_s(name, axis):
 
 def test_control_period_must_be_a_multiple_of_the_jsbsim_step():
     s = load_scenario("small-signal", {"simulation.rate_hz": 50})
-    with pytest.raises(ValueError, match="integer multiple"):
-        fly(s, load_aircraft("c172p"))
+    with pytest.raises(ScenarioError, match="does not divide the JSBSim rate of 120 Hz"):
+        fly(s, load_aircraft("c172p"))  # refused at the door, before any FDM is built
+    with pytest.raises(ValueError, match="integer multiple"):  # and by the plant itself
+        JSBSimPlant(
+            load_aircraft("c172p"),
+            s.leader_initial(),
+            s.followers_initial(),
+            1 / 50,
+            1 / 120,
+            [0] * 5,
+        )
 
 
 def test_small_signal_on_c172p_converges():

@@ -18,10 +18,27 @@ from aircraft.config import AircraftConfig
 from aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
 from validation.loop import metrics
 from validation.loop.plants import LimitedIdealPlant
-from validation.loop.scenario import Scenario
+from validation.loop.scenario import Scenario, ScenarioError, require_jsbsim_model
 from validation.loop.simulate import Run, simulate
+from validation.output import safe_name
 
-FDM_DT_S = 1.0 / 120.0
+FDM_RATE_HZ = 120
+FDM_DT_S = 1.0 / FDM_RATE_HZ
+
+
+def check_flyable(scenario: Scenario, config: AircraftConfig) -> None:
+    """Refuse, before any run, what the JSBSim plant cannot fly (exit 2 at the door).
+
+    The control period must be a whole number of JSBSim steps, and the model must exist.
+    """
+    rate = scenario.simulation.rate_hz
+    if FDM_RATE_HZ % rate:
+        ok = [r for r in range(1, FDM_RATE_HZ + 1) if FDM_RATE_HZ % r == 0]
+        raise ScenarioError(
+            f"{scenario.name}: simulation.rate_hz = {rate} Hz does not divide the JSBSim rate "
+            f"of {FDM_RATE_HZ} Hz (use one of {', '.join(map(str, ok))})"
+        )
+    require_jsbsim_model(config)
 
 
 def adapt_to_aircraft(scenario: Scenario, config: AircraftConfig) -> Scenario:
@@ -119,6 +136,7 @@ def fly(scenario: Scenario, config: AircraftConfig, inner_loops: str = "system")
 
     ``inner_loops``: ``system`` (in JSBSim, the default) or ``python`` (the reference loops).
     """
+    check_flyable(scenario, config)
     adapted = adapt_to_aircraft(scenario, config)
     jsb = simulate(adapted, jsbsim_factory(adapted, config, inner_loops))[0]
     ideal = simulate(adapted)[0]
@@ -159,6 +177,7 @@ def save_runs(folder: Path, runs: dict[str, Run]) -> None:
         data = np.column_stack(
             [run.t_s, run.x.reshape(len(run.t_s), -1), run.x0, run.u_mps2.reshape(len(run.t_s), -1)]
         )
-        tmp = folder / f"{name}.csv.tmp"
+        path = folder / f"{safe_name(name)}.csv"
+        tmp = path.with_name(path.name + ".tmp")
         np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="")
-        tmp.replace(folder / f"{name}.csv")
+        tmp.replace(path)

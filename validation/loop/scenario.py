@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import tomllib
 import typing
 from dataclasses import dataclass, field
@@ -315,7 +316,7 @@ def _check(s: Scenario, where: str) -> None:
     within("simulation.horizon_s", sim.horizon_s, 0, 86_400, "s", open_lo=True)
     if not 0 <= sim.seed < 2**63:
         fail(f"simulation.seed must be an integer in [0, 2**63), got {sim.seed}")
-    if s.n_steps < 1:
+    if sim.horizon_s * sim.rate_hz < 1 - 1e-9:
         fail(
             f"simulation.horizon_s = {sim.horizon_s} s is shorter than one control period "
             f"(1/{sim.rate_hz} s)"
@@ -495,16 +496,95 @@ def aircraft_path(name: str) -> Path:
     return Path(str(resources.files("aircraft") / f"{name}.toml"))
 
 
+def _check_aircraft(a: AircraftConfig, where: str) -> None:
+    """Physical consistency of an aircraft file; each error names the keys involved."""
+
+    def need(ok: bool, msg: str) -> None:
+        if not ok:
+            raise ScenarioError(f"{where}: {msg}")
+
+    t, lim, auth, g = a.trim, a.limits, a.authority, a.gains
+    need(
+        bool(re.fullmatch(r"[A-Za-z0-9_.-]+", a.model)) and not a.model.startswith("."),
+        f"model must be a JSBSim aircraft name, got {a.model!r}",
+    )
+    need(0 < t.speed_mps <= MAX_SPEED_MPS, f"trim.speed_mps must be in (0, {MAX_SPEED_MPS:g}] m/s")
+    need(0 < t.altitude_m <= 20_000, "trim.altitude_m must be in (0, 20000] m")
+    need(0 <= t.mixture <= 1, "trim.mixture must be in [0, 1]")
+    need(0 <= t.payload_kg <= 10_000, "trim.payload_kg must be in [0, 10000] kg")
+    need(
+        0
+        < lim.fail_speed_min_mps
+        < lim.speed_min_mps
+        < t.speed_mps
+        < lim.speed_max_mps
+        < lim.fail_speed_max_mps
+        <= MAX_SPEED_MPS,
+        "speeds must be ordered 0 < limits.fail_speed_min_mps < limits.speed_min_mps < "
+        "trim.speed_mps < limits.speed_max_mps < limits.fail_speed_max_mps "
+        f"(got {lim.fail_speed_min_mps}, {lim.speed_min_mps}, {t.speed_mps}, "
+        f"{lim.speed_max_mps}, {lim.fail_speed_max_mps})",
+    )
+    need(
+        0 < lim.bank_max_deg < lim.fail_bank_deg <= 90,
+        "bank limits must be ordered 0 < limits.bank_max_deg < limits.fail_bank_deg <= 90",
+    )
+    need(
+        0 < lim.alpha_max_deg < lim.fail_alpha_deg <= 45,
+        "alpha limits must be ordered 0 < limits.alpha_max_deg < limits.fail_alpha_deg <= 45",
+    )
+    need(
+        0 <= lim.load_factor_min < 1 < lim.load_factor_max < lim.fail_load_factor <= 20,
+        "load factors must be ordered 0 <= limits.load_factor_min < 1 < "
+        "limits.load_factor_max < limits.fail_load_factor <= 20",
+    )
+    need(
+        0 < lim.climb_max_deg < 90 and 0 < lim.dive_max_deg < 90,
+        "limits.climb_max_deg and limits.dive_max_deg must be in (0, 90)",
+    )
+    need(0 <= lim.floor_agl_m < t.altitude_m, "limits.floor_agl_m must be in [0, trim.altitude_m)")
+    need(
+        0 < auth.along_track_max_mps2 <= 50 and -50 <= auth.along_track_min_mps2 < 0,
+        "authority: along_track_max_mps2 must be in (0, 50] and along_track_min_mps2 in "
+        "[-50, 0) m/s^2",
+    )
+    need(
+        all(
+            0 < v <= 100
+            for v in (auth.lateral_mps2, auth.vertical_up_mps2, auth.vertical_down_mps2)
+        ),
+        "authority: lateral_mps2, vertical_up_mps2 and vertical_down_mps2 must be in (0, 100]",
+    )
+    gains = [getattr(g, f.name) for f in dataclasses.fields(g)]
+    need(all(abs(v) <= MAX_GAIN for v in gains), f"gains must be within +-{MAX_GAIN:g}")
+    need(0 <= g.lag_s <= 60, "gains.lag_s must be in [0, 60] s")
+
+
+def require_jsbsim_model(config: AircraftConfig) -> None:
+    """The aircraft's JSBSim model must be in the installed wheel (exit 2 otherwise)."""
+    import jsbsim
+
+    root = Path(jsbsim.get_default_root_dir()) / "aircraft" / config.model
+    if not (root / f"{config.model}.xml").is_file():
+        raise ScenarioError(
+            f"{config.name}: JSBSim has no aircraft model {config.model!r} "
+            f"(looked in {root.parent})"
+        )
+
+
 def load_aircraft(name_or_path: str) -> AircraftConfig:
     """Load an aircraft TOML (``aircraft/NAME.toml`` or a path) into an :class:`AircraftConfig`.
 
     Raises
     ------
     ScenarioError
-        On an unknown name, unreadable file, or unknown / ill-typed key.
+        On an unknown name, unreadable file, unknown / ill-typed key, or limits that are not
+        physically ordered (speed band around the trim speed, protection inside failure).
     """
     table, where = read_toml(name_or_path, resources.files("aircraft"), "aircraft")
-    return _build(AircraftConfig, table, "", where)
+    config = _build(AircraftConfig, table, "", where)
+    _check_aircraft(config, where)
+    return config
 
 
 def _read_table(name_or_path: str, chain: tuple[str, ...] = ()) -> tuple[dict[str, Any], str]:

@@ -28,6 +28,7 @@ from validation.loop.scenario import (
     read_file_bytes,
 )
 from validation.loop.simulate import Run, simulate
+from validation.output import dumps, safe_name
 from validation.studies.certify import (
     MARGIN_SEARCH_FACTOR,
     closed_loop,
@@ -202,7 +203,7 @@ def baseline_series(run: Run, rate_hz: int) -> dict[str, list[float]]:
 
 def baseline_path(case: tuple[str, str, str]) -> Path:
     """Where a case's baseline lives."""
-    return BASELINES / ("-".join(c for c in case if c) + ".json")
+    return BASELINES / (safe_name("-".join(c for c in case if c)) + ".json")
 
 
 def compare(
@@ -366,7 +367,7 @@ def _leave_evidence(out: Path, result: dict, runs: dict) -> None:
     from validation.loop.flight import save_runs
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "check.json").write_text(json.dumps(result, indent=2, default=str))
+    (out / "check.json").write_text(dumps(result, indent=2, default=str))
     (out / "check.txt").write_text(format_tables(result))
     save_runs(out, {"-".join(c for c in case if c): run for case, run in runs.items()})
 

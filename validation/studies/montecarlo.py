@@ -196,6 +196,12 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
             for value in _extremes(v, base):
                 load_scenario(spec.base, {**spec.overrides, **_value_overrides(v, value)})
         sample_overrides(spec, 0)
+        if any(p != "ideal" for p in plants):
+            from validation.loop.flight import check_flyable
+            from validation.loop.scenario import load_aircraft
+
+            for p in (p for p in plants if p != "ideal"):
+                check_flyable(base, load_aircraft(p))
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     return spec
@@ -607,10 +613,14 @@ def run_batch(
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95 % by default)."""
+    """Wilson score interval of a binomial proportion (95 % by default), inside [0, 1].
+
+    The interval always holds the estimate ``k / n``; round-off at 0 % and 100 % cells (a lower
+    end of 2.8e-17 above 0) is clamped to it.
+    """
     if n == 0:
         return 0.0, 1.0
     p = successes / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return min(max(0.0, centre - half), p), max(min(1.0, centre + half), p)

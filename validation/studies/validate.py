@@ -8,8 +8,6 @@ The verdicts follow the rules in :data:`RULES`, computed from the numbers, never
 from __future__ import annotations
 
 import hashlib
-import json
-import math
 import os
 import sys
 import time
@@ -23,6 +21,7 @@ import numpy as np
 from validation.loop import metrics
 from validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario, paper_table4
 from validation.loop.simulate import Run, simulate
+from validation.output import dumps, strict, write_text_atomic
 from validation.studies.certify import (
     DIVERGED_FRACTION,
     MARGIN_SEARCH_FACTOR,
@@ -337,20 +336,6 @@ def run_tasks(tasks: list[tuple], workers: int) -> dict:
     return results
 
 
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def scenario_hash(name: str) -> str:
     """Short hash of a scenario's resolved parameters (printed on every page)."""
     return hashlib.sha256(repr(load_scenario(name)).encode()).hexdigest()[:12]
@@ -419,10 +404,8 @@ def validate(
         "runs": runs,
     }
     out.mkdir(parents=True, exist_ok=True)
-    summary = _jsonable(summary)
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False))
-    tmp.replace(out / "summary.json")
+    summary = strict(summary)
+    write_text_atomic(out / "summary.json", dumps(summary, indent=2))
     save_series(out / "data", results)
     with process_pool(workers) as pool:
         build_report(out, summary, results, vset, pool)

@@ -11,6 +11,7 @@ cores): 560-720 runs/min without the limit, 850-1090 with it.
 from __future__ import annotations
 
 import os
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 
@@ -27,6 +28,16 @@ def one_blas_thread() -> None:
     threadpool_limits(limits=1, user_api="blas")
 
 
+def worker_init() -> None:
+    """Pool initializer: one BLAS thread, and no raw Python warnings on the user's terminal.
+
+    A worker's warnings (numpy overflow in a diverging run, cvxpy accuracy notes) would print
+    straight to the shared stderr; the runs report what matters in their own results.
+    """
+    warnings.simplefilter("ignore")
+    one_blas_thread()
+
+
 def process_pool(workers: int | None) -> ProcessPoolExecutor:
     """A process pool of ``workers`` processes (one per core if None), one BLAS thread each."""
-    return ProcessPoolExecutor(max_workers=workers, initializer=one_blas_thread)
+    return ProcessPoolExecutor(max_workers=workers, initializer=worker_init)
