@@ -108,8 +108,13 @@ def reproduce_command(base: str, plant: str, overrides: dict) -> str:
     return f"wingman fly {base} --aircraft {plant} {sets} --json"
 
 
-def build_summary(out: Path, spec, df, wilson, overrides_of, footer: dict) -> Path:
-    """Write ``out/summary.html`` for a batch (``df`` from :func:`read_results`)."""
+def build_summary(
+    out: Path, spec, df, wilson, overrides_of, footer: dict, criterion: str = ""
+) -> Path:
+    """Write ``out/summary.html`` for a batch (``df`` from :func:`read_results`).
+
+    ``criterion`` is the sentence that says what "held" means (printed on the page).
+    """
     metric_cols = ["final_error_m", "iae_x", "iae_y", "iae_z", "sample", "plant", "aircraft"]
     df = df.reindex(columns=[*df.columns, *(c for c in metric_cols if c not in df)])
     if "held" not in df:
@@ -154,7 +159,7 @@ def build_summary(out: Path, spec, df, wilson, overrides_of, footer: dict) -> Pa
         autoescape=select_autoescape(default=True, default_for_string=True),
     )
     html = env.get_template("montecarlo.html.j2").render(
-        spec=spec, figures=figs, worst=rows, counts=counts, footer=footer
+        spec=spec, figures=figs, worst=rows, counts=counts, footer=footer, criterion=criterion
     )
     path = out / "summary.html"
     path.write_text(html)

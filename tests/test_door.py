@@ -21,6 +21,7 @@ from validation.cli import main
 from validation.loop.scenario import ScenarioError, load_aircraft
 from validation.studies import check as chk
 from validation.studies import montecarlo as mc
+from validation.studies import workers
 
 ROOT = Path(__file__).parents[1]
 C172P = (ROOT / "aircraft" / "c172p.toml").read_text()
@@ -415,7 +416,7 @@ def test_an_unparsable_or_unreachable_scheduler_is_exit_2_fast(tmp_path, capsys,
         capsys, "montecarlo", "smoke", "--scheduler", "nonsense", "--out", str(tmp_path / "a")
     )
     one_line_refusal(code, out, err, took)
-    monkeypatch.setattr(mc, "SCHEDULER_TIMEOUT_S", 1)
+    monkeypatch.setattr(workers, "SCHEDULER_TIMEOUT_S", 1)
     start = time.perf_counter()
     code, _, err, _ = run(
         capsys,

@@ -22,6 +22,7 @@ import numpy as np
 
 from aircraft.envelope import TrimFailureError
 from validation.loop import metrics
+from validation.loop.criterion import describe
 from validation.loop.scenario import (
     Scenario,
     ScenarioError,
@@ -36,6 +37,7 @@ from validation.loop.scenario import (
 from validation.loop.simulate import simulate
 from validation.output import dumps, safe_name, writable_dir
 from validation.studies.certify import stability_result
+from validation.studies.workers import parse_scheduler
 
 EXIT_CODES = {0: "ok", 1: "a check failed", 2: "bad input", 3: "internal error"}
 BAD_INPUT = (ScenarioError, TrimFailureError)
@@ -224,7 +226,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     spec = mc.load_spec(args.spec, args.n)
     out = writable_dir(Path(args.out or f"out/montecarlo/{safe_name(spec.name)}"), "--out")
     if args.scheduler:
-        mc.parse_scheduler(args.scheduler)
+        parse_scheduler(args.scheduler)
     where = args.scheduler or f"{args.workers or os.cpu_count()} local processes"
     print(
         f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where} -> {out}",
@@ -239,11 +241,53 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         "jsbsim_version": jsbsim_version(),
         "command": f"wingman montecarlo {args.spec} --n {spec.n} --out {out}",
     }
-    build_summary(out, spec, df, mc.wilson_interval, lambda k: mc.sample_overrides(spec, k), footer)
+    text = describe(load_scenario(spec.base, spec.overrides).criterion)
+    build_summary(
+        out, spec, df, mc.wilson_interval, lambda k: mc.sample_overrides(spec, k), footer, text
+    )
     for (plant, ac), group in df.groupby(["plant", "aircraft"]) if len(df) else []:
         held = group["held"].astype(bool)
         print(f"{plant} {ac}: formation held in {100 * held.mean():.1f} % of {len(group)} runs")
     print(f"results: {out} (parquet parts), {out / 'summary.html'}", file=sys.stderr)
+    return 0
+
+
+def _cmd_margins(args: argparse.Namespace) -> int:
+    from validation.studies.margins import margins_result
+
+    if args.workers is not None and args.scheduler:
+        raise ScenarioError("--workers and --scheduler exclude each other")
+    _check_workers(args.workers)
+    if args.scheduler:
+        parse_scheduler(args.scheduler)
+    for name in args.aircraft:
+        load_aircraft(name)
+    kinds = args.plant or ["ideal", "jsbsim"]
+    plants = (["ideal"] if "ideal" in kinds else []) + (
+        (args.aircraft or ["c172p"]) if "jsbsim" in kinds else []
+    )
+    out = writable_dir(Path(args.out), "--out") if args.out else None
+    result = margins_result(
+        args.scenario, args.axis, plants, args.workers, args.scheduler, args.seeds
+    )
+    if out is not None:
+        (out / "margins.json").write_text(dumps(result, indent=2))
+    if args.json:
+        print(dumps(result))
+        return 0
+    print(f"criterion: {result['criterion']}")
+    print(f"{'axis':16s} {'plant':14s} {'critical':>10s} {'bracket':>22s} {'runs':>5s}")
+    for r in result["rows"]:
+        label = r["axis"] + (f":{r['direction']}" if r["direction"] else "")
+        plant = r["aircraft"] or r["plant"]
+        critical = "-" if r["critical"] is None else f"{r['critical']:.4g}"
+        if r["critical"] is None:
+            bracket = f"held up to {r['held_up_to']:g}"
+        elif r["bracket"] is None:
+            bracket = r.get("note", "")
+        else:
+            bracket = f"[{r['bracket'][0]:.4g}, {r['bracket'][1]:.4g}]"
+        print(f"{label:16s} {plant:14s} {critical:>10s} {bracket:>22s} {r['runs']:5d}")
     return 0
 
 
@@ -354,6 +398,31 @@ def build_parser() -> argparse.ArgumentParser:
     mcp.add_argument("--out", help="results folder (default out/montecarlo/NAME)")
     mcp.add_argument("--resume", action="store_true", help="skip the runs already stored")
     mcp.set_defaults(func=_cmd_montecarlo)
+    mar = sub.add_parser("margins", help="how far the formation holds along each axis")
+    mar.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    mar.add_argument(
+        "--axis",
+        action="append",
+        default=[],
+        metavar="AXIS[:DIR][=LO:HI[:TOL]]",
+        help="delay, gust (or gust:head|tail|left|right|up|down), turbulence, initial-error, "
+        "coupling (repeatable; default all)",
+    )
+    mar.add_argument(
+        "--plant",
+        action="append",
+        choices=["ideal", "jsbsim"],
+        help="plants to search (repeatable; default ideal and jsbsim)",
+    )
+    mar.add_argument(
+        "--aircraft", action="append", default=[], help="JSBSim aircraft (default c172p)"
+    )
+    mar.add_argument("--seeds", type=int, default=5, help="seeds per point of a stochastic axis")
+    mar.add_argument("--json", action="store_true", help="print one JSON object")
+    mar.add_argument("--workers", type=int, help="local processes (default: one per core)")
+    mar.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
+    mar.add_argument("--out", help="also write margins.json here")
+    mar.set_defaults(func=_cmd_margins)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
     add_set(t4, "override a scenario key (repeatable)")

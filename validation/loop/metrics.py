@@ -32,10 +32,20 @@ class SummaryAccumulator:
     observer_fraction : float
         Observer band as a fraction of each follower's initial ``|e_i|``; a follower whose
         observer starts exact is held to ``EXACT_START_TOL`` instead.
+    horizon_samples : int, optional
+        IAE, ITAE, the final and the maximum error cover the first this many samples (the
+        scenario's horizon); settling and observer times use every sample a run has.
     """
 
-    def __init__(self, n_runs: int, settling_fraction: float, observer_fraction: float) -> None:
+    def __init__(
+        self,
+        n_runs: int,
+        settling_fraction: float,
+        observer_fraction: float,
+        horizon_samples: int | None = None,
+    ) -> None:
         self._fractions = (settling_fraction, observer_fraction)
+        self._horizon = horizon_samples
         self._iae = np.zeros((n_runs, 3))
         self._itae = np.zeros((n_runs, 3))
         self._max = np.zeros(n_runs)
@@ -65,6 +75,10 @@ class SummaryAccumulator:
             self._update(t_s, sigma, observer_error, valid)
 
     def _update(self, t_s, sigma, observer_error, valid) -> None:
+        idx = self._count + np.arange(t_s.size)[:, None]
+        every = valid
+        if self._horizon is not None:
+            valid = valid & (idx < self._horizon)
         abs_pos = np.where(valid[..., None], np.abs(sigma[..., :3]).sum(axis=2), 0.0)
         t, ok = t_s, valid
         if self._prev is not None:
@@ -80,21 +94,21 @@ class SummaryAccumulator:
             self._itae += segt.sum(axis=0)
         self._prev = (float(t[-1]), abs_pos[-1], ok[-1])
         pos = sigma[..., :3]
-        pos_sq = np.where(valid[..., None], np.einsum("krni,krni->krn", pos, pos), 0.0)
-        obs = np.where(valid[..., None], observer_error, 0.0)
+        pos_all = np.where(every[..., None], np.einsum("krni,krni->krn", pos, pos), 0.0)
+        pos_sq = np.where(valid[..., None], pos_all, 0.0)
+        obs = np.where(every[..., None], observer_error, 0.0)
         if self._bands is None:
             self._bands = (
-                (self._fractions[0] ** 2) * pos_sq[0].max(axis=-1),
+                (self._fractions[0] ** 2) * pos_all[0].max(axis=-1),
                 np.maximum(self._fractions[1] * obs[0], EXACT_START_TOL),
             )
         outside = (
-            np.any(pos_sq > self._bands[0][:, None], axis=-1),
+            np.any(pos_all > self._bands[0][:, None], axis=-1),
             np.any(obs > self._bands[1], axis=-1),
         )
-        idx = self._count + np.arange(t_s.size)[:, None]
         for j, out in enumerate(outside):
             self._last_out[j] = np.maximum(self._last_out[j], np.where(out, idx, -1).max(axis=0))
-        self._last_valid = np.maximum(self._last_valid, np.where(valid, idx, -1).max(axis=0))
+        self._last_valid = np.maximum(self._last_valid, np.where(every, idx, -1).max(axis=0))
         self._max = np.maximum(self._max, np.sqrt(pos_sq.max(axis=(0, 2))))
         last = np.where(valid, np.arange(t_s.size)[:, None], -1).max(axis=0)  # (R,)
         has = last >= 0
@@ -132,10 +146,18 @@ def observer_error(run: Run) -> np.ndarray:
 
 
 def summary(run: Run, settling_fraction: float = 0.02, observer_fraction: float = 0.01) -> dict:
-    """Compute the scalar metrics of a recorded run (see :class:`SummaryAccumulator`)."""
-    acc = SummaryAccumulator(1, settling_fraction, observer_fraction)
+    """Compute the scalar metrics of a recorded run (see :class:`SummaryAccumulator`).
+
+    IAE, ITAE, final and maximum error cover the run's horizon; the settling and observer
+    times, and the criterion's verdict (``criterion``, when the run has one), the whole run.
+    """
+    horizon = int(np.searchsorted(run.t_s, run.horizon_s + 1e-9, side="right"))
+    acc = SummaryAccumulator(1, settling_fraction, observer_fraction, horizon)
     acc.update(run.t_s, run.sigma[:, None], observer_error(run)[:, None])
-    return acc.results()[0]
+    out = acc.results()[0]
+    if run.verdict is not None:
+        out["criterion"] = run.verdict.as_dict()
+    return out
 
 
 def iae(run: Run) -> dict[str, float]:

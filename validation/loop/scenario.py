@@ -146,6 +146,21 @@ class MetricsSpec:
 
 
 @dataclass(frozen=True)
+class CriterionSpec:
+    """The "held" criterion of :mod:`validation.loop.criterion`, and how long a run may go on.
+
+    A run is judged at the end of ``simulation.horizon_s``; one whose verdict is not yet clear
+    (above the tolerance and still converging) goes on, judged every half window, until
+    ``cap_s``. The metrics of the paper (IAE, ITAE, final error) stay those of the horizon.
+    """
+
+    tolerance_m: float = 1.1  # 10 % of a C172's 11.0 m span: the close-formation benefit is lost
+    window_s: float = 20.0  # late window of the growth-rate fit and of the tolerance
+    growth_tol_per_s: float = 0.002  # envelope rates within +- this are neither growth nor decay
+    cap_s: float = 180.0  # the longest a run goes on (at least the horizon)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One experiment: every parameter of a run, nothing else (no state, no plant)."""
 
@@ -161,6 +176,7 @@ class Scenario:
     gust: GustSpec = field(default_factory=GustSpec)
     turbulence: TurbulenceSpec = field(default_factory=TurbulenceSpec)
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
+    criterion: CriterionSpec = field(default_factory=CriterionSpec)
 
     @property
     def n_followers(self) -> int:
@@ -176,6 +192,12 @@ class Scenario:
     def n_steps(self) -> int:
         """Number of control steps over the horizon."""
         return round(self.simulation.horizon_s * self.simulation.rate_hz)
+
+    @property
+    def max_steps(self) -> int:
+        """Control steps up to the criterion's cap: the longest a run may go on."""
+        cap = max(self.criterion.cap_s, self.simulation.horizon_s)
+        return round(cap * self.simulation.rate_hz)
 
     def build_topology(self) -> Topology:
         """Build the :class:`~controllers.topology.Topology` of this scenario."""
@@ -321,18 +343,23 @@ def _check(s: Scenario, where: str) -> None:
             f"simulation.horizon_s = {sim.horizon_s} s is shorter than one control period "
             f"(1/{sim.rate_hz} s)"
         )
-    if s.n_steps + 1 > MAX_SAMPLES:
+    cr = s.criterion
+    within("criterion.tolerance_m", cr.tolerance_m, 0, 1e4, "m", open_lo=True)
+    within("criterion.window_s", cr.window_s, 0, 86_400, "s", open_lo=True)
+    within("criterion.growth_tol_per_s", cr.growth_tol_per_s, 0, 1, "1/s")
+    within("criterion.cap_s", cr.cap_s, 0, 86_400, "s", open_lo=True)
+    if s.max_steps + 1 > MAX_SAMPLES:
         fail(
-            f"simulation.horizon_s x simulation.rate_hz gives {s.n_steps + 1} samples, "
-            f"more than the cap of {MAX_SAMPLES}"
+            f"max(simulation.horizon_s, criterion.cap_s) x simulation.rate_hz gives "
+            f"{s.max_steps + 1} samples, more than the cap of {MAX_SAMPLES}"
         )
     if n < 1:
         fail("formation.offsets_m needs at least one follower")
     if n > MAX_FOLLOWERS:
         fail(f"formation.offsets_m has {n} followers, more than the cap of {MAX_FOLLOWERS}")
-    if (s.n_steps + 1) * n > MAX_FOLLOWER_SAMPLES:
+    if (s.max_steps + 1) * n > MAX_FOLLOWER_SAMPLES:
         fail(
-            f"{s.n_steps + 1} samples x {n} followers exceeds the cap of "
+            f"{s.max_steps + 1} samples x {n} followers exceeds the cap of "
             f"{MAX_FOLLOWER_SAMPLES} follower samples per run: shorten the horizon or the rate"
         )
     each("leader.position_m", [s.leader.position_m], MAX_POSITION_M, "m")

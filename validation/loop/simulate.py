@@ -3,6 +3,11 @@
 One loop drives every plant: at each control step it measures the plant, transmits the
 follower messages, reads them back through the delay lines, computes Eq. 11 and advances the
 plant and the observers (Eq. 5-7). The run is recorded as a typed :class:`Run`.
+
+A run ends at the scenario's horizon when the "held" criterion (:mod:`validation.loop.criterion`)
+can decide there; otherwise it goes on, judged every half window, until the verdict is clear or
+``criterion.cap_s`` is reached. It also ends early when it fails (left the envelope, or its
+state stopped being finite). The paper's metrics cover the horizon only.
 """
 
 from __future__ import annotations
@@ -16,6 +21,13 @@ from aircraft.envelope import EnvelopeExceeded
 from controllers.delay import DelayLine, delay_steps, random_delay_steps
 from controllers.laws import CoupledLaw, formation_errors
 from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
+from validation.loop.criterion import (
+    TRACK_HZ,
+    Verdict,
+    envelope,
+    judge,
+    stiffest_crossing_frequency_rad_s,
+)
 from validation.loop.metrics import SummaryAccumulator
 from validation.loop.plants import IdealPlant, Plant
 from validation.loop.scenario import Scenario
@@ -32,6 +44,10 @@ class Run:
     failure : dict or None
         ``{reason, time_s, aircraft, detail}`` when the plant left its envelope; the series
         then end at the failure.
+    horizon_s : float
+        The scenario's horizon: the paper's metrics stop there, the series may go on.
+    verdict : Verdict or None
+        What the "held" criterion decided (None for runs built by hand).
     extras : dict
         Plant-specific logs (the JSBSim plant's inner-loop and acceleration records).
     t_s : numpy.ndarray
@@ -61,6 +77,8 @@ class Run:
     offsets: np.ndarray
     failure: dict | None = None
     extras: dict = field(default_factory=dict)
+    horizon_s: float = float("inf")
+    verdict: Verdict | None = None
 
     @property
     def sigma(self) -> np.ndarray:
@@ -70,7 +88,7 @@ class Run:
 
 def _delay_table(scenario: Scenario, n_runs: int, seeds: list[int]) -> np.ndarray:
     """``(K+1, R)`` delay in control steps at every step of every run."""
-    d, rate, n = scenario.delay, scenario.simulation.rate_hz, scenario.n_steps + 1
+    d, rate, n = scenario.delay, scenario.simulation.rate_hz, scenario.max_steps + 1
     if d.kind == "none":
         return np.zeros((n, n_runs), dtype=np.int64)
     if d.kind == "fixed":
@@ -115,7 +133,9 @@ class _Summariser:
 
     def __init__(self, scenario: Scenario, n_runs: int, chunk: int) -> None:
         m = scenario.metrics
-        self.acc = SummaryAccumulator(n_runs, m.settling_fraction, m.observer_fraction)
+        self.acc = SummaryAccumulator(
+            n_runs, m.settling_fraction, m.observer_fraction, scenario.n_steps + 1
+        )
         self._dt, self._chunk = scenario.dt_s, chunk
         n = scenario.n_followers
         self._sigma = np.empty((chunk, n_runs, n, 6))
@@ -154,8 +174,9 @@ class _Outcome:
 
     plant: str
     delays: np.ndarray  # (K+1, R) delay in control steps
-    samples: np.ndarray  # (R,) samples recorded per run (a failed run stops early)
+    samples: np.ndarray  # (R,) samples recorded per run (a failed or decided run stops early)
     failures: list[dict | None]
+    verdicts: list[Verdict]
     extras: dict
 
 
@@ -188,7 +209,8 @@ def _loop(
     line = DelayLine(n_runs, n, width, int(links.max()), scenario.delay.prehistory == "initial")
 
     plant = plant_factory(scenario, n_runs)
-    ended = _Ended(n_runs, scenario.n_steps + 1, scenario.dt_s)
+    omega = stiffest_crossing_frequency_rad_s(pi, c.position_gain, c.velocity_gain)
+    ended = _Ended(scenario, n_runs, omega)
     try:
         with np.errstate(over="ignore", invalid="ignore"):  # non-finite states end a run
             _steps(scenario, plant, law, offsets, observer, links, line, sink, ended)
@@ -196,17 +218,27 @@ def _loop(
         extras = plant.extras() if hasattr(plant, "extras") else {}
         if hasattr(plant, "close"):
             plant.close()
-    return _Outcome(plant.name, delays, ended.samples, ended.failures, extras)
+    return _Outcome(plant.name, delays, ended.samples, ended.failures, ended.verdicts, extras)
 
 
 class _Ended:
-    """Per-run bookkeeping of failures: when each run stopped and why."""
+    """Per-run bookkeeping: the envelope the criterion judges, and when and why each run ended."""
 
-    def __init__(self, n_runs: int, n_samples: int, dt_s: float) -> None:
-        self.samples = np.full(n_runs, n_samples)
+    def __init__(self, scenario: Scenario, n_runs: int, omega_rad_s: float) -> None:
+        self.samples = np.full(n_runs, scenario.max_steps + 1)
         self.failures: list[dict | None] = [None] * n_runs
+        self.verdicts: list[Verdict | None] = [None] * n_runs
         self.alive = np.ones(n_runs, dtype=bool)
-        self._dt = dt_s
+        self._dt, self._omega = scenario.dt_s, omega_rad_s
+        self._crit = scenario.criterion
+        self._offsets = scenario.offsets()
+        rate = scenario.simulation.rate_hz
+        self._every = max(1, round(rate / TRACK_HZ))
+        self._horizon, self._cap = scenario.n_steps, scenario.max_steps
+        self._check_every = max(1, round(0.5 * self._crit.window_s * rate))
+        self._t: list[float] = []
+        self._err: list[np.ndarray] = []
+        self._amp: list[np.ndarray] = []
 
     def fail(self, r: int, samples: int, failure: dict) -> None:
         if self.alive[r]:
@@ -219,15 +251,47 @@ class _Ended:
         bad = ~(np.isfinite(x).all(axis=(1, 2)) & np.isfinite(x0).all(axis=1)) & self.alive
         for r in np.flatnonzero(bad):
             detail = "non-finite state (the loop diverged numerically)"
-            self.fail(
-                int(r),
-                k,
-                {"reason": "nan", "time_s": k * self._dt, "aircraft": None, "detail": detail},
-            )
+            failure = {"reason": "nan", "time_s": k * self._dt, "aircraft": None, "detail": detail}
+            self.fail(int(r), k, failure)
+
+    def track(self, k: int, x: np.ndarray, x0: np.ndarray) -> None:
+        """Keep the envelope at about TRACK_HZ; at checkpoints, end the runs now decided."""
+        last = k == self._cap
+        if k % self._every == 0 or last:
+            err, amp = envelope(x - x0[:, None, :] - self._offsets, self._omega)
+            self._t.append(k * self._dt)
+            self._err.append(err)
+            self._amp.append(amp)
+        if k < self._horizon or ((k - self._horizon) % self._check_every and not last):
+            return
+        t, err, amp = np.array(self._t), np.array(self._err), np.array(self._amp)
+        c = self._crit
+        for r in np.flatnonzero(self.alive):
+            v = judge(t, err[:, r], amp[:, r], c, last)
+            if v is not None:
+                self.verdicts[r] = v
+                self.alive[r] = False
+                self.samples[r] = k + 1
+
+    def finish(self) -> None:
+        """Verdicts of the failed runs (judged on what they have)."""
+        t, err, amp = np.array(self._t), np.array(self._err), np.array(self._amp)
+        c = self._crit
+        for r, failure in enumerate(self.failures):
+            if failure is not None:
+                n = int(np.searchsorted(t, failure["time_s"], side="right"))
+                self.verdicts[r] = judge(t[:n], err[:n, r], amp[:n, r], c, True, failure)
 
 
 def _steps(scenario, plant, law, offsets, observer, links, line, sink, ended: _Ended) -> None:
-    c, n, k_max = scenario.controller, scenario.n_followers, scenario.n_steps
+    try:
+        _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended)
+    finally:
+        ended.finish()
+
+
+def _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended: _Ended) -> None:
+    c, n, k_max = scenario.controller, scenario.n_followers, scenario.max_steps
     unaware = c.law == "delay_unaware"
     diag = np.arange(n)
     batched_failures = getattr(plant, "failures", None)
@@ -252,6 +316,9 @@ def _steps(scenario, plant, law, offsets, observer, links, line, sink, ended: _E
             own = mine[..., :6] + x - mine[..., 6:]
         u = law(received[..., :6], available, own)
         sink(k, x, x0, xhat, u, ended.alive.copy())
+        ended.track(k, x, x0)
+        if not ended.alive.any():
+            return
         if k < k_max:
             try:
                 plant.advance(u)
@@ -289,7 +356,7 @@ def simulate(
         One recorded :class:`Run` per seed, in order.
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
-    rec = _Recorder(scenario.n_steps + 1, len(seeds), scenario.n_followers)
+    rec = _Recorder(scenario.max_steps + 1, len(seeds), scenario.n_followers)
     out = _loop(scenario, plant_factory, seeds, rec)
     offsets = scenario.offsets()
     return [
@@ -305,6 +372,8 @@ def simulate(
             offsets=offsets,
             failure=out.failures[r],
             extras=out.extras,
+            horizon_s=scenario.simulation.horizon_s,
+            verdict=out.verdicts[r],
         )
         for r, done in enumerate(out.samples.tolist())
     ]
@@ -330,4 +399,7 @@ def simulate_summaries(
     sink = _Summariser(scenario, len(seeds), chunk_steps)
     out = _loop(scenario, plant_factory, seeds, sink)
     sink.flush()
-    return [{**r, "failure": f} for r, f in zip(sink.acc.results(), out.failures, strict=True)]
+    return [
+        {**r, "failure": f, "criterion": v.as_dict()}
+        for r, f, v in zip(sink.acc.results(), out.failures, out.verdicts, strict=True)
+    ]

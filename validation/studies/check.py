@@ -68,6 +68,7 @@ RUN_METRICS = (
     "settling_time_s",
     "late_max_error_m",
     "status_ok",
+    "held",
     OBSERVED_MARGIN,
 )
 PLANT_METRICS = {
@@ -182,19 +183,26 @@ def case_metrics(run: Run, extra: dict[str, float]) -> dict[str, float]:
     m = metrics.summary(run)
     out = {f"{k}.{a}": v for k in ("iae", "itae") for a, v in m[k].items()}
     out.update({k: m[k] for k in ("final_error_m", "max_error_m", "settling_time_s")})
-    err = metrics.position_error_norm(run)
+    horizon = run.t_s <= run.horizon_s + 1e-9
+    err = metrics.position_error_norm(run)[horizon]
     late = err[int((1 - LATE_FRACTION) * len(err)) :]
     out["late_max_error_m"] = float(late.max()) if late.size else float("inf")
     out["status_ok"] = 0.0 if run.failure else 1.0
+    out["held"] = 1.0 if run.verdict is not None and run.verdict.held else 0.0
     out.update(extra)
     return out
 
 
 def baseline_series(run: Run, rate_hz: int) -> dict[str, list[float]]:
-    """The compact reference channels of a run: each follower's position error, per axis."""
+    """The compact reference channels of a run: each follower's position error, per axis.
+
+    Over the scenario's horizon (a run that the criterion lets go on is compared on the
+    horizon the baseline was written for).
+    """
     step = max(1, round(1.0 / (rate_hz * (run.t_s[1] - run.t_s[0]))))
-    sigma = run.sigma[::step, :, :3]
-    series = {"t_s": run.t_s[::step].round(6).tolist()}
+    k = int(np.searchsorted(run.t_s, run.horizon_s + 1e-9, side="right"))
+    sigma = run.sigma[:k:step, :, :3]
+    series = {"t_s": run.t_s[:k:step].round(6).tolist()}
     for i in range(sigma.shape[1]):
         for j, axis in enumerate("xyz"):
             series[f"sigma_{axis}_uav{i + 1}_m"] = sigma[:, i, j].round(6).tolist()

@@ -15,7 +15,6 @@ import hashlib
 import json
 import math
 import os
-import re
 import sys
 import time
 import traceback
@@ -35,8 +34,8 @@ from validation.loop.scenario import (
     read_toml,
 )
 from validation.output import dumps
+from validation.studies.workers import connect
 
-HELD_M = 5.0  # a formation "holds" if the run stays in the envelope and ends within this
 CHUNK = 4  # runs per task: keeps scheduling overhead small against a run's own time
 DISTRIBUTIONS = ("uniform", "choice", "normal_perturbation", "horizontal_direction")
 TURBULENCE_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
@@ -344,7 +343,14 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
         row.update(fid)
         row["status"] = "failed" if run.failure else "ok"
         row["failure_reason"] = run.failure["reason"] if run.failure else ""
-        row["held"] = run.failure is None and m["final_error_m"] <= HELD_M
+        v = run.verdict
+        row.update(
+            held=v.held,
+            verdict=v.verdict,
+            growth_rate_per_s=v.growth_rate_per_s,
+            end_time_s=v.end_time_s,
+            within_tolerance_from_s=v.within_tolerance_from_s,
+        )
     except Exception as exc:  # a run that raises is a row, and the batch goes on
         row.update(
             {
@@ -493,32 +499,6 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
     return None
 
 
-def parse_scheduler(address: str) -> str:
-    """Check a ``dask.distributed`` scheduler address (``[tcp://]host:port``); returns it."""
-    m = re.fullmatch(r"(?:(tcp|tls)://)?([A-Za-z0-9_.\-]+|\[[0-9A-Fa-f:]+\]):(\d{1,5})", address)
-    if m is None or not 1 <= int(m.group(3)) <= 65535:
-        raise ScenarioError(
-            f"--scheduler {address!r}: expected [tcp://]host:port, e.g. tcp://127.0.0.1:8786"
-        )
-    return f"{m.group(1) or 'tcp'}://{m.group(2)}:{m.group(3)}"
-
-
-SCHEDULER_TIMEOUT_S = 10
-
-
-def _client(address: str):
-    """A ``distributed.Client`` on ``address``, or exit 2 if nothing answers in 10 s."""
-    from distributed import Client
-
-    try:
-        return Client(parse_scheduler(address), timeout=f"{SCHEDULER_TIMEOUT_S}s")
-    except (OSError, TimeoutError) as exc:
-        raise ScenarioError(
-            f"--scheduler {address}: no scheduler answered within {SCHEDULER_TIMEOUT_S} s "
-            f"({type(exc).__name__})"
-        ) from None
-
-
 def _next_index(out: Path) -> int:
     indices = [int(p.name.split("-")[1]) for p in out.glob("part-*.parquet")]
     return max(indices, default=-1) + 1
@@ -554,7 +534,7 @@ def run_batch(
     note = check_resume(out, spec, resume)
     if note:
         print(f"wingman: {note}", file=sys.stderr)
-    client = _client(scheduler) if scheduler else None
+    client = connect(scheduler) if scheduler else None
     for tmp in out.glob("*.tmp"):  # half-written parts of a killed batch never count
         tmp.unlink()
     (out / MANIFEST).write_text(dumps(manifest(spec), indent=2))
