@@ -21,6 +21,12 @@ from aircraft.envelope import TrimFailureError
 FT_PER_M = 1.0 / 0.3048
 M_PER_FT = 0.3048
 LBS_PER_KG = 2.2046226218
+KG_PER_SLUG = 14.5939029372
+N_PER_LBF = 4.4482216153
+PA_PER_PSF = 47.8802589804
+M2_PER_SQFT = 0.09290304
+KGPM3_PER_SLUGFT3 = 515.378818
+INTEGRATOR_NONE = 0  # JSBSim integrator type eNone: the state it integrates is held
 TRIM_FULL = 1  # JSBSim trim mode tFull
 GUST_FRAME_LOCAL = 3  # cosine-gust frame: local NED
 TURBULENCE_TYPES = {"milspec": 3, "tustin": 4}
@@ -88,6 +94,22 @@ PROPERTIES = {
     "loops_f_east_mps2": "wingman/f-east-mps2",
     "loops_f_north_mps2": "wingman/f-north-mps2",
     "loops_f_up_mps2": "wingman/f-up-mps2",
+    "thrust_x_lbs": "forces/fbx-prop-lbs",
+    "drag_lbs": "forces/fwx-aero-lbs",
+    "lift_lbs": "forces/fwz-aero-lbs",
+    "qbar_psf": "aero/qbar-psf",
+    "wing_area_sqft": "metrics/Sw-sqft",
+    "mass_slugs": "inertia/mass-slugs",
+    "rho_slugs_ft3": "atmosphere/rho-slugs_ft3",
+    "gamma_rad": "flight-path/gamma-rad",
+    "integrator_rate_rot": "simulation/integrator/rate/rotational",
+    "integrator_rate_trans": "simulation/integrator/rate/translational",
+    "integrator_pos_rot": "simulation/integrator/position/rotational",
+    "integrator_pos_trans": "simulation/integrator/position/translational",
+    "loops_a_t_c_mps2": "wingman/a-t-c-mps2",
+    "loops_a_t_meas_mps2": "wingman/a-t-meas-mps2",
+    "loops_n_cmd": "wingman/n-cmd",
+    "loops_phi_cmd_rad": "wingman/phi-cmd-rad",
 }
 
 READ_KEYS = (
@@ -234,6 +256,9 @@ class JSBSimAircraft:
         JSBSim random seed (turbulence).
     payload_kg : float, optional
         Mass added to the model's first point mass.
+    gamma_rad : float, optional
+        Flight-path angle of the trim (0: level; positive climbs): JSBSim's full trim holds
+        ``ic/gamma-deg`` and solves throttle, pitch and alpha for it.
     """
 
     def __init__(
@@ -248,6 +273,7 @@ class JSBSimAircraft:
         mixture: float,
         seed: int,
         payload_kg: float = 0.0,
+        gamma_rad: float = 0.0,
     ) -> None:
         self.model = model
         self._tmp = tempfile.TemporaryDirectory(prefix="wingman-jsbsim-")
@@ -271,7 +297,7 @@ class JSBSimAircraft:
         fdm[PROPERTIES["ic_alt_ft"]] = alt_m * FT_PER_M
         fdm[PROPERTIES["ic_vt_fps"]] = speed_mps * FT_PER_M
         fdm[PROPERTIES["ic_psi_deg"]] = math.degrees(heading_rad)
-        fdm[PROPERTIES["ic_gamma_deg"]] = 0.0
+        fdm[PROPERTIES["ic_gamma_deg"]] = math.degrees(gamma_rad)
         with _quiet():
             fdm.run_ic()
         fdm[PROPERTIES["engine_running"]] = -1
@@ -282,6 +308,8 @@ class JSBSimAircraft:
             try:
                 fdm.do_trim(TRIM_FULL)
             except Exception as exc:  # JSBSim raises its own TrimFailureError type
+                self.fdm = None
+                self._tmp.cleanup()
                 raise TrimFailureError(model, alt_m, speed_mps, str(exc)) from None
         self.trim_controls = {
             k: float(fdm[PROPERTIES[k]]) for k in ("aileron", "elevator", "rudder", "throttle")
@@ -423,6 +451,59 @@ class JSBSimAircraft:
             f[PROPERTIES["wind_east_fps"]] * M_PER_FT,
             f[PROPERTIES["wind_north_fps"]] * M_PER_FT,
             -f[PROPERTIES["wind_down_fps"]] * M_PER_FT,
+        )
+
+    def forces(self) -> dict[str, float]:
+        """Propulsion and aerodynamic forces now, SI (for identification, not per step).
+
+        ``thrust_n`` (propulsion force along body x), ``drag_n`` and ``lift_n`` (aerodynamic
+        force in the wind axes, positive aft and up), ``qbar_pa``, ``alpha_rad``, ``gamma_rad``
+        (flight-path angle), ``mass_kg``, ``wing_area_m2``, ``rho_kgpm3``, ``airspeed_mps`` and
+        ``throttle``.
+        """
+        f, p = self.fdm, PROPERTIES
+        return {
+            "thrust_n": f[p["thrust_x_lbs"]] * N_PER_LBF,
+            "drag_n": f[p["drag_lbs"]] * N_PER_LBF,
+            "lift_n": f[p["lift_lbs"]] * N_PER_LBF,
+            "qbar_pa": f[p["qbar_psf"]] * PA_PER_PSF,
+            "alpha_rad": f[p["alpha_rad"]],
+            "gamma_rad": f[p["gamma_rad"]],
+            "mass_kg": f[p["mass_slugs"]] * KG_PER_SLUG,
+            "wing_area_m2": f[p["wing_area_sqft"]] * M2_PER_SQFT,
+            "rho_kgpm3": f[p["rho_slugs_ft3"]] * KGPM3_PER_SLUGFT3,
+            "airspeed_mps": f[p["vt_fps"]] * M_PER_FT,
+            "throttle": f[p["throttle"]],
+        }
+
+    def hold_motion(self) -> None:
+        """Stop integrating position, velocity and attitude; engine and FCS keep running.
+
+        The airframe then stays at its current airspeed, alpha and altitude while the
+        propeller settles: how the thrust map is measured at fixed speed.
+        """
+        for key in (
+            "integrator_rate_rot",
+            "integrator_rate_trans",
+            "integrator_pos_rot",
+            "integrator_pos_trans",
+        ):
+            self.fdm[PROPERTIES[key]] = INTEGRATOR_NONE
+
+    def loop_channels(self) -> tuple[float, float, float, float, float, float]:
+        """Inner-loop channels now, commanded and measured (after the last frame).
+
+        Along-track specific force (m/s^2), load factor (``Nz``) and bank (rad), each as
+        ``(commanded, measured)``.
+        """
+        f, p = self.fdm, PROPERTIES
+        return (
+            f[p["loops_a_t_c_mps2"]],
+            f[p["loops_a_t_meas_mps2"]],
+            f[p["loops_n_cmd"]],
+            f[p["nz"]],
+            f[p["loops_phi_cmd_rad"]],
+            f[p["phi_rad"]],
         )
 
     def close(self) -> None:

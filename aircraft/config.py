@@ -1,8 +1,10 @@
 """Per-aircraft configuration (one TOML per supported aircraft beside this file).
 
 The dataclasses are plain data; :func:`validation.loop.scenario.load_aircraft` reads and checks the
-TOML. ``[authority]`` and ``[gains]`` are written by ``wingman identify NAME``, which
-measures them on the JSBSim model at the trim point (see that module).
+TOML. ``[authority]`` and ``[gains]`` come from ``wingman identify NAME``, which measures them
+on the JSBSim model at the trim point (see that module); ``[pointmass]`` (the parameters of the
+Appendix A point-mass twin, :mod:`aircraft.pointmass`) is what ``wingman identify NAME --write``
+rewrites.
 """
 
 from __future__ import annotations
@@ -69,6 +71,72 @@ class GainsSpec:
 
 
 @dataclass(frozen=True)
+class PointMassSpec:
+    """Parameters of the Appendix A point-mass twin, identified from the JSBSim airframe.
+
+    Every value comes from :func:`aircraft.identify.identify_pointmass` at the trim altitude
+    (``altitude_m``); the defaults (zeros, empty tables) mean "not identified", which the
+    point-mass plant refuses. Forces are in the wind axes of the air-relative velocity
+    (Appendix A, Eq. A1-A4): thrust along it, drag against it, lift normal to it.
+
+    Attributes
+    ----------
+    altitude_m : float
+        Altitude of the identification (the trim altitude); ``air_density_kgpm3`` is there.
+    mass_kg, wing_area_m2, air_density_kgpm3, gravity_mps2 : float
+        JSBSim's mass, reference wing area, density and gravity at that altitude.
+    cd0, k_induced : float
+        Drag polar ``CD = cd0 + k_induced CL^2`` fitted on trimmed points across the speed band.
+    cl0, cl_alpha_per_rad : float
+        Lift curve ``CL = cl0 + cl_alpha_per_rad * alpha`` (body angle of attack) at trim.
+    cl_alpha_max : float
+        ``CL`` at the protection angle of attack ``limits.alpha_max_deg`` (from the fit).
+    thrust_speeds_mps, thrust_throttles : tuple of float
+        Grid of the thrust table (true airspeed, normalised throttle).
+    thrust_n : tuple of tuple of float
+        Steady thrust (N) along the body x axis, one row per speed, one column per throttle.
+    tau_thrust_s, tau_load_s, tau_bank_s : float
+        First-order time constants of the closed inner loops' thrust (along-track specific
+        force), load-factor and bank channels.
+    delay_thrust_s, delay_load_s, delay_bank_s : float
+        Dead time of each channel fitted with its time constant.
+    sustained_along_track_max_mps2, sustained_along_track_min_mps2 : float
+        ``(T - D)/m`` at full throttle and idle with the trim speed held (informational: the
+        protection uses ``[authority]``, as the JSBSim inner loops do).
+    climb_rate_max_mps : float
+        Best sustained climb rate at the trim speed (full throttle).
+    """
+
+    altitude_m: float = 0.0
+    mass_kg: float = 0.0
+    wing_area_m2: float = 0.0
+    air_density_kgpm3: float = 0.0
+    gravity_mps2: float = 0.0
+    cd0: float = 0.0
+    k_induced: float = 0.0
+    cl0: float = 0.0
+    cl_alpha_per_rad: float = 0.0
+    cl_alpha_max: float = 0.0
+    thrust_speeds_mps: tuple[float, ...] = ()
+    thrust_throttles: tuple[float, ...] = ()
+    thrust_n: tuple[tuple[float, ...], ...] = ()
+    tau_thrust_s: float = 0.0
+    tau_load_s: float = 0.0
+    tau_bank_s: float = 0.0
+    delay_thrust_s: float = 0.0
+    delay_load_s: float = 0.0
+    delay_bank_s: float = 0.0
+    sustained_along_track_max_mps2: float = 0.0
+    sustained_along_track_min_mps2: float = 0.0
+    climb_rate_max_mps: float = 0.0
+
+    @property
+    def identified(self) -> bool:
+        """Whether the table holds an identification (``wingman identify NAME --write``)."""
+        return self.mass_kg > 0 and len(self.thrust_n) > 0
+
+
+@dataclass(frozen=True)
 class LeaderSpec:
     """The leader's own autopilot: PD tracking of its constant-velocity reference."""
 
@@ -78,7 +146,7 @@ class LeaderSpec:
 
 @dataclass(frozen=True)
 class AircraftConfig:
-    """One supported aircraft: JSBSim model, trim point, limits, authority and gains."""
+    """One supported aircraft: JSBSim model, trim point, limits, authority, gains, point mass."""
 
     name: str
     model: str
@@ -87,3 +155,4 @@ class AircraftConfig:
     authority: AuthoritySpec
     gains: GainsSpec
     leader: LeaderSpec = LeaderSpec()
+    pointmass: PointMassSpec = PointMassSpec()

@@ -1,10 +1,11 @@
-"""Identify an aircraft's authority and derive its inner-loop gains (repeatable procedure).
+"""Identify an aircraft from its JSBSim model (repeatable procedure, no hand-typed numbers).
 
-``wingman identify NAME [--write]`` trims ``aircraft/NAME.toml`` at its trim point in
-JSBSim and measures, with open-loop steps from trim:
+``wingman identify NAME [--write]`` trims ``aircraft/NAME.toml`` at its trim point in JSBSim.
+
+**Authority and gains** (the JSBSim inner loops), with open-loop steps from trim:
 
 * along-track authority: the along-track specific force ``(T - D)/m`` 3 s after a step to full
-  throttle and to idle (elevator held);
+  throttle and to idle (elevator held: mid-transient, see the sustained figures below);
 * throttle sensitivity ``k_t`` (m/s^2 per unit throttle, from the full-throttle step);
 * roll sensitivity ``k_a``: roll rate 0.5 s after aileron steps of +-0.05, per unit aileron;
 * load sensitivity ``k_e``: ``Nz`` 0.5 s after elevator steps of +-0.1, per unit.
@@ -17,20 +18,57 @@ throttle feed-forward ``1 / k_t`` with ``3 / k_t`` proportional and ``1 / k_t`` 
 along-track error, and a slow integral (``LIFT_I_PER_S``) on the measured lift-vector error.
 Finally the closed inner loops, flying east, get an acceleration step on each axis (1 m/s^2;
 along track half the thrust authority); the slowest 63 % rise time is written as ``lag_s``
-(the inner-loop lag the gap decomposition uses). ``--write`` rewrites the ``[authority]`` and
-``[gains]`` tables of the TOML file.
+(the inner-loop lag the gap decomposition uses).
+
+**Point mass** (Appendix A, Eq. A1-A4; :func:`identify_pointmass`, the ``[pointmass]`` table),
+all at the trim altitude:
+
+* mass, wing area and density: JSBSim's ``inertia/mass-slugs``, ``metrics/Sw-sqft``,
+  ``atmosphere/rho-slugs_ft3`` at trim;
+* thrust map ``T(throttle, V)``: at each of ``N_SPEEDS`` speeds across ``[limits]``'
+  ``speed_min_mps..speed_max_mps`` the aircraft is trimmed level, its motion is then held
+  (JSBSim's translational and rotational integrators off, engine and propeller still running)
+  and the throttle is set to each of ``N_THROTTLES`` values until the propeller has settled;
+  the table holds the propulsion force along the wind axis, ``T cos(alpha)``;
+* drag polar ``CD = CD0 + k CL^2``: least squares on the relative drag error of the level trims
+  at the same speeds (``CL`` of the whole normal force, aerodynamic lift plus ``T sin(alpha)``,
+  as the point mass uses it);
+* lift curve: level trims below the band down to the speed whose trim angle of attack reaches
+  ``limits.alpha_max_deg`` give ``CL`` at the protection alpha (measured, interpolated between
+  trims); the point mass uses the line through the trim point and that point, and the report
+  gives the least-squares slope over the band beside it;
+* channel lags: the closed inner loops (the JSBSim system, as flown) get an acceleration step on
+  each axis; each channel's command and response are logged (along-track specific force
+  ``wingman/a-t-c-mps2`` -> ``wingman/a-t-meas-mps2``; load factor ``wingman/n-cmd`` -> ``Nz``;
+  bank ``wingman/phi-cmd-rad`` -> ``phi``) and a first-order lag with dead time, driven by the
+  logged command, is fitted by least squares over the first ``LAG_FIT_S`` seconds (a fit, not
+  a 63 % first hit: the logged command includes what the envelope protection did to it);
+* sustained authority: ``(T - D)/m`` with the trim speed held, at full throttle and idle, from
+  the measured thrust and JSBSim's level-trim drag at the trim speed (less the induced drag the
+  climb or descent saves, ``L = m g cos(gamma)``, ``a_t = g sin(gamma)``), and the best
+  sustained climb rate ``V sin(gamma)`` at full throttle;
+  cross-checked against the steepest climb and descent that JSBSim's own trim (``ic/gamma-deg``)
+  still solves at the trim speed.
+
+``--write`` rewrites the ``[pointmass]`` table only (:func:`write_tables`); the ``[authority]``
+and ``[gains]`` tables feed the JSBSim inner loops and the stored baselines and are rewritten
+only by :func:`write_all_tables`. :func:`identify` with ``authority="sustained"`` puts the
+sustained along-track authority into the returned configuration.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import re
+from pathlib import Path
+from typing import Literal
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from aircraft.adapter import JSBSimAircraft
-from aircraft.config import AircraftConfig, AuthoritySpec, GainsSpec
+from aircraft.config import AircraftConfig, AuthoritySpec, GainsSpec, PointMassSpec
+from aircraft.envelope import TrimFailureError
 from aircraft.inner_loops import system_parameters
 from aircraft.inversion import path_matrix, to_path
 
@@ -40,6 +78,33 @@ LAT_RAD, LON_RAD = math.radians(47.0), math.radians(8.0)
 STEP_MPS2 = 1.0
 ELEVATOR_STEP = 0.1
 LIFT_I_PER_S = 0.1
+N_SPEEDS = 7  # thrust map and polar: speeds across the band
+N_THROTTLES = 21  # thrust map: throttle 0, 0.05, ..., 1
+SETTLE_CHUNK_S = 1.0  # propeller settling: run in chunks of this length ...
+SETTLE_TOL_N = 0.2  # ... until the thrust changes by less than this over one chunk
+SETTLE_MAX_S = 40.0
+ALPHA_SEARCH_STEP_MPS = 1.0  # trims below the band, to reach the protection alpha
+LAG_STEP_S = 6.0  # length of the closed-loop steps of the lag fit
+LAG_FIT_S = 3.0  # fit window of the channel lags
+LAG_MAX_DELAY_S = 0.6
+GAMMA_SEARCH_STEP_RAD = math.radians(1.0)  # trimmed-climb cross-check: coarse step ...
+GAMMA_SEARCH_BISECTIONS = 7  # ... then bisection between the last trim and the first failure
+
+
+class SpeedOutOfBandError(TrimFailureError, ValueError):
+    """A speed outside the aircraft's protected band ``[limits] speed_min_mps..speed_max_mps``.
+
+    Both a :class:`~aircraft.envelope.TrimFailureError` (no trim is attempted there: the CLI
+    exits 2 on it) and a ``ValueError`` (a bad argument).
+    """
+
+    def __init__(self, aircraft: str, altitude_m: float, speed_mps: float, band: tuple) -> None:
+        Exception.__init__(
+            self,
+            f"{aircraft} at {altitude_m:.0f} m: speed {speed_mps:.1f} m/s is outside the band "
+            f"{band[0]:.1f}..{band[1]:.1f} m/s of its [limits]",
+        )
+        self.aircraft, self.altitude_m, self.speed_mps = aircraft, altitude_m, speed_mps
 
 
 def _trimmed(config: AircraftConfig, seed: int = 1) -> JSBSimAircraft:
@@ -164,9 +229,438 @@ def rise_time_s(t_s: np.ndarray, achieved: np.ndarray, target: float) -> float:
     return float(t_s[hit[0]]) if hit.size else math.inf
 
 
-def identify(config: AircraftConfig) -> tuple[AircraftConfig, dict]:
-    """Run the whole procedure; returns the updated config and a report of what was measured."""
-    auth, sens = measure_authority(config)
+def _trimmed_at(config: AircraftConfig, speed_mps: float, gamma_rad: float = 0.0):
+    """A fresh aircraft trimmed at ``speed_mps`` on flight-path angle ``gamma_rad`` (trim altitude).
+
+    Raises :class:`~aircraft.envelope.TrimFailureError` when JSBSim cannot trim it there.
+    """
+    t = config.trim
+    return JSBSimAircraft(
+        config.model,
+        FDM_DT_S,
+        LAT_RAD,
+        LON_RAD,
+        t.altitude_m,
+        speed_mps,
+        math.radians(90.0),
+        t.mixture,
+        1,
+        t.payload_kg,
+        gamma_rad,
+    )
+
+
+def check_speed(config: AircraftConfig, speed_mps: float) -> None:
+    """Raise :class:`SpeedOutOfBandError` unless ``speed_mps`` is inside the protected band."""
+    lim = config.limits
+    if not lim.speed_min_mps <= speed_mps <= lim.speed_max_mps:
+        raise SpeedOutOfBandError(
+            config.name,
+            config.trim.altitude_m,
+            speed_mps,
+            (lim.speed_min_mps, lim.speed_max_mps),
+        )
+
+
+def trim_point(
+    config: AircraftConfig, speed_mps: float, gamma_rad: float = 0.0, in_band: bool = True
+) -> dict[str, float]:
+    """JSBSim's trim at a speed and flight-path angle (trim altitude): forces and coefficients.
+
+    Parameters
+    ----------
+    config : AircraftConfig
+        The aircraft.
+    speed_mps : float
+        True airspeed of the trim.
+    gamma_rad : float, optional
+        Flight-path angle (``ic/gamma-deg``; JSBSim's full trim solves throttle, pitch and alpha).
+    in_band : bool, optional
+        Require ``speed_mps`` inside the protected speed band (the identification's trims
+        below the band, toward the protection alpha, pass False).
+
+    Returns
+    -------
+    dict
+        :meth:`~aircraft.adapter.JSBSimAircraft.forces` plus ``thrust_wind_n`` (``T cos alpha``),
+        ``normal_n`` (lift plus ``T sin alpha``), ``cl`` (of the normal force), ``cd`` and
+        ``weight_n``.
+
+    Raises
+    ------
+    SpeedOutOfBandError
+        ``in_band`` and the speed is outside the band.
+    TrimFailureError
+        JSBSim cannot trim the aircraft there.
+    """
+    if in_band:
+        check_speed(config, speed_mps)
+    ac = _trimmed_at(config, speed_mps, gamma_rad)
+    try:
+        f = ac.forces()
+        f["weight_n"] = f["mass_kg"] * ac.gravity_mps2
+        f["gravity_mps2"] = ac.gravity_mps2
+    finally:
+        ac.close()
+    return _with_coefficients(f)
+
+
+def _with_coefficients(f: dict[str, float]) -> dict[str, float]:
+    ca, sa = math.cos(f["alpha_rad"]), math.sin(f["alpha_rad"])
+    f["thrust_wind_n"] = f["thrust_n"] * ca
+    f["normal_n"] = f["lift_n"] + f["thrust_n"] * sa
+    qs = f["qbar_pa"] * f["wing_area_m2"]
+    f["cl"], f["cd"] = f["normal_n"] / qs, f["drag_n"] / qs
+    return f
+
+
+def band_speeds(config: AircraftConfig, n: int = N_SPEEDS) -> np.ndarray:
+    """``n`` speeds evenly across the protected band, and the trim speed (the grid)."""
+    lim = config.limits
+    grid = np.linspace(lim.speed_min_mps, lim.speed_max_mps, n)
+    return np.unique(np.round(np.append(grid, config.trim.speed_mps), 6))
+
+
+def measure_thrust_map(
+    config: AircraftConfig, speeds_mps: np.ndarray, throttles: np.ndarray
+) -> np.ndarray:
+    """Steady thrust along the wind axis (N), ``(len(speeds), len(throttles))``.
+
+    At each speed the aircraft is trimmed level, its motion is held
+    (:meth:`~aircraft.adapter.JSBSimAircraft.hold_motion`: airspeed, alpha and altitude stay
+    those of the trim) and each throttle is held until the propeller has settled (thrust change
+    under ``SETTLE_TOL_N`` over ``SETTLE_CHUNK_S``).
+    """
+    table = np.empty((len(speeds_mps), len(throttles)))
+    chunk = round(SETTLE_CHUNK_S / FDM_DT_S)
+    for i, v in enumerate(speeds_mps):
+        ac = _trimmed_at(config, float(v))
+        try:
+            ac.hold_motion()
+            controls = dict(ac.trim_controls)
+            cos_alpha = math.cos(ac.forces()["alpha_rad"])
+            for j, throttle in enumerate(throttles):
+                controls["throttle"] = float(throttle)
+                ac.write_controls(**controls)
+                last = ac.forces()["thrust_n"]
+                for _ in range(round(SETTLE_MAX_S / SETTLE_CHUNK_S)):
+                    ac.run(chunk)
+                    now = ac.forces()["thrust_n"]
+                    if abs(now - last) < SETTLE_TOL_N:
+                        break
+                    last = now
+                table[i, j] = now * cos_alpha
+        finally:
+            ac.close()
+    return table
+
+
+def fit_polar(points: list[dict[str, float]]) -> tuple[float, float]:
+    """``CD = CD0 + k CL^2`` over trimmed points, least squares on the relative drag error.
+
+    Relative, so that no end of the band dominates (JSBSim's polars are not parabolic over a
+    whole band: the residual is in the report). Returns ``(CD0, k)``.
+    """
+    cl = np.array([p["cl"] for p in points])
+    cd = np.array([p["cd"] for p in points])
+    design = np.column_stack([np.ones_like(cl), cl**2]) / cd[:, None]
+    (cd0, k), *_ = np.linalg.lstsq(design, np.ones_like(cd), rcond=None)
+    return float(cd0), float(k)
+
+
+def protection_alpha_point(
+    config: AircraftConfig, level: list[dict[str, float]]
+) -> tuple[float, bool]:
+    """``CL`` at ``limits.alpha_max_deg`` from level trims, walking down from the band.
+
+    Trims every ``ALPHA_SEARCH_STEP_MPS`` below ``speed_min_mps`` until the trim angle of
+    attack passes the protection alpha, then interpolates ``CL`` linearly in alpha between the
+    two trims around it. If JSBSim stops trimming first, the last two trims are extrapolated.
+    Returns ``(CL, measured)`` (``measured`` False when extrapolated).
+    """
+    alpha_max = math.radians(config.limits.alpha_max_deg)
+    pts = sorted(level, key=lambda p: p["alpha_rad"])
+    v = config.limits.speed_min_mps
+    while pts[-1]["alpha_rad"] < alpha_max and v > config.limits.fail_speed_min_mps:
+        v -= ALPHA_SEARCH_STEP_MPS
+        try:
+            pts.append(trim_point(config, v, in_band=False))
+        except TrimFailureError:
+            break
+    a, b = pts[-2], pts[-1]
+    slope = (b["cl"] - a["cl"]) / (b["alpha_rad"] - a["alpha_rad"])
+    measured = b["alpha_rad"] >= alpha_max
+    return float(a["cl"] + slope * (alpha_max - a["alpha_rad"])), measured
+
+
+def _first_order_response(
+    command: np.ndarray, y0: float, tau_s: float, delay_steps: int, dt_s: float
+) -> np.ndarray:
+    """Exact zero-order-hold response of ``y' = (c(t - d) - y) / tau`` to a logged command."""
+    decay = math.exp(-dt_s / tau_s)
+    shifted = np.concatenate([np.full(delay_steps, command[0]), command])[: len(command)]
+    y = np.empty(len(command))
+    prev = y0
+    for k, c in enumerate(shifted):
+        prev = decay * prev + (1.0 - decay) * c
+        y[k] = prev
+    return y
+
+
+def fit_lag(
+    command: np.ndarray, response: np.ndarray, y0: float, dt_s: float
+) -> tuple[float, float, float]:
+    """Least-squares first-order lag with dead time from a logged command and response.
+
+    ``command[k]`` is held over period ``k`` and ``response[k]`` is measured at its end. The
+    dead time is searched over whole periods up to ``LAG_MAX_DELAY_S``, the time constant by
+    bounded scalar minimisation for each. Returns ``(tau_s, delay_s, rms)`` with ``rms`` the
+    residual relative to the response's range.
+    """
+    best = (math.inf, 0.0, 0)
+    scale = max(1e-9, float(np.ptp(np.concatenate([[y0], response]))))
+    for d in range(round(LAG_MAX_DELAY_S / dt_s) + 1):
+
+        def cost(tau: float, d: int = d) -> float:
+            r = _first_order_response(command, y0, tau, d, dt_s) - response
+            return float(r @ r)
+
+        res = minimize_scalar(cost, bounds=(0.02, 5.0), method="bounded")
+        if res.fun < best[0]:
+            best = (float(res.fun), float(res.x), d)
+    sse, tau, d = best
+    return tau, d * dt_s, math.sqrt(sse / len(response)) / scale
+
+
+def channel_step(
+    config: AircraftConfig, axis: int, step_mps2: float, seconds: float = LAG_STEP_S
+) -> tuple[np.ndarray, np.ndarray]:
+    """Closed inner loops (as flown) with an ENU acceleration step: the channel logs.
+
+    Returns the initial channels ``(6,)`` at trim and ``(K, 6)`` after each control period:
+    :meth:`~aircraft.adapter.JSBSimAircraft.loop_channels` (commanded and measured along-track
+    specific force, load factor and bank).
+    """
+    ac = _trimmed(config)
+    try:
+        ac.engage_inner_loops(
+            system_parameters(config, ac.trim_controls, CONTROL_DT_S, ac.gravity_mps2)
+        )
+        steps = round(CONTROL_DT_S / FDM_DT_S)
+        u = [0.0, 0.0, 0.0]
+        u[axis] = step_mps2
+        ac.read()
+        a_t0 = _path_force(ac)[0]
+        s = ac.state
+        initial = np.array([0.0, a_t0, 1.0, s.load_factor, 0.0, s.phi_rad])
+        log = []
+        for _ in range(round(seconds / CONTROL_DT_S)):
+            ac.command(*u)
+            ac.run(steps)
+            log.append(ac.loop_channels())
+    finally:
+        ac.close()
+    return initial, np.array(log)
+
+
+def measure_lags(config: AircraftConfig) -> dict[str, dict[str, float]]:
+    """Channel lags of the closed inner loops: ``{channel: {tau_s, delay_s, rms}}``.
+
+    Thrust from the along-track step (ENU east, flying east), load factor from the vertical
+    step, bank from the lateral step; the fit window is the first ``LAG_FIT_S`` seconds.
+    """
+    out = {}
+    k = round(LAG_FIT_S / CONTROL_DT_S)
+    for name, axis, col in (("thrust", 0, 0), ("load", 2, 2), ("bank", 1, 4)):
+        initial, log = channel_step(config, axis, step_size_mps2(config, axis))
+        tau, delay, rms = fit_lag(log[:k, col], log[:k, col + 1], initial[col + 1], CONTROL_DT_S)
+        out[name] = {"tau_s": tau, "delay_s": delay, "rms": rms}
+    return out
+
+
+def trimmed_gamma_limit(config: AircraftConfig, speed_mps: float, sign: int) -> dict[str, float]:
+    """Steepest climb (``sign`` +1) or descent (-1) JSBSim's trim still solves at a speed.
+
+    Steps the flight-path angle by ``GAMMA_SEARCH_STEP_RAD`` until the trim fails (the throttle
+    it needs is out of range), then bisects between the last trim and the failure. Returns the
+    trim point there (:func:`trim_point`). A cross-check of the sustained authority: it runs
+    out of trim before the throttle reaches its stop when the thrust map is flat there.
+    """
+    good = trim_point(config, speed_mps, 0.0)
+    good_gamma, bad_gamma = 0.0, None
+    while bad_gamma is None and abs(good_gamma) < math.radians(30):
+        g = good_gamma + sign * GAMMA_SEARCH_STEP_RAD
+        try:
+            good, good_gamma = trim_point(config, speed_mps, g), g
+        except TrimFailureError:
+            bad_gamma = g
+    if bad_gamma is not None:
+        for _ in range(GAMMA_SEARCH_BISECTIONS):
+            g = 0.5 * (good_gamma + bad_gamma)
+            try:
+                good, good_gamma = trim_point(config, speed_mps, g), g
+            except TrimFailureError:
+                bad_gamma = g
+    return good
+
+
+def sustained_along_track(
+    spec: PointMassSpec,
+    speed_mps: float,
+    throttle: float,
+    gravity_mps2: float,
+    drag_level_n: float | None = None,
+) -> float:
+    """``(T - D)/m`` at a throttle with the speed held, in the steady climb it sustains.
+
+    Solves ``a = (T(throttle, V) - D(V, L = m g cos(gamma)))/m`` with ``sin(gamma) = a / g``
+    by fixed-point iteration (the induced drag falls as the path steepens). ``T`` is the
+    measured thrust map; ``D`` the polar, or, given ``drag_level_n`` (JSBSim's drag trimmed
+    level at that speed), that drag less the polar's change of induced drag with the path.
+    """
+    by_speed = [np.interp(speed_mps, spec.thrust_speeds_mps, c) for c in np.array(spec.thrust_n).T]
+    thrust = float(np.interp(throttle, spec.thrust_throttles, by_speed))
+    qs = 0.5 * spec.air_density_kgpm3 * speed_mps**2 * spec.wing_area_m2
+    weight = spec.mass_kg * gravity_mps2
+    a = 0.0
+    for _ in range(20):
+        cos_gamma = math.sqrt(max(0.0, 1.0 - min(1.0, (a / gravity_mps2) ** 2)))
+        cl = weight * cos_gamma / qs
+        drag = qs * (spec.cd0 + spec.k_induced * cl**2)
+        if drag_level_n is not None:
+            drag = drag_level_n - qs * spec.k_induced * (weight / qs) ** 2 * (1 - cos_gamma**2)
+        a = (thrust - drag) / spec.mass_kg
+    return a
+
+
+def identify_pointmass(config: AircraftConfig) -> tuple[PointMassSpec, dict]:
+    """Identify the Appendix A point mass of an airframe at its trim altitude.
+
+    See the module docstring for the procedure. The lags are measured on the inner loops the
+    configuration flies (its ``[authority]`` and ``[gains]``).
+
+    Returns
+    -------
+    PointMassSpec
+        The ``[pointmass]`` table.
+    dict
+        What was measured besides: the level trims, the polar's residual, the band's
+        lift-curve slope, whether ``CL`` at the protection alpha was measured or extrapolated,
+        the lag fits and the trimmed-climb cross-check.
+
+    Raises
+    ------
+    TrimFailureError
+        The aircraft cannot be trimmed level at one of the band's speeds.
+    """
+    speeds = band_speeds(config)
+    throttles = np.linspace(0.0, 1.0, N_THROTTLES)
+    level = [trim_point(config, float(v)) for v in speeds]
+    trim = trim_point(config, config.trim.speed_mps)
+    cd0, k = fit_polar(level)
+    cl = np.array([p["cl"] for p in level])
+    alpha = np.array([p["alpha_rad"] for p in level])
+    band_slope = float(np.polyfit(alpha, cl, 1)[0])
+    cl_max, measured = protection_alpha_point(config, level)
+    alpha_max = math.radians(config.limits.alpha_max_deg)
+    cl_alpha = (cl_max - trim["cl"]) / (alpha_max - trim["alpha_rad"])
+    thrust = measure_thrust_map(config, speeds, throttles)
+    lags = measure_lags(config)
+    spec = PointMassSpec(
+        altitude_m=config.trim.altitude_m,
+        mass_kg=round(trim["mass_kg"], 2),
+        wing_area_m2=round(trim["wing_area_m2"], 4),
+        air_density_kgpm3=round(trim["rho_kgpm3"], 5),
+        gravity_mps2=round(trim["gravity_mps2"], 5),
+        cd0=round(cd0, 5),
+        k_induced=round(k, 5),
+        cl0=round(trim["cl"] - cl_alpha * trim["alpha_rad"], 4),
+        cl_alpha_per_rad=round(cl_alpha, 4),
+        cl_alpha_max=round(cl_max, 4),
+        thrust_speeds_mps=tuple(round(float(v), 3) for v in speeds),
+        thrust_throttles=tuple(round(float(t), 3) for t in throttles),
+        thrust_n=tuple(tuple(round(float(x), 1) for x in row) for row in thrust),
+        tau_thrust_s=round(lags["thrust"]["tau_s"], 3),
+        tau_load_s=round(lags["load"]["tau_s"], 3),
+        tau_bank_s=round(lags["bank"]["tau_s"], 3),
+        delay_thrust_s=round(lags["thrust"]["delay_s"], 4),
+        delay_load_s=round(lags["load"]["delay_s"], 4),
+        delay_bank_s=round(lags["bank"]["delay_s"], 4),
+    )
+    g, v0 = trim["gravity_mps2"], config.trim.speed_mps
+    a_max = sustained_along_track(spec, v0, 1.0, g, trim["drag_n"])
+    a_min = sustained_along_track(spec, v0, 0.0, g, trim["drag_n"])
+    spec = dataclasses.replace(
+        spec,
+        sustained_along_track_max_mps2=round(a_max, 3),
+        sustained_along_track_min_mps2=round(a_min, 3),
+        climb_rate_max_mps=round(v0 * a_max / g, 3),
+    )
+    climb = trimmed_gamma_limit(config, v0, +1)
+    descent = trimmed_gamma_limit(config, v0, -1)
+    polar_error = [(cd0 + k * p["cl"] ** 2) / p["cd"] - 1.0 for p in level]
+    report = {
+        "level_trims": [
+            {key: p[key] for key in ("airspeed_mps", "throttle", "alpha_rad", "cl", "cd")}
+            for p in level
+        ],
+        "polar_relative_error": polar_error,
+        "lift_slope_band_per_rad": band_slope,
+        "cl_alpha_max_measured": measured,
+        "lags": lags,
+        "trimmed_climb": {
+            "gamma_deg": math.degrees(climb["gamma_rad"]),
+            "throttle": climb["throttle"],
+            "along_track_mps2": g * math.sin(climb["gamma_rad"]),
+            "climb_rate_mps": v0 * math.sin(climb["gamma_rad"]),
+        },
+        "trimmed_descent": {
+            "gamma_deg": math.degrees(descent["gamma_rad"]),
+            "throttle": descent["throttle"],
+            "along_track_mps2": g * math.sin(descent["gamma_rad"]),
+        },
+    }
+    return spec, report
+
+
+def sustained_authority(config: AircraftConfig, spec: PointMassSpec) -> AuthoritySpec:
+    """``[authority]`` with the sustained along-track values of an identified point mass."""
+    return dataclasses.replace(
+        config.authority,
+        along_track_max_mps2=spec.sustained_along_track_max_mps2,
+        along_track_min_mps2=spec.sustained_along_track_min_mps2,
+    )
+
+
+def identify(
+    config: AircraftConfig, authority: Literal["step", "sustained"] = "step"
+) -> tuple[AircraftConfig, dict]:
+    """Run the whole procedure; returns the updated config and a report of what was measured.
+
+    Parameters
+    ----------
+    config : AircraftConfig
+        The aircraft as configured now (its inner loops fly the lag steps).
+    authority : {"step", "sustained"}, optional
+        Which along-track authority the returned configuration carries: the 3 s throttle step
+        (``step``, what ``[authority]`` holds today) or the sustained values with the speed
+        held (``sustained``). The report has both, and the current ones, either way.
+
+    Returns
+    -------
+    AircraftConfig
+        With the identified ``[authority]``, ``[gains]`` and ``[pointmass]``.
+    dict
+        ``sensitivities``, ``rise_time_s``, ``pointmass`` (:func:`identify_pointmass`'s report)
+        and ``authority`` (``current``, ``step``, ``sustained`` along-track maxima and minima).
+    """
+    if authority not in ("step", "sustained"):
+        raise ValueError(f"authority must be 'step' or 'sustained', not {authority!r}")
+    pointmass, pm_report = identify_pointmass(config)
+    step_auth, sens = measure_authority(config)
+    auth = step_auth
+    if authority == "sustained":
+        auth = sustained_authority(dataclasses.replace(config, authority=auth), pointmass)
     updated = dataclasses.replace(config, authority=auth, gains=gains_from(sens))
     rises = {}
     for axis, name in enumerate(("east", "north", "up")):
@@ -174,20 +668,85 @@ def identify(config: AircraftConfig) -> tuple[AircraftConfig, dict]:
         t, a = acceleration_step(updated, axis, step)
         rises[name] = rise_time_s(t, a, step)
     lag = round(max(rises.values()), 3)
-    updated = dataclasses.replace(updated, gains=gains_from(sens, lag))
-    return updated, {"sensitivities": sens, "rise_time_s": rises}
+    updated = dataclasses.replace(updated, gains=gains_from(sens, lag), pointmass=pointmass)
+
+    def along(a: AuthoritySpec) -> dict[str, float]:
+        return {"max_mps2": a.along_track_max_mps2, "min_mps2": a.along_track_min_mps2}
+
+    report = {
+        "sensitivities": sens,
+        "rise_time_s": rises,
+        "pointmass": pm_report,
+        "authority": {
+            "current": along(config.authority),
+            "step": along(measure_authority(config)[0])
+            if authority == "sustained"
+            else along(auth),
+            "sustained": {
+                "max_mps2": pointmass.sustained_along_track_max_mps2,
+                "min_mps2": pointmass.sustained_along_track_min_mps2,
+                "climb_rate_max_mps": pointmass.climb_rate_max_mps,
+            },
+        },
+    }
+    return updated, report
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, tuple | list):
+        if value and isinstance(value[0], tuple | list):
+            rows = ",\n".join(f"  {_toml_value(v)}" for v in value)
+            return f"[\n{rows},\n]"
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(value)
 
 
 def toml_table(name: str, spec) -> str:
-    """Render a dataclass as a TOML table."""
-    body = "\n".join(f"{f.name} = {getattr(spec, f.name)!r}" for f in dataclasses.fields(spec))
+    """Render a dataclass as a TOML table (tuples as arrays, nested tuples one row a line)."""
+    body = "\n".join(
+        f"{f.name} = {_toml_value(getattr(spec, f.name))}" for f in dataclasses.fields(spec)
+    )
     return f"[{name}]\n{body}\n"
 
 
-def write_tables(path, config: AircraftConfig) -> None:
-    """Replace the ``[authority]`` and ``[gains]`` tables of an aircraft TOML file."""
-    text = path.read_text()
-    for name in ("authority", "gains"):
-        table = toml_table(name, getattr(config, name))
-        text = re.sub(rf"\[{name}\]\n(?:[^\[]*\n)?", table + "\n", text, count=1)
-    path.write_text(text)
+def _is_header(line: str) -> bool:
+    text = line.strip()
+    return (
+        text.startswith("[")
+        and not text.startswith("[[")
+        and text.endswith("]")
+        and ("=" not in text)
+    )
+
+
+def write_tables(path, config: AircraftConfig, tables: tuple[str, ...] = ("pointmass",)) -> None:
+    """Replace (or append) tables of an aircraft TOML file; by default ``[pointmass]`` only.
+
+    ``[authority]`` and ``[gains]`` feed the JSBSim inner loops and the stored regression
+    baselines: pass them explicitly (or use :func:`write_all_tables`) to rewrite them.
+    """
+    path = Path(path)
+    lines = path.read_text().splitlines(keepends=True)
+    for name in tables:
+        block = toml_table(name, getattr(config, name)) + "\n"
+        start = next((i for i, ln in enumerate(lines) if ln.strip() == f"[{name}]"), None)
+        if start is None:
+            if lines and lines[-1].strip():
+                lines.append("\n")
+            lines.extend(block.rstrip("\n").splitlines(keepends=True))
+            lines[-1] += "\n"
+            continue
+        end = next((i for i in range(start + 1, len(lines)) if _is_header(lines[i])), len(lines))
+        if end == len(lines):
+            block = block.rstrip("\n") + "\n"
+        lines[start:end] = block.splitlines(keepends=True)
+    path.write_text("".join(lines))
+
+
+def write_all_tables(path, config: AircraftConfig) -> None:
+    """Rewrite ``[authority]``, ``[gains]`` and ``[pointmass]`` (not run on the shipped files)."""
+    write_tables(path, config, ("authority", "gains", "pointmass"))

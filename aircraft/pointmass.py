@@ -1,0 +1,790 @@
+"""The Appendix A point-mass fixed-wing plant, identified from the JSBSim airframe.
+
+One rung of the fidelity ladder between the double integrator and JSBSim: every UAV is a point
+mass (Appendix A, Eq. A1-A4)
+
+``m p'' = Xi_a [T - D, L sin(mu), L cos(mu)]^T - m g e_z``,  ``p' = v``,
+
+with the forces in the wind axes of the air-relative velocity ``v_a = v - w`` (``w`` the wind:
+gust and turbulence act on ``v_a`` as in JSBSim; the inertial velocity is continuous). ``Xi_a``
+is the path matrix of Eq. A3 built from ``v_a``, ``mu = -phi`` the bank. The forces come from
+the parameters :func:`aircraft.identify.identify_pointmass` measures on the JSBSim model
+(``[pointmass]``, :class:`aircraft.config.PointMassSpec`):
+
+* thrust ``T`` along ``v_a`` from the identified steady thrust map of throttle and airspeed;
+* drag ``D = q S (CD0 + k CL^2)`` with ``CL = L / (q S)``, ``q = rho V_a^2 / 2``;
+* lift ``L = n m g``, ``n`` the achieved load factor.
+
+The command path is the JSBSim plant's (:mod:`aircraft.inner_loops`): the Appendix A inversion
+of the acceleration command in the path frame of the inertial velocity, then the same envelope
+protection (along-track specific force to ``[authority]`` and the soft speed band; bank to
+``bank_max_deg``; load factor to ``[n_min, n_max]``, the alpha limit, the climb/dive band with
+speed priority and the speed floor), then the slow integral on the lift-vector error. The
+inner loops themselves are replaced by first-order lags with dead time on the three channels,
+with the time constants identified on the closed JSBSim loops:
+
+* thrust: toward the thrust that gives the commanded along-track specific force in the inertial
+  path frame (what the JSBSim throttle loop measures and integrates), within the thrust the
+  engine can give at the current airspeed (the thrust map's minimum and maximum);
+* load factor toward the protected command ``n_c``; bank toward ``phi_c``.
+
+Integration: the lags are solved exactly over each control period (their targets are held,
+as JSBSim holds the controls); position and velocity by classical Runge-Kutta (RK4) on
+``substeps`` equal steps per control period (default 1, at the control period: the dynamics
+left to integrate are slow next to 60 Hz, and a test checks the default against 8 substeps).
+
+Everything is batched: arrays over runs ``R`` and aircraft (leader first, then the ``N``
+followers); no Python loop runs over runs or aircraft. Densities and thrust are those of the
+identification altitude (the trim altitude: the formations stay within a few hundred metres of
+it). Turbulence: JSBSim's two MIL-spec kinds, MIL-F-8785C scales (:class:`DrydenTurbulence`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from aircraft.config import AircraftConfig, PointMassSpec
+from aircraft.inner_loops import (
+    ALPHA_PROTECTION_PER_RAD,
+    PATH_PROTECTION_PER_RAD,
+    SPEED_PITCH_PROTECTION_PER_MPS,
+    SPEED_PROTECTION_PER_S,
+)
+from aircraft.plant import GustSetup, TurbulenceSetup
+
+DEFAULT_SUBSTEPS = 1
+LOG_FIELDS = (
+    "u_mps2", "achieved_mps2", "clipped", "clip_mps2", "bank_rad", "alpha_rad", "load_factor",
+    "throttle", "airspeed_mps",
+)  # fmt: skip
+
+
+class PointMassModel:
+    """The identified airframe of a :class:`~aircraft.config.PointMassSpec`, vectorised.
+
+    Parameters
+    ----------
+    spec : PointMassSpec
+        Identified parameters (``spec.identified`` must hold).
+
+    Raises
+    ------
+    ValueError
+        The spec holds no identification (``wingman identify NAME --write`` fills it).
+    """
+
+    def __init__(self, spec: PointMassSpec) -> None:
+        if not spec.identified:
+            raise ValueError(
+                "the [pointmass] table holds no identification: run `wingman identify NAME --write`"
+            )
+        self.spec = spec
+        self.mass_kg = spec.mass_kg
+        self.g = spec.gravity_mps2
+        self.half_rho_s = 0.5 * spec.air_density_kgpm3 * spec.wing_area_m2
+        self.speeds = np.asarray(spec.thrust_speeds_mps, float)
+        self.throttles = np.asarray(spec.thrust_throttles, float)
+        self.table = np.asarray(spec.thrust_n, float)
+        self.thrust_lo = self.table.min(axis=1)
+        self.thrust_hi = self.table.max(axis=1)
+        # Rows made monotone from each row's minimum on (for the throttle the log reports).
+        lo_at = self.table.argmin(axis=1)
+        mono = np.maximum.accumulate(
+            np.where(np.arange(self.table.shape[1]) >= lo_at[:, None], self.table, -np.inf),
+            axis=1,
+        )
+        self._mono = np.where(np.isfinite(mono), mono, self.thrust_lo[:, None])
+
+    def thrust_range_n(self, airspeed_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Least and most thrust the engine gives at an airspeed (N), over all throttles."""
+        v = airspeed_mps
+        return np.interp(v, self.speeds, self.thrust_lo), np.interp(v, self.speeds, self.thrust_hi)
+
+    def _rows(self, table: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
+        """The thrust map interpolated linearly (clamped) to each airspeed: ``(..., n_thr)``."""
+        v = np.clip(airspeed_mps, self.speeds[0], self.speeds[-1])
+        i = np.clip(np.searchsorted(self.speeds, v) - 1, 0, len(self.speeds) - 2)
+        w = ((v - self.speeds[i]) / (self.speeds[i + 1] - self.speeds[i]))[..., None]
+        return (1.0 - w) * table[i] + w * table[i + 1]
+
+    def thrust_n(self, throttle: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
+        """Steady thrust along the wind axis (N) at a throttle and airspeed (bilinear)."""
+        throttle, airspeed_mps = np.broadcast_arrays(np.asarray(throttle, float), airspeed_mps)
+        rows = self._rows(self.table, airspeed_mps)
+        t = np.clip(throttle, self.throttles[0], self.throttles[-1])
+        j = np.clip(np.searchsorted(self.throttles, t) - 1, 0, len(self.throttles) - 2)
+        w = (t - self.throttles[j]) / (self.throttles[j + 1] - self.throttles[j])
+        lo = np.take_along_axis(rows, j[..., None], -1)[..., 0]
+        hi = np.take_along_axis(rows, j[..., None] + 1, -1)[..., 0]
+        return (1.0 - w) * lo + w * hi
+
+    def throttle(self, thrust_n: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
+        """The throttle that gives a thrust at an airspeed (inverse of the monotone map)."""
+        rows = self._rows(self._mono, airspeed_mps)
+        j = np.clip((rows < np.asarray(thrust_n)[..., None]).sum(-1) - 1, 0, rows.shape[-1] - 2)
+        lo = np.take_along_axis(rows, j[..., None], -1)[..., 0]
+        hi = np.take_along_axis(rows, j[..., None] + 1, -1)[..., 0]
+        w = np.clip((thrust_n - lo) / np.maximum(hi - lo, 1e-9), 0.0, 1.0)
+        return self.throttles[j] + w * (self.throttles[j + 1] - self.throttles[j])
+
+    def drag_n(self, airspeed_mps: np.ndarray, lift_n: np.ndarray) -> np.ndarray:
+        """Drag of the polar ``q S (CD0 + k CL^2)`` with ``CL = L / (q S)`` (N)."""
+        qs = self.half_rho_s * airspeed_mps**2
+        return qs * self.spec.cd0 + self.spec.k_induced * lift_n**2 / qs
+
+    def alpha_rad(self, airspeed_mps: np.ndarray, load_factor: np.ndarray) -> np.ndarray:
+        """Angle of attack of the lift curve ``CL = cl0 + cl_alpha alpha`` at a load factor."""
+        cl = load_factor * self.mass_kg * self.g / (self.half_rho_s * airspeed_mps**2)
+        return (cl - self.spec.cl0) / self.spec.cl_alpha_per_rad
+
+
+def steady_climb_rad(model: PointMassModel, airspeed_mps: float, thrust_n: float) -> float:
+    """Flight-path angle the point mass holds at an airspeed and thrust (Eq. A1, calm air).
+
+    Steady straight flight of Appendix A: ``T - D(V, L) = m g sin(gamma)`` with
+    ``L = m g cos(gamma)`` (no bank), by fixed-point iteration on ``gamma``.
+    """
+    w = model.mass_kg * model.g
+    gamma = 0.0
+    for _ in range(50):
+        drag = float(model.drag_n(np.float64(airspeed_mps), w * math.cos(gamma)))
+        gamma = math.asin(max(-1.0, min(1.0, (thrust_n - drag) / w)))
+    return gamma
+
+
+def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``inner_loops._clip`` elementwise: ``lo`` below ``lo``, else ``hi`` above ``hi``."""
+    return np.where(x < lo, lo, np.where(x > hi, hi, x))
+
+
+def _path_axes(vx, vy, vz):
+    """``cos g, sin g, cos c, sin c`` of Xi (Eq. A3) for velocity components, and the speed.
+
+    A velocity without a horizontal part takes ``cos c = sin c = 0`` (fixed wings never fly
+    one; the envelope fails them first).
+    """
+    h2 = vx * vx + vy * vy
+    horizontal = np.sqrt(h2)
+    speed = np.sqrt(h2 + vz * vz)
+    inv_h = 1.0 / np.maximum(horizontal, 1e-12)
+    inv_s = 1.0 / speed
+    return horizontal * inv_s, vz * inv_s, vx * inv_h, vy * inv_h, speed
+
+
+def invert_batched(
+    u_enu_mps2: np.ndarray, v_enu_mps: np.ndarray, g_mps2: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`aircraft.inversion.invert` over arrays ``(..., 3)``: ``(a_t, n, phi)`` (Eq. A3)."""
+    return _invert(np.moveaxis(u_enu_mps2, -1, 0), np.moveaxis(v_enu_mps, -1, 0), g_mps2)
+
+
+def _invert(u, v, g_mps2: float):
+    """Eq. A3 inverted on component-first arrays ``(3, ...)``."""
+    cg, sg, cc, sc, _ = _path_axes(v[0], v[1], v[2])
+    wx, wy, wz = u[0], u[1], u[2] + g_mps2
+    horizontal = cc * wx + sc * wy
+    a_t = cg * horizontal + sg * wz
+    a_l = cc * wy - sc * wx
+    a_n = cg * wz - sg * horizontal
+    return a_t, np.sqrt(a_l * a_l + a_n * a_n) / g_mps2, np.arctan2(-a_l, a_n)
+
+
+def forward_batched(
+    a_t_mps2: np.ndarray,
+    load_factor: np.ndarray,
+    bank_rad: np.ndarray,
+    v_enu_mps: np.ndarray,
+    g_mps2: float,
+) -> np.ndarray:
+    """:func:`aircraft.inversion.forward` over arrays: inertial acceleration ``(..., 3)``."""
+    v = np.moveaxis(v_enu_mps, -1, 0)
+    cg, sg, cc, sc, _ = _path_axes(v[0], v[1], v[2])
+    lift = load_factor * g_mps2
+    w1, w2, w3 = a_t_mps2, -lift * np.sin(bank_rad), lift * np.cos(bank_rad)
+    horizontal = cg * w1 - sg * w3
+    return np.stack(
+        [cc * horizontal - sc * w2, sc * horizontal + cc * w2, sg * w1 + cg * w3 - g_mps2], -1
+    )
+
+
+class DrydenTurbulence:
+    """Seeded turbulence velocities on every aircraft, JSBSim's two MIL-spec kinds (m/s, ENU).
+
+    Scales and intensities are MIL-F-8785C's (Sec. 3.7.2.1-3.7.2.3, Figs. 7, 10, 11; the same
+    in MIL-HDBK-1797 App. B and in JSBSim's ``FGWinds::Turbulence``, whose reading this
+    follows), with ``h`` the altitude in ft (clipped at 10 ft): below 1000 ft
+    ``L_w = h``, ``L_u = L_v = h / (0.177 + 0.000823 h)^1.2``, ``sigma_w = 0.1 W_20``,
+    ``sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4`` (``W_20`` the wind at 20 ft);
+    above 2000 ft ``L_u = L_v = L_w = 1750 ft`` and ``sigma`` from the probability-of-
+    exceedance curve of MIL-F-8785C Fig. 7 at the severity index (JSBSim's
+    ``turbulence/milspec/severity``, 1 "light" ... 7, probability of exceedance 2e-1 ... 1e-6;
+    0 is none); linear in between. The filters, on unit white noise:
+
+    * ``tustin``: the Dryden forms of MIL-F-8785C, ``H_u(s) = sigma_u sqrt(2 L_u / (pi V)) /
+      (1 + (L_u / V) s)`` and ``H_v(s) = sigma_v sqrt(L_v / (pi V)) (1 + sqrt(3) (L_v / V) s) /
+      (1 + (L_v / V) s)^2`` (``H_w`` alike with ``L_w, sigma_w``), discretised by Tustin's
+      method as JSBSim's ``tustin`` kind (Yeager 1998, NASA CR-206937, Eq. 18-20);
+    * ``milspec``: the first-order forms of MIL-STD-1797A that JSBSim's ``milspec`` kind steps
+      (Yeager 1998, Eq. 30-32): time constants ``L_u / V``, ``L_u / (2 V)``, ``L_w / (2 V)``,
+      discretised exactly (zero-order hold).
+
+    Filters from :func:`scipy.signal.cont2discrete`, each scaled so that its discrete output
+    has exactly the variance ``sigma^2`` (:func:`scipy.linalg.solve_discrete_lyapunov`), at
+    the leader's airspeed. ``u`` blows along each aircraft's heading, ``v`` to its right and
+    ``w`` down, as the installed JSBSim orients them (measured: its ``u`` statistics follow the
+    aircraft's heading; here the initial heading, held). The noise is one
+    ``numpy.random.Generator(SeedSequence(seed))`` drawing ``(3, R, M)`` normals per step:
+    same seed, same turbulence; each aircraft of each run its own realisation. JSBSim's
+    generator and discretisation differ: the statistics match, the samples do not.
+
+    Parameters
+    ----------
+    setup : TurbulenceSetup
+        Kind, severity index, 20 ft wind.
+    altitude_m : float
+        Altitude of the scales (the trim altitude; JSBSim takes the current one).
+    airspeed_mps : float
+        Airspeed of the time constants.
+    heading_rad : numpy.ndarray
+        ``(R, M)`` heading of each aircraft, from east counter-clockwise (ENU track angle).
+    step_s : float
+        Discretisation step (the integration substep).
+    seed : int
+        Root seed.
+    """
+
+    # MIL-F-8785C Fig. 7 (as tabulated in JSBSim's FGWinds): sigma (ft/s) against altitude (ft)
+    # for severity indices 1..7.
+    POE_ALTITUDE_FT = (500.0, 1750.0, 3750.0, 7500.0, 15000.0, 25000.0, 35000.0, 45000.0,
+                       55000.0, 65000.0, 75000.0, 80000.0)  # fmt: skip
+    POE_SIGMA_FPS = (
+        (3.2, 2.2, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        (4.2, 3.6, 3.3, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        (6.6, 6.9, 7.4, 6.7, 4.6, 2.7, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0),
+        (8.6, 9.6, 10.6, 10.1, 8.0, 6.6, 5.0, 4.2, 2.7, 0.0, 0.0, 0.0),
+        (11.8, 13.0, 16.0, 15.1, 11.6, 9.7, 8.1, 8.2, 7.9, 4.9, 3.2, 2.1),
+        (15.6, 17.6, 23.0, 23.6, 22.1, 20.0, 16.0, 15.1, 12.1, 7.9, 6.2, 5.1),
+        (18.7, 21.5, 28.4, 30.2, 30.7, 31.0, 25.2, 23.1, 17.5, 10.7, 8.4, 7.2),
+    )
+    KINDS = ("milspec", "tustin")
+
+    def __init__(
+        self,
+        setup: TurbulenceSetup,
+        altitude_m: float,
+        airspeed_mps: float,
+        heading_rad: np.ndarray,
+        step_s: float,
+        seed: int,
+    ) -> None:
+        from scipy.linalg import solve_discrete_lyapunov
+        from scipy.signal import cont2discrete, tf2ss
+
+        if setup.kind not in self.KINDS:
+            raise ValueError(f"turbulence kind must be one of {self.KINDS}, not {setup.kind!r}")
+        if not 0 <= setup.severity <= 7:
+            raise ValueError(f"turbulence severity must be 0..7, got {setup.severity}")
+        ft = 1.0 / 0.3048
+        l_u, l_w, s_u, s_w = self.scales_ft(
+            altitude_m * ft, setup.wind_20ft_mps * ft, setup.severity
+        )
+        self.sigma_mps = (s_u / ft, s_u / ft, s_w / ft)
+        self.length_m = (l_u / ft, l_u / ft, l_w / ft)
+        self._systems = []
+        for i, (sigma, length) in enumerate(zip(self.sigma_mps, self.length_m, strict=True)):
+            t = length / airspeed_mps
+            if setup.kind == "milspec":  # first order, time constant t (u) or t / 2 (v, w)
+                tc = t if i == 0 else t / 2
+                num, den, method = [1.0], [tc, 1.0], "zoh"
+            elif i == 0:  # Dryden H_u, unscaled
+                num, den, method = [1.0], [t, 1.0], "bilinear"
+            else:  # Dryden H_v, H_w, unscaled
+                num, den, method = [math.sqrt(3) * t, 1.0], [t * t, 2 * t, 1.0], "bilinear"
+            a, b, c, d, _ = cont2discrete(tf2ss(num, den), step_s, method=method)
+            a, b, c, d = (np.atleast_2d(np.asarray(x, float)) for x in (a, b, c, d))
+            # Output variance for unit-variance input: c P c^T + d^2, P = a P a^T + b b^T.
+            p = solve_discrete_lyapunov(a, b @ b.T)
+            var = float((c @ p @ c.T + d @ d.T)[0, 0])
+            scale = sigma / math.sqrt(var) if var > 0 else 0.0
+            self._systems.append((a, b[:, 0] * scale, c[0], float(d[0, 0]) * scale))
+        heading_rad = np.asarray(heading_rad, float)
+        shape = heading_rad.shape
+        self._cos, self._sin = np.cos(heading_rad), np.sin(heading_rad)
+        self._rng = np.random.default_rng(np.random.SeedSequence(seed))
+        self._states = [np.zeros((a.shape[0], *shape)) for a, _, _, _ in self._systems]
+        self._shape = shape
+
+    @classmethod
+    def scales_ft(cls, h_ft: float, w20_fps: float, severity: int) -> tuple[float, ...]:
+        """``(L_u, L_w, sigma_u, sigma_w)`` (ft, ft/s) of MIL-F-8785C at an altitude."""
+        h_ft = max(10.0, h_ft)
+        if severity == 0:
+            return max(h_ft, 1.0), max(h_ft, 1.0), 0.0, 0.0
+        if h_ft <= 1000.0:
+            f = 0.177 + 0.000823 * h_ft
+            s_w = 0.1 * w20_fps
+            return h_ft / f**1.2, h_ft, s_w / f**0.4, s_w
+        high = float(np.interp(h_ft, cls.POE_ALTITUDE_FT, cls.POE_SIGMA_FPS[severity - 1]))
+        if h_ft <= 2000.0:
+            length = 1000.0 + (h_ft - 1000.0) / 1000.0 * 750.0
+            s = 0.1 * w20_fps + (h_ft - 1000.0) / 1000.0 * (high - 0.1 * w20_fps)
+            return length, length, s, s
+        return 1750.0, 1750.0, high, high
+
+    def step(self) -> np.ndarray:
+        """Advance every filter one step: turbulence velocity ``(3, R, M)`` (ENU, m/s)."""
+        noise = self._rng.standard_normal((3, *self._shape))
+        out = []
+        for i, (a, b, c, d) in enumerate(self._systems):
+            x, e = self._states[i], noise[i]
+            out.append(np.tensordot(c, x, 1) + d * e)
+            self._states[i] = np.tensordot(a, x, 1) + b[:, None, None] * e
+        along, right, down = out
+        c, s = self._cos, self._sin
+        return np.stack([along * c + right * s, along * s - right * c, -down])
+
+
+class PointMassPlant:
+    """Leader + followers as Appendix A point masses of one airframe, batched over runs.
+
+    The interface of :class:`validation.loop.plants.Plant` (``measure``/``advance``) and of
+    :class:`aircraft.plant.JSBSimPlant` (``failures``, ``extras``, ``close``). The leader flies
+    its own autopilot (:func:`aircraft.inner_loops.leader_command`) toward its constant-velocity
+    reference ``x_0(t) = x_0 + t [v_0; 0]``, the followers the commands of the loop.
+
+    Parameters
+    ----------
+    config : AircraftConfig
+        The airframe (its ``[pointmass]``, ``[limits]``, ``[authority]``, ``[gains]`` and
+        ``[leader]``).
+    leader_x0 : numpy.ndarray
+        ``(6,)`` leader initial state (ENU position m, velocity m/s).
+    followers_x : numpy.ndarray
+        ``(N, 6)`` follower initial states, the same in every run, or ``(R, N, 6)``.
+    dt_s : float
+        Control period (the command is held over it).
+    n_runs : int, optional
+        Batch size ``R`` (ignored when ``followers_x`` is ``(R, N, 6)``).
+    gust : GustSetup, optional
+        JSBSim's 1-cosine gust (local frame): wind ``vector (1 - cos(2 pi s / T)) / 2`` for
+        ``0 <= s <= T``, ``s`` the time since the control step ``round(start_s / dt_s)``; on
+        the followers, and on the leader if ``on_leader``.
+    turbulence : TurbulenceSetup, optional
+        MIL-spec turbulence (:class:`DrydenTurbulence`) on every aircraft; ``kind="none"`` is
+        none.
+    seed : int, optional
+        Root seed of the turbulence noise.
+    substeps : int, optional
+        RK4 steps per control period (1: at the control period; the lags are exact anyway).
+    log : bool, optional
+        Keep the per-step logs of :meth:`extras` (off for large batches: they grow with
+        ``K R (N + 1)``).
+
+    Notes
+    -----
+    ENU ``z = 0`` lies so that the leader starts at the trim altitude, as in the JSBSim plant
+    (over terrain at sea level): the height above ground is ``z + trim altitude - leader z0``.
+    A run that leaves the envelope (ground, stall by alpha or speed, overspeed, load factor,
+    bank, non-finite state; the limits and reasons of the JSBSim plant) is recorded in
+    :meth:`failures` and frozen at its last state inside the envelope; the other runs go on,
+    and :meth:`advance` never raises for one run. Alpha is that of the identified lift curve
+    at the achieved load factor.
+    """
+
+    name = "pointmass"
+
+    def __init__(
+        self,
+        config: AircraftConfig,
+        leader_x0: np.ndarray,
+        followers_x: np.ndarray,
+        dt_s: float,
+        n_runs: int = 1,
+        gust: GustSetup | None = None,
+        turbulence: TurbulenceSetup | None = None,
+        seed: int = 0,
+        substeps: int = DEFAULT_SUBSTEPS,
+        log: bool = True,
+    ) -> None:
+        if substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        if dt_s <= 0:
+            raise ValueError(f"dt_s must be > 0, got {dt_s}")
+        self.config = config
+        self.model = m = PointMassModel(config.pointmass)
+        spec, lim = config.pointmass, config.limits
+        followers_x = np.asarray(followers_x, float)
+        if followers_x.ndim == 2:
+            followers_x = np.repeat(followers_x[None], n_runs, axis=0)
+        leader_x0 = np.asarray(leader_x0, float)
+        r = followers_x.shape[0]
+        x = np.concatenate([np.repeat(leader_x0[None, None], r, axis=0), followers_x], axis=1)
+        self._n_runs, self._m = r, x.shape[1]
+        self._dt, self._h, self._substeps = dt_s, dt_s / substeps, substeps
+        self._k = 0
+        self._ref0 = leader_x0.copy()
+        self._h0 = config.trim.altitude_m - float(leader_x0[2])
+        # State, component first: position and velocity (3, R, M); channels (R, M).
+        self.p = np.ascontiguousarray(np.moveaxis(x[..., :3], -1, 0))
+        self.v = np.ascontiguousarray(np.moveaxis(x[..., 3:], -1, 0))
+        self._g = g = m.g
+        self._half_rho_s, self._inv_mass = m.half_rho_s, 1.0 / m.mass_kg
+        self._cd0_per_kg, self._k_kg = spec.cd0 / m.mass_kg, spec.k_induced * m.mass_kg
+        # Channels start in steady flight on each aircraft's path (level: n = 1, T = D).
+        cg, sg, _, _, speed = _path_axes(*self.v)
+        self.load_factor = cg.copy()
+        self.bank = np.zeros((r, self._m))
+        lo, hi = m.thrust_range_n(speed)
+        self.thrust = np.clip(m.drag_n(speed, cg * m.mass_kg * g) + m.mass_kg * g * sg, lo, hi)
+        self._i_lat = np.zeros((r, self._m))
+        self._i_up = np.zeros((r, self._m))
+        taus = (spec.tau_thrust_s, spec.tau_load_s, spec.tau_bank_s)
+        # exp(-s / tau) at every RK4 stage offset s = j h / 2 of the period (tau = 0: no lag).
+        offsets = 0.5 * self._h * np.arange(2 * substeps + 1)
+        self._decays = [
+            np.exp(-offsets / tau) if tau > 0 else (offsets == 0).astype(float) for tau in taus
+        ]
+        self._delay_steps = [
+            round(d / dt_s) for d in (spec.delay_thrust_s, spec.delay_load_s, spec.delay_bank_s)
+        ]
+        self._lines = [
+            deque([init.copy()] * d, maxlen=max(1, d))
+            for d, init in zip(
+                self._delay_steps, (self.thrust, self.load_factor, self.bank), strict=True
+            )
+        ]
+        self._gust = None
+        if gust is not None and any(gust.vector_enu_mps):
+            on = np.ones(self._m)
+            on[0] = 1.0 if gust.on_leader else 0.0
+            vec = np.asarray(gust.vector_enu_mps, float)
+            self._gust = (
+                vec[:, None, None] * on,  # (3, 1, M)
+                round(gust.start_s / dt_s) * dt_s,
+                gust.duration_s,
+            )
+        self._turb = None
+        self._turb_now: np.ndarray | float = 0.0
+        if turbulence is not None and turbulence.kind != "none":
+            self._turb = DrydenTurbulence(
+                turbulence,
+                config.trim.altitude_m,
+                float(np.linalg.norm(leader_x0[3:])),
+                np.arctan2(self.v[1], self.v[0]),
+                self._h,
+                seed,
+            )
+        self._failed = np.zeros(r, bool)
+        self._failures: list[dict | None] = [None] * r
+        self._log_on = log
+        self._log: list[tuple] = []
+        self._alpha_max = math.radians(lim.alpha_max_deg)
+        self._check(np.ones(r, bool))
+
+    # ------------------------------------------------------------------ interface
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        """Follower states ``(R, N, 6)`` and leader states ``(R, 6)`` (ENU, inertial)."""
+        x = np.moveaxis(np.concatenate([self.p, self.v]), 0, -1)
+        return x[:, 1:].copy(), x[:, 0].copy()
+
+    def failures(self) -> list[dict | None]:
+        """Per run, ``{reason, time_s, aircraft, detail}`` of its first failure, or None.
+
+        The dict of :meth:`aircraft.envelope.EnvelopeExceeded.as_dict`; ``UAV0`` is the leader.
+        """
+        return list(self._failures)
+
+    def advance(self, u_mps2: np.ndarray) -> None:
+        """Fly one control period: leader autopilot, followers' commands, protection, lags.
+
+        Parameters
+        ----------
+        u_mps2 : numpy.ndarray
+            ``(R, N, 3)`` commanded inertial accelerations of the followers (ENU, m/s^2).
+        """
+        u_mps2 = np.asarray(u_mps2, float)
+        if u_mps2.shape != (self._n_runs, self._m - 1, 3):
+            raise ValueError(
+                f"command shape {u_mps2.shape}, expected {(self._n_runs, self._m - 1, 3)}"
+            )
+        t = self._k * self._dt
+        lead = self.config.leader
+        ref = self._ref0[:3] + t * self._ref0[3:]
+        u = np.empty((3, self._n_runs, self._m))
+        u[:, :, 1:] = np.moveaxis(u_mps2, -1, 0)
+        u[:, :, 0] = -lead.position_gain * (self.p[:, :, 0] - ref[:, None]) - (
+            lead.velocity_gain * (self.v[:, :, 0] - self._ref0[3:, None])
+        )
+        state = ("p", "v", "thrust", "load_factor", "bank", "_i_lat", "_i_up")
+        before = [getattr(self, name) for name in state]  # every update makes new arrays
+        targets, report = self._protect(u, t)
+        applied = []
+        for line, steps, target in zip(self._lines, self._delay_steps, targets, strict=True):
+            if steps == 0:
+                applied.append(target)
+            else:
+                applied.append(line[0])
+                line.append(target)
+        self._integrate(t, applied)
+        self._k += 1
+        self._check(~self._failed)
+        if self._failed.any():
+            frozen = self._failed
+            for name, old in zip(state, before, strict=True):
+                now = getattr(self, name)
+                now[..., frozen, :] = old[..., frozen, :]
+        if self._log_on:
+            self._log.append((np.moveaxis(u, 0, -1), *report))
+
+    def extras(self) -> dict[str, np.ndarray]:
+        """Per-step logs like :meth:`aircraft.plant.JSBSimPlant.extras`, leader first.
+
+        ``(K, N+1, ...)`` for one run, ``(K, R, N+1, ...)`` for a batch: commanded and achieved
+        acceleration (inertial; achieved as the loops measure it when the command arrives, the
+        JSBSim plant's convention), whether and by how much the envelope clipped the command,
+        and bank, alpha, load factor, throttle and airspeed at the start of the period. Empty
+        with ``log=False``.
+        """
+        if not self._log:
+            return {}
+        cols = list(zip(*self._log, strict=True))
+        out = {name: np.stack(col) for name, col in zip(LOG_FIELDS, cols, strict=True)}
+        out["clipped"] = out["clipped"].astype(bool)
+        if self._n_runs == 1:
+            out = {k: v[:, 0] for k, v in out.items()}
+        return out
+
+    def close(self) -> None:
+        """Nothing to release (the interface of the JSBSim plant)."""
+
+    # ------------------------------------------------------------------ internals
+    def _wind(self, t: float) -> np.ndarray | float:
+        """Wind ``(3, R, M)`` (or 0) at ``t``: the 1-cosine gust and the turbulence sample."""
+        w = self._turb_now
+        if self._gust is not None:
+            vec, t0, duration = self._gust
+            s = t - t0
+            if 0.0 <= s <= duration:
+                w = w + 0.5 * (1.0 - math.cos(2 * math.pi * s / duration)) * vec
+        return w
+
+    def _acceleration(self, v, wind, thrust_n, lift_g, sin_phi, cos_phi) -> np.ndarray:
+        """Eq. A1-A3 in the wind axes of ``v - wind``: inertial acceleration ``(3, R, M)``.
+
+        ``lift_g`` is ``L / m = n g``; the drag is the polar's, ``D / m = q S CD0 / m +
+        k m (L / m)^2 / (q S)``.
+        """
+        va = v - wind
+        cg, sg, cc, sc, speed = _path_axes(va[0], va[1], va[2])
+        qs = self._half_rho_s * speed * speed
+        w1 = thrust_n * self._inv_mass - qs * self._cd0_per_kg - self._k_kg * lift_g * lift_g / qs
+        w2, w3 = -lift_g * sin_phi, lift_g * cos_phi
+        horizontal = cg * w1 - sg * w3
+        out = np.empty_like(va)
+        out[0] = cc * horizontal - sc * w2
+        out[1] = sc * horizontal + cc * w2
+        out[2] = sg * w1 + cg * w3 - self._g
+        return out
+
+    def _protect(self, u: np.ndarray, t: float):
+        """The command path of :meth:`aircraft.inner_loops.InnerLoops.step`, batched.
+
+        Inversion (Eq. A3) in the path frame of the inertial velocity, envelope protection,
+        lift-vector integral; then the thrust that realises the along-track command. Returns
+        the channel targets ``(thrust_n, n_c, phi_c)`` and the log entries.
+        """
+        lim, auth, g, m = self.config.limits, self.config.authority, self._g, self.model
+        v = self.v
+        wind = self._wind(t)
+        va = v - wind
+        airspeed = np.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
+        cg, sg, cc, sc, _ = _path_axes(v[0], v[1], v[2])
+        wx, wy, wz = u[0], u[1], u[2] + g
+        horizontal = cc * wx + sc * wy
+        a_t = cg * horizontal + sg * wz
+        a_l = cc * wy - sc * wx
+        a_n = cg * wz - sg * horizontal
+        n, phi = np.sqrt(a_l * a_l + a_n * a_n) / g, np.arctan2(-a_l, a_n)
+        lo = np.maximum(
+            auth.along_track_min_mps2, SPEED_PROTECTION_PER_S * (lim.speed_min_mps - airspeed)
+        )
+        hi = np.minimum(
+            auth.along_track_max_mps2, SPEED_PROTECTION_PER_S * (lim.speed_max_mps - airspeed)
+        )
+        a_t_c = _clip(a_t, lo, np.maximum(lo, hi))
+        bank_max = math.radians(lim.bank_max_deg)
+        phi_c = np.minimum(np.maximum(phi, -bank_max), bank_max)
+        sin_pc, cos_pc = np.sin(phi_c), np.cos(phi_c)
+        # Load band (InnerLoops._load_band): structure, alpha, path angle with speed priority,
+        # speed floor and ceiling, around the load factor that holds the path.
+        gamma = np.arcsin(sg)
+        v_dot_wanted = a_t - g * sg
+        gamma_hi = np.minimum(
+            math.radians(lim.climb_max_deg),
+            np.arcsin(np.clip((auth.along_track_max_mps2 - v_dot_wanted) / g, -1, 1)),
+        )
+        gamma_lo = np.maximum(
+            -math.radians(lim.dive_max_deg),
+            np.arcsin(np.clip((auth.along_track_min_mps2 - v_dot_wanted) / g, -1, 0)),
+        )
+        n_level = cg / np.maximum(0.2, cos_pc)
+        alpha = m.alpha_rad(airspeed, self.load_factor)
+        band_hi = np.minimum(
+            np.minimum(
+                self.load_factor + ALPHA_PROTECTION_PER_RAD * (self._alpha_max - alpha),
+                n_level + PATH_PROTECTION_PER_RAD * (gamma_hi - gamma),
+            ),
+            np.minimum(
+                n_level - SPEED_PITCH_PROTECTION_PER_MPS * (lim.speed_min_mps - airspeed),
+                lim.load_factor_max,
+            ),
+        )
+        band_lo = np.maximum(
+            np.maximum(
+                n_level - PATH_PROTECTION_PER_RAD * (gamma - gamma_lo),
+                n_level + SPEED_PITCH_PROTECTION_PER_MPS * (airspeed - lim.speed_max_mps),
+            ),
+            lim.load_factor_min,
+        )
+        n_lo = np.minimum(band_lo, lim.load_factor_max)
+        n_hi = np.maximum(band_hi, lim.load_factor_min)
+        n_c = _clip(n, n_lo, n_hi)
+        clipped = (a_t_c != a_t) | (n_c != n) | (phi_c != phi)
+        # |forward(clipped) - forward(raw)|: Xi is a rotation, so the path-frame difference.
+        lift_c = n_c * g
+        a_l_c, a_n_c = -lift_c * sin_pc, lift_c * cos_pc
+        d1, d2, d3 = a_t_c - a_t, a_l_c - a_l, a_n_c - a_n
+        clip_mps2 = np.where(clipped, np.sqrt(d1 * d1 + d2 * d2 + d3 * d3), 0.0)
+        # Specific force now, in the inertial path frame: what the JSBSim loops measure.
+        f = self._acceleration(
+            v, wind, self.thrust, self.load_factor * g, np.sin(self.bank), np.cos(self.bank)
+        )
+        fz = f[2] + g
+        horizontal = cc * f[0] + sc * f[1]
+        a_t_meas = cg * horizontal + sg * fz
+        a_l_meas = cc * f[1] - sc * f[0]
+        a_n_meas = cg * fz - sg * horizontal
+        # Slow integral on the lift vector (InnerLoops.step), only while nothing is clipped.
+        free = ~clipped
+        dt, lift_i = self._dt, self.config.gains.lift_i
+        self._i_lat = np.where(free, self._i_lat + (a_l_c - a_l_meas) * dt, self._i_lat)
+        self._i_up = np.where(free, self._i_up + (a_n_c - a_n_meas) * dt, self._i_up)
+        a_l_c = a_l_c + lift_i * self._i_lat
+        a_n_c = a_n_c + lift_i * self._i_up
+        phi_c = np.minimum(np.maximum(np.arctan2(-a_l_c, a_n_c), -bank_max), bank_max)
+        n_c = _clip(np.sqrt(a_l_c * a_l_c + a_n_c * a_n_c) / g, n_lo, n_hi)
+        # Thrust that gives a_t_c along the inertial track with the present lift and drag:
+        # a_t_meas = (T - D)/m (e_air . e_track) + (lift / m) . e_track.
+        along_air = (cg * (cc * va[0] + sc * va[1]) + sg * va[2]) / airspeed
+        drag = m.drag_n(airspeed, self.load_factor * (m.mass_kg * g))
+        lift_along = a_t_meas - (self.thrust - drag) * self._inv_mass * along_air
+        required = drag + m.mass_kg * (a_t_c - lift_along) / np.maximum(along_air, 0.1)
+        t_lo, t_hi = m.thrust_range_n(airspeed)
+        report = ()
+        if self._log_on:
+            achieved = np.moveaxis(f, 0, -1)
+            report = (
+                achieved,
+                clipped,
+                clip_mps2,
+                self.bank,
+                alpha,
+                self.load_factor,
+                m.throttle(self.thrust, airspeed),
+                airspeed,
+            )
+        return (np.clip(required, t_lo, t_hi), n_c, phi_c), report
+
+    def _integrate(self, t0: float, targets) -> None:
+        """Exact lags and RK4 translation over the control period, the targets held."""
+        h, g = self._h, self._g
+        x0 = (self.thrust, self.load_factor, self.bank)
+
+        def channels(j: int):
+            return [c + (x - c) * d[j] for x, c, d in zip(x0, targets, self._decays, strict=True)]
+
+        p, v = self.p, self.v
+        stage = channels(0)
+        for j in range(self._substeps):
+            if self._turb is not None:
+                self._turb_now = self._turb.step()
+            s0 = t0 + j * h
+            mid, end = channels(2 * j + 1), channels(2 * j + 2)
+            args = [
+                (self._wind(s), th, n * g, np.sin(phi), np.cos(phi))
+                for s, (th, n, phi) in ((s0, stage), (s0 + 0.5 * h, mid), (s0 + h, end))
+            ]
+            k1 = self._acceleration(v, *args[0])
+            v2 = v + 0.5 * h * k1
+            k2 = self._acceleration(v2, *args[1])
+            v3 = v + 0.5 * h * k2
+            k3 = self._acceleration(v3, *args[1])
+            v4 = v + h * k3
+            k4 = self._acceleration(v4, *args[2])
+            p = p + (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
+            v = v + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            stage = end
+        self.p, self.v = p, v
+        self.thrust, self.load_factor, self.bank = stage
+
+    def _check(self, alive: np.ndarray) -> None:
+        """Record the first envelope failure of each live run (limits and reasons as JSBSim's)."""
+        lim = self.config.limits
+        t = self._k * self._dt
+        va = self.v - self._wind(t)
+        airspeed = np.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
+        alpha = self.model.alpha_rad(airspeed, self.load_factor)
+        agl = self.p[2] + self._h0
+        n, phi = self.load_factor, self.bank
+        # Fast path: every comparison with a NaN is False, so "inside" catches NaN too.
+        inside = (
+            (agl >= lim.floor_agl_m)
+            & (alpha <= math.radians(lim.fail_alpha_deg))
+            & (airspeed >= lim.fail_speed_min_mps)
+            & (airspeed <= lim.fail_speed_max_mps)
+            & (np.abs(n) <= lim.fail_load_factor)
+            & (np.abs(phi) <= math.radians(lim.fail_bank_deg))
+            & np.isfinite(self.p[0] + self.p[1] + self.v[0] + self.v[1])
+        )
+        new = alive & ~inside.all(axis=1)
+        if not new.any():
+            return
+        finite = np.isfinite(self.p).all(0) & np.isfinite(self.v).all(0) & np.isfinite(n + phi)
+        checks = (  # in the JSBSim plant's order: the first that holds names the failure
+            ("nan", ~finite, lambda r, i: "non-finite state"),
+            ("ground", agl < lim.floor_agl_m, lambda r, i: f"{agl[r, i]:.1f} m above ground"),
+            (
+                "stall",
+                alpha > math.radians(lim.fail_alpha_deg),
+                lambda r, i: f"alpha {math.degrees(alpha[r, i]):.1f} deg",
+            ),
+            (
+                "stall",
+                airspeed < lim.fail_speed_min_mps,
+                lambda r, i: f"airspeed {airspeed[r, i]:.1f} m/s",
+            ),
+            (
+                "overspeed",
+                airspeed > lim.fail_speed_max_mps,
+                lambda r, i: f"airspeed {airspeed[r, i]:.1f} m/s",
+            ),
+            ("load_factor", np.abs(n) > lim.fail_load_factor, lambda r, i: f"n = {n[r, i]:.2f}"),
+            (
+                "bank",
+                np.abs(phi) > math.radians(lim.fail_bank_deg),
+                lambda r, i: f"bank {math.degrees(phi[r, i]):.0f} deg",
+            ),
+        )
+        for r in np.flatnonzero(new):  # only the runs that fail now: rare
+            i = int(np.flatnonzero(~inside[r])[0])
+            reason, _, detail = next((c for c in checks if c[1][r, i]), checks[0])
+            self._failures[r] = {
+                "reason": reason,
+                "time_s": t,
+                "aircraft": f"UAV{i}",
+                "detail": detail(r, i),
+            }
+        self._failed |= new
