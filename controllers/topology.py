@@ -124,6 +124,27 @@ class Topology:
                     frontier.append(receiver)
         return [i + 1 for i in range(n) if i not in reached]
 
+    def hops(self) -> np.ndarray:
+        """``(N,)`` hops from the leader to each follower along Lambda's links (inf: none).
+
+        A follower pinned to the leader (or with a Lambda link from it) is 1 hop away; one that
+        hears only followers is one more than the nearest of them (breadth-first search).
+        """
+        n = self.n_followers
+        hop = np.full(n, np.inf)
+        frontier = list(np.flatnonzero(self.pinning + self.leader_links > 0))
+        hop[frontier] = 1
+        a_f = self.follower_adjacency
+        while frontier:
+            nxt = []
+            for sender in frontier:
+                for receiver in np.flatnonzero(a_f[:, sender] > 0):
+                    if hop[receiver] == np.inf:
+                        hop[receiver] = hop[sender] + 1
+                        nxt.append(receiver)
+            frontier = nxt
+        return hop
+
     def require_spanning_tree(self) -> None:
         """Raise :class:`TopologyError` naming the followers the leader cannot reach (Lemma A1)."""
         missing = self.unreachable_followers()

@@ -61,6 +61,7 @@ def ideal_result(scenario: Scenario) -> dict[str, Any]:
         **metrics.summary(
             run, scenario.metrics.settling_fraction, scenario.metrics.observer_fraction
         ),
+        "safety": metrics.safety(run, scenario.build_topology().hops(), scenario.safety),
     }
 
 

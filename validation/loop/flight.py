@@ -86,7 +86,7 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
     return factory
 
 
-def _run_summary(run: Run, scenario: Scenario) -> dict[str, Any]:
+def _run_summary(run: Run, scenario: Scenario, span_m: float | None = None) -> dict[str, Any]:
     m = metrics.summary(run, scenario.metrics.settling_fraction, scenario.metrics.observer_fraction)
     return {
         "iae": m["iae"],
@@ -95,6 +95,8 @@ def _run_summary(run: Run, scenario: Scenario) -> dict[str, Any]:
         "settling_time_s": m["settling_time_s"],
         "max_error_m": m["max_error_m"],
         "duration_s": float(run.t_s[-1]) if len(run.t_s) else 0.0,
+        "criterion": m.get("criterion"),
+        "safety": metrics.safety(run, scenario.build_topology().hops(), scenario.safety, span_m),
     }
 
 
@@ -156,7 +158,7 @@ def fly_result(scenario: Scenario, config: AircraftConfig, save: Path | None = N
         "failure": jsb.failure,
         "leader_speed_mps": math.hypot(*adapted.leader.velocity_mps),
         "tau_s": scenario.nominal_tau_s(),
-        **_run_summary(jsb, adapted),
+        **_run_summary(jsb, adapted, getattr(config, "span_m", None)),
         "ideal": _run_summary(ideal, adapted),
         "fidelity": fidelity(jsb, ideal),
     }

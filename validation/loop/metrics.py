@@ -203,3 +203,140 @@ def absolute_error(run: Run) -> np.ndarray:
     sigma = run.sigma
     both = np.concatenate([np.zeros_like(sigma[:, :1]), sigma], axis=1)
     return both.max(axis=1) - both.min(axis=1)
+
+
+def min_separation(positions_m: np.ndarray, t_s: np.ndarray) -> dict:
+    """Smallest distance between any two aircraft, which pair and when.
+
+    Parameters
+    ----------
+    positions_m : numpy.ndarray
+        ``(K, M, 3)`` positions of all M aircraft, the leader first (``UAV0``).
+    t_s : numpy.ndarray
+        ``(K,)`` times.
+
+    Returns
+    -------
+    dict
+        ``min_separation_m``, ``pair`` (``["UAV1", "UAV3"]``) and ``time_s``.
+    """
+    m = positions_m.shape[1]
+    i, j = np.triu_indices(m, k=1)
+    d = np.linalg.norm(positions_m[:, i] - positions_m[:, j], axis=-1)  # (K, pairs)
+    k, p = np.unravel_index(int(np.argmin(d)), d.shape)
+    return {
+        "min_separation_m": float(d[k, p]),
+        "pair": [f"UAV{i[p]}", f"UAV{j[p]}"],
+        "time_s": float(t_s[k]),
+    }
+
+
+def wake_time_s(
+    positions_m: np.ndarray,
+    velocities_mps: np.ndarray,
+    dt_s: float,
+    span_m: float,
+    length_spans: float,
+    lateral_spans: float,
+    below_spans: float,
+    above_spans: float,
+) -> dict:
+    """Time each aircraft spends in another's wake zone (behind it, close to its path).
+
+    The zone of aircraft j: along-track distance behind j in ``(0, length_spans]``, horizontal
+    cross-track offset within ``lateral_spans``, height from ``below_spans`` below to
+    ``above_spans`` above (all in spans of ``span_m``), in j's horizontal track frame.
+
+    Returns
+    -------
+    dict
+        ``wake_time_s`` per aircraft (``UAV1``... as keys, leader included) and the total.
+    """
+    m = positions_m.shape[1]
+    inside = np.zeros(positions_m.shape[:2], dtype=bool)
+    for j in range(m):
+        v = velocities_mps[:, j, :2]
+        track = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
+        rel = positions_m - positions_m[:, j : j + 1]  # (K, M, 3)
+        along = -np.einsum("kmi,ki->km", rel[..., :2], track)  # > 0 behind j
+        cross = rel[..., 0] * -track[:, None, 1] + rel[..., 1] * track[:, None, 0]
+        up = rel[..., 2]
+        box = (
+            (along > 0)
+            & (along <= length_spans * span_m)
+            & (np.abs(cross) <= lateral_spans * span_m)
+            & (up >= -below_spans * span_m)
+            & (up <= above_spans * span_m)
+        )
+        box[:, j] = False
+        inside |= box
+    per = inside.sum(axis=0) * dt_s
+    return {
+        "per_aircraft": {f"UAV{a}": float(per[a]) for a in range(m)},
+        "total_s": float(per.sum()),
+    }
+
+
+def safety(run: Run, hops: np.ndarray, spec, span_m: float | None = None) -> dict:
+    """Safety and formation-quality metrics of a run (separation, wake, the chain, spans).
+
+    Parameters
+    ----------
+    run : Run
+        The recorded run (leader and followers).
+    hops : numpy.ndarray
+        ``(N,)`` hops of each follower from the leader (:meth:`Topology.hops`).
+    spec : SafetySpec
+        The wake zone and the reference span.
+    span_m : float, optional
+        The aircraft's span (replaces ``spec.span_m``).
+
+    Returns
+    -------
+    dict
+        ``min_separation`` (m, pair, time), ``wake`` (time in a wake zone per aircraft),
+        ``chain`` (each follower's hops, IAE and max error; whether errors grow down the chain)
+        and the errors in spans.
+    """
+    span = span_m or spec.span_m
+    pos = np.concatenate([run.x0[:, None, :3], run.x[..., :3]], axis=1)
+    vel = np.concatenate([run.x0[:, None, 3:], run.x[..., 3:]], axis=1)
+    dt = float(run.t_s[1] - run.t_s[0]) if len(run.t_s) > 1 else 0.0
+    horizon = run.t_s <= run.horizon_s + 1e-9
+    err = position_error_norm(run)[horizon]
+    t = run.t_s[horizon]
+    iae_each = np.trapezoid(err, t, axis=0) if len(t) > 1 else np.zeros(err.shape[1])
+    order = np.argsort(hops, kind="stable")
+    finite = np.isfinite(hops)
+    by_hop = {int(h): float(iae_each[hops == h].mean()) for h in np.unique(hops[finite])}
+    grows = bool(len(by_hop) > 1 and all(np.diff([by_hop[h] for h in sorted(by_hop)]) > 0))
+    closest = min_separation(pos, run.t_s)
+    return {
+        "span_m": span,
+        "min_separation": {**closest, "min_separation_spans": closest["min_separation_m"] / span},
+        "wake": wake_time_s(
+            pos,
+            vel,
+            dt,
+            span,
+            spec.wake_length_spans,
+            spec.wake_lateral_spans,
+            spec.wake_below_spans,
+            spec.wake_above_spans,
+        ),
+        "chain": {
+            "followers": [
+                {
+                    "uav": f"UAV{i + 1}",
+                    "hops": None if not np.isfinite(hops[i]) else int(hops[i]),
+                    "iae_m_s": float(iae_each[i]),
+                    "max_error_m": float(err[:, i].max()) if len(err) else None,
+                }
+                for i in order
+            ],
+            "mean_iae_by_hops": {str(h): v for h, v in by_hop.items()},
+            "errors_grow_down_the_chain": grows,
+        },
+        "final_error_spans": float(err[-1].max() / span) if len(err) else None,
+        "max_error_spans": float(err.max() / span) if len(err) else None,
+    }

@@ -146,6 +146,23 @@ class MetricsSpec:
 
 
 @dataclass(frozen=True)
+class SafetySpec:
+    """Separation and wake metrics: the reference span and the wake zone, in spans.
+
+    The wake zone of an aircraft is the box behind it along its velocity, up to
+    ``wake_length_spans`` back, within ``wake_lateral_spans`` to either side and from
+    ``wake_below_spans`` below to ``wake_above_spans`` above (wakes sink). ``span_m`` is used
+    for the ideal model; a JSBSim or point-mass run uses its aircraft's span.
+    """
+
+    span_m: float = 11.0  # a C172's span
+    wake_length_spans: float = 20.0
+    wake_lateral_spans: float = 1.0
+    wake_below_spans: float = 1.0
+    wake_above_spans: float = 0.5
+
+
+@dataclass(frozen=True)
 class CriterionSpec:
     """The "held" criterion of :mod:`validation.loop.criterion`, and how long a run may go on.
 
@@ -177,6 +194,7 @@ class Scenario:
     turbulence: TurbulenceSpec = field(default_factory=TurbulenceSpec)
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     criterion: CriterionSpec = field(default_factory=CriterionSpec)
+    safety: SafetySpec = field(default_factory=SafetySpec)
 
     @property
     def n_followers(self) -> int:
@@ -343,6 +361,14 @@ def _check(s: Scenario, where: str) -> None:
             f"simulation.horizon_s = {sim.horizon_s} s is shorter than one control period "
             f"(1/{sim.rate_hz} s)"
         )
+    for key in (
+        "span_m",
+        "wake_length_spans",
+        "wake_lateral_spans",
+        "wake_below_spans",
+        "wake_above_spans",
+    ):
+        within(f"safety.{key}", getattr(s.safety, key), 0, 1e3, open_lo=True)
     cr = s.criterion
     within("criterion.tolerance_m", cr.tolerance_m, 0, 1e4, "m", open_lo=True)
     within("criterion.window_s", cr.window_s, 0, 86_400, "s", open_lo=True)

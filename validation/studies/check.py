@@ -69,6 +69,7 @@ RUN_METRICS = (
     "late_max_error_m",
     "status_ok",
     "held",
+    "min_separation_m",
     OBSERVED_MARGIN,
 )
 PLANT_METRICS = {
@@ -178,9 +179,16 @@ def read_baseline(path: Path) -> dict[str, list[float]]:
     return data
 
 
-def case_metrics(run: Run, extra: dict[str, float]) -> dict[str, float]:
-    """Flat ``{metric: value}`` of one run (``iae.x``-style keys for the per-axis ones)."""
+def case_metrics(run: Run, extra: dict[str, float], scenario=None) -> dict[str, float]:
+    """Flat ``{metric: value}`` of one run (``iae.x``-style keys for the per-axis ones).
+
+    With its ``scenario``, also the smallest separation between any two aircraft.
+    """
     m = metrics.summary(run)
+    if scenario is not None:
+        hops = scenario.build_topology().hops()
+        sep = metrics.safety(run, hops, scenario.safety)["min_separation"]
+        extra = {**extra, "min_separation_m": sep["min_separation_m"]}
     out = {f"{k}.{a}": v for k in ("iae", "itae") for a, v in m[k].items()}
     out.update({k: m[k] for k in ("final_error_m", "max_error_m", "settling_time_s")})
     horizon = run.t_s <= run.horizon_s + 1e-9
@@ -288,11 +296,11 @@ def run_case(
         if wanted & set(CERTIFIED):
             st = stability_result(s, simulate_checks=False)
             extra.update({k: st[k] for k in CERTIFIED})
-        return run, case_metrics(run, extra)
+        return run, case_metrics(run, extra, s)
     from validation.loop.flight import fidelity, fly
 
     jsb, ideal = fly(s, config)
-    return jsb, case_metrics(jsb, {**extra, **fidelity(jsb, ideal)})
+    return jsb, case_metrics(jsb, {**extra, **fidelity(jsb, ideal)}, s)
 
 
 def check(

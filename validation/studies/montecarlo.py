@@ -341,6 +341,9 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
         row.update({f"itae_{a}": m["itae"][a] for a in "xyz"})
         row.update({k2: m[k2] for k2 in ("final_error_m", "max_error_m", "settling_time_s")})
         row.update(fid)
+        safe = metrics.safety(run, s.build_topology().hops(), s.safety)
+        row["min_separation_m"] = safe["min_separation"]["min_separation_m"]
+        row["wake_time_s"] = safe["wake"]["total_s"]
         row["status"] = "failed" if run.failure else "ok"
         row["failure_reason"] = run.failure["reason"] if run.failure else ""
         v = run.verdict
