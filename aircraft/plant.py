@@ -19,6 +19,7 @@ from aircraft.adapter import JSBSimAircraft
 from aircraft.config import AircraftConfig
 from aircraft.envelope import EnvelopeExceeded
 from aircraft.frames import EnuFrame
+from aircraft.gust import GustFront
 from aircraft.inner_loops import InnerLoops, leader_command, system_parameters
 
 ORIGIN_LAT_RAD = math.radians(47.0)  # ENU origin of every run (over flat terrain at sea level)
@@ -27,12 +28,17 @@ ORIGIN_LON_RAD = math.radians(8.0)
 
 @dataclass(frozen=True)
 class GustSetup:
-    """1-cosine gust for the JSBSim run: wind vector (ENU), start and duration, who gets it."""
+    """1-cosine gust for the JSBSim run: peak wind vector (ENU), start, duration, who gets it.
+
+    ``front_speed_mps > 0`` makes it a front moving through the formation
+    (:class:`aircraft.gust.GustFront`).
+    """
 
     vector_enu_mps: tuple[float, float, float]
     start_s: float
     duration_s: float
     on_leader: bool
+    front_speed_mps: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -136,8 +142,18 @@ class JSBSimPlant:
                     system_parameters(config, ac.trim_controls, dt_s, ac.gravity_mps2)
                 )
         self._gravity = np.array([ac.gravity_mps2 for ac in self.aircraft])
-        self._gust_step = None if gust is None else round(gust.start_s / dt_s)
-        self._gusted = [i > 0 or (gust is not None and gust.on_leader) for i in range(len(states))]
+        gusted = np.array(
+            [i > 0 or (gust is not None and gust.on_leader) for i in range(len(states))]
+        )
+        self._front = None
+        if gust is not None:
+            self._front = GustFront(
+                np.array(gust.vector_enu_mps),
+                gust.start_s,
+                gust.front_speed_mps,
+                leader_x0[:3] + gust.start_s * leader_x0[3:],
+                gusted,
+            )
         self._k = 0
         self._log: list[tuple] = []
         self._samples: list[tuple] = []
@@ -196,10 +212,9 @@ class JSBSimPlant:
             leader_command(x0[:3], x0[3:], ref, v0, lead.position_gain, lead.velocity_gain),
             *u_mps2[0].tolist(),
         ]
-        if self._k == self._gust_step:
-            for ac, gusted in zip(self.aircraft, self._gusted, strict=True):
-                if gusted:
-                    ac.start_gust()
+        if self._front is not None:
+            for i in np.flatnonzero(self._front.update(t, self._x[:, :3])):
+                self.aircraft[i].start_gust()
         reports = self._fly_python(commands) if self.loops else self._fly_system(commands)
         for u, report, v in zip(commands, reports, self._samples, strict=True):
             self._log.append((*u, *report, v[7], v[8], v[9], v[10]))

@@ -14,7 +14,7 @@ from aircraft.inner_loops import InnerLoops, system_parameters
 from aircraft.inversion import forward, invert
 from aircraft.plant import JSBSimPlant
 from validation.cli import main
-from validation.loop.flight import fly
+from validation.loop.flight import adapt_to_aircraft, fly, jsbsim_factory
 from validation.loop.plants import one_minus_cosine_mps
 from validation.loop.scenario import (
     GustSpec,
@@ -166,17 +166,21 @@ def test_enu_round_trip_and_jsbsim_distance_from_start():
     assert moved[0] == pytest.approx(45.0 * 30, rel=0.01)  # flying east at 45 m/s
 
 
-def test_jsbsim_gust_is_the_papers_one_minus_cosine():
+def test_jsbsim_gust_is_the_papers_one_minus_cosine_on_each_axis():
+    # the paper's d_nu = (1/2) [15, 10, 8] (1 - cos(2 pi t / 5)): east, north, up
     ac = trimmed("c172p")
     ac.write_controls(**ac.trim_controls)
-    ac.arm_gust(np.array([15.0, 0.0, 0.0]), 5.0)
+    peak = np.array([15.0, 10.0, 8.0])
+    ac.arm_gust(peak, 5.0)
     ac.start_gust()
-    g = GustSpec(amplitude_mps=15.0, start_s=0.0, duration_s=5.0)
-    worst = 0.0
+    worst = np.zeros(3)
     for k in range(1, 721):
         ac.run(1)
-        worst = max(worst, abs(ac.wind_enu_mps()[0] - float(one_minus_cosine_mps(k / 120, g))))
-    assert worst < 0.2  # one integration step of offset at most
+        for axis in range(3):
+            g = GustSpec(amplitude_mps=peak[axis], start_s=0.0, duration_s=5.0)
+            err = abs(ac.wind_enu_mps()[axis] - float(one_minus_cosine_mps(k / 120, g)))
+            worst[axis] = max(worst[axis], err)
+    assert np.all(worst < 0.2), worst  # one integration step of offset at most
 
 
 @pytest.mark.parametrize("name", AIRCRAFT)
@@ -296,3 +300,30 @@ def test_fly_cli_json(capsys, tmp_path):
 def test_unknown_aircraft_is_exit_2(capsys):
     assert main(["fly", "small-signal", "--aircraft", "B52"]) == 2
     assert "unknown aircraft 'B52'" in capsys.readouterr().err
+
+
+def test_a_gust_front_reaches_the_jsbsim_aircraft_in_along_wind_order():
+    s = load_scenario(
+        "paper",
+        {
+            "gust.amplitude_mps": 3.0,
+            "gust.direction": [-1.0, 0.0, 0.0],
+            "gust.front_speed_mps": 20.0,
+            "gust.apply_to_leader": True,
+            "gust.start_s": 2.0,
+            "simulation.horizon_s": 6.0,
+            "criterion.cap_s": 6.0,
+        },
+    )
+    config = load_aircraft("c172p")
+    adapted = adapt_to_aircraft(s, config)
+    plant = jsbsim_factory(adapted, config)(adapted, 1)
+    try:
+        for _ in range(adapted.n_steps):
+            plant.advance(np.zeros((1, 4, 3)))
+        start = plant._front.start_s
+    finally:
+        plant.close()
+    # east to west: UAV0 and UAV1 (x = 200 m), UAV4 (100 m), UAV2 and UAV3 (0 m)
+    assert start[0] == pytest.approx(2.0, abs=1 / 60 + 1e-9)  # the leader, within a step
+    assert start[1] < start[4] < min(start[2], start[3])

@@ -3,8 +3,14 @@ import pytest
 from scipy.integrate import quad
 
 from validation.loop import metrics
-from validation.loop.plants import one_minus_cosine_integral_m, one_minus_cosine_mps
-from validation.loop.scenario import GustSpec
+from validation.loop.plants import (
+    IdealPlant,
+    one_minus_cosine_double_integral,
+    one_minus_cosine_integral_m,
+    one_minus_cosine_mps,
+)
+from validation.loop.scenario import GustSpec, load_scenario
+from validation.loop.simulate import simulate
 
 
 def test_iae_itae_of_constant_and_linear_errors(make_run):
@@ -66,3 +72,66 @@ def test_gust_formula_and_its_integral():
         expect = quad(lambda s: float(one_minus_cosine_mps(s, g)), 0.0, t, points=[5, 10])[0]
         assert one_minus_cosine_integral_m(t, g) == pytest.approx(expect, rel=1e-9)
     assert one_minus_cosine_integral_m(20.0, g) == pytest.approx(15.0 * 5.0 / 2)
+
+
+def test_double_integral_of_the_gust_is_the_closed_form():
+    g = GustSpec(amplitude_mps=8.0, start_s=2.0, duration_s=5.0)
+    t = np.linspace(0.0, 12.0, 24001)
+    v = np.concatenate(
+        [
+            [0.0],
+            np.cumsum(
+                0.5
+                * np.diff(t)
+                * (one_minus_cosine_mps(t[1:], g) + one_minus_cosine_mps(t[:-1], g))
+            ),
+        ]
+    )
+    p = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(t) * (v[1:] + v[:-1]))])
+    assert np.allclose(one_minus_cosine_double_integral(t, g), p, atol=1e-6)
+
+
+@pytest.mark.parametrize("model", ["wind", "velocity_disturbance"])
+def test_the_ideal_gust_models_on_an_uncontrolled_follower(model):
+    # no feedback: each follower drifts by the gust's own response only
+    s = load_scenario(
+        "gust",
+        {
+            "controller.feedback_gains": [0.0] * 4,
+            "controller.coupling_gain": 0.0,
+            "gust.model": model,
+            "simulation.horizon_s": 12.0,
+            "criterion.cap_s": 12.0,
+        },
+    )
+    run = simulate(s)[0]
+    drift = run.sigma[:, 0, :3] - run.sigma[0, 0, :3]
+    unit = GustSpec(amplitude_mps=1.0, start_s=5.0, duration_s=5.0)
+    shape = (one_minus_cosine_integral_m if model == "wind" else one_minus_cosine_double_integral)(
+        run.t_s, unit
+    )
+    assert np.allclose(drift, shape[:, None] * np.array([15.0, 10.0, 8.0]), atol=1e-9)
+
+
+def test_a_gust_front_reaches_the_aircraft_in_the_order_of_their_along_wind_positions():
+    # a headwind front (blowing west at 20 m/s) through a formation flying east at 50 m/s,
+    # reaching the leader at 5 s: the easternmost aircraft first. Table 3: x = 200 (UAV0, UAV1),
+    # 100 (UAV4), 0 (UAV2, UAV3)
+    s = load_scenario(
+        "paper",
+        {
+            "gust.amplitude_mps": 5.0,
+            "gust.direction": [-1.0, 0.0, 0.0],
+            "gust.front_speed_mps": 20.0,
+            "gust.apply_to_leader": True,
+        },
+    )
+    plant = IdealPlant(s)
+    for _ in range(s.n_steps):
+        plant.measure()
+        plant.advance(np.zeros((1, 4, 3)))
+    start = plant._front.start_s
+    assert start[0] == pytest.approx(5.0) and start[1] == pytest.approx(5.0, abs=0.02)
+    # 100 m and 200 m further west, closing at 70 m/s
+    assert start[4] == pytest.approx(5.0 + 100 / 70, abs=0.02)
+    assert start[2] == pytest.approx(5.0 + 200 / 70, abs=0.02) and start[3] == start[2]

@@ -60,11 +60,11 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
     seq = np.random.SeedSequence(scenario.simulation.seed).spawn(scenario.n_followers + 2)[1:]
     seeds = [int(s.generate_state(1)[0] % (2**31 - 1)) for s in seq]
     g = scenario.gust
+    peak = g.peak_vector_mps()
     gust = None
-    if g.amplitude_mps != 0:
-        d = np.array(g.direction, float)
-        vec = tuple(float(c) for c in g.amplitude_mps * d / np.linalg.norm(d))
-        gust = GustSetup(vec, g.start_s, g.duration_s, g.apply_to_leader)
+    if np.any(peak):
+        vec = tuple(float(c) for c in peak)
+        gust = GustSetup(vec, g.start_s, g.duration_s, g.apply_to_leader, g.front_speed_mps)
     t = scenario.turbulence
     turb = None if t.kind == "none" else TurbulenceSetup(t.kind, t.severity, t.wind_20ft_mps)
 

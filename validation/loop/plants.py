@@ -7,10 +7,12 @@ inertial) and ``advance(u_mps2)`` (one control period with the command held). Th
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Protocol
 
 import numpy as np
 
+from aircraft.gust import GustFront
 from controllers.model import leader_state, step_double_integrator
 from validation.loop.scenario import GustSpec, Scenario
 
@@ -58,13 +60,30 @@ def one_minus_cosine_integral_m(t_s: np.ndarray | float, gust: GustSpec) -> np.n
     return 0.5 * gust.amplitude_mps * (s - period / (2 * np.pi) * np.sin(2 * np.pi * s / period))
 
 
-class IdealPlant:
-    """Double integrators of Eq. 1 stepped exactly (zero-order hold), with a wind gust.
+def one_minus_cosine_double_integral(t_s: np.ndarray | float, gust: GustSpec) -> np.ndarray:
+    """Closed-form double integral of :func:`one_minus_cosine_mps` from 0 to ``t_s``.
 
-    The gust is the documented equivalent of a wind of speed ``w(t)`` in an air mass that carries
-    the vehicle: the commanded acceleration acts on the air-relative velocity ``v_a``, and the
-    inertial state is ``p' = v_a + w(t)``, ``v = v_a + w(t)``. Position is integrated with the
-    closed-form gust integral, so the step is exact.
+    ``(A/2)(s^2/2 + (T/2pi)^2 (cos(2 pi s/T) - 1))`` for ``0 <= s = t - t_g <= T``, then
+    growing linearly with the gust's full integral ``A T / 2``.
+    """
+    s_all = np.asarray(t_s, dtype=float) - gust.start_s
+    period, amp = gust.duration_s, 0.5 * gust.amplitude_mps
+    s = np.clip(s_all, 0.0, period)
+    inner = amp * (s**2 / 2 + (period / (2 * np.pi)) ** 2 * (np.cos(2 * np.pi * s / period) - 1))
+    return inner + amp * period * np.maximum(s_all - period, 0.0)
+
+
+class IdealPlant:
+    """Double integrators of Eq. 1 stepped exactly (zero-order hold), with a 1-cosine gust.
+
+    The plant is linear, so a run is the undisturbed double integrators plus the gust's own
+    response, in closed form per aircraft from the time the gust reaches it (``GustSpec.model``):
+
+    * ``wind``: a wind that carries the vehicle, ``p' = v_a + w``, measured ``v = v_a + w``,
+      the command acting on the air-relative ``v_a`` (position offset ``int w``, velocity
+      offset ``w``);
+    * ``velocity_disturbance``: the paper's ``d_nu`` in the velocity dynamics, ``v' = u + d``
+      (position offset ``int int d``, velocity offset ``int d``).
 
     Parameters
     ----------
@@ -79,25 +98,51 @@ class IdealPlant:
     def __init__(self, scenario: Scenario, n_runs: int = 1) -> None:
         self._dt = scenario.dt_s
         self._k = 0
-        self._gust = scenario.gust
-        direction = np.array(scenario.gust.direction, dtype=float)
-        norm = np.linalg.norm(direction)
-        self._dir = direction / norm if norm > 0 else direction
+        g = scenario.gust
+        self._gust = g
+        self._peak = g.peak_vector_mps()
         self._x0_initial = scenario.leader_initial()
         self._x_air = np.repeat(scenario.followers_initial()[None], n_runs, axis=0)
         self._n_runs = n_runs
+        n = scenario.n_followers
+        gusted = np.array([g.apply_to_leader] + [True] * n)
+        x0_at_start = leader_state(self._x0_initial, g.start_s)[:3]
+        self._front = (
+            GustFront(self._peak, g.start_s, g.front_speed_mps, x0_at_start, gusted)
+            if np.any(self._peak)
+            else None
+        )
+        self._gusted = gusted
+
+    def _disturbance(self, t_s: float) -> np.ndarray:
+        """``(M, 6)`` position and velocity offsets of the gust at ``t_s``, leader first."""
+        front = self._front
+        out = np.zeros((len(self._gusted), 6))
+        hit = ~np.isnan(front.start_s)
+        if not hit.any():
+            return out
+        unit = replace(self._gust, amplitude_mps=1.0, start_s=0.0)  # profile of a unit gust
+        since = t_s - front.start_s[hit]
+        if self._gust.model == "wind":
+            pos, vel = one_minus_cosine_integral_m(since, unit), one_minus_cosine_mps(since, unit)
+        else:
+            pos = one_minus_cosine_double_integral(since, unit)
+            vel = one_minus_cosine_integral_m(since, unit)
+        out[hit, :3] = pos[:, None] * self._peak
+        out[hit, 3:] = vel[:, None] * self._peak
+        return out
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
         """Inertial follower and leader states at the current step."""
         t = self._k * self._dt
         x0 = leader_state(self._x0_initial, t)
         x = self._x_air
-        if self._gust.amplitude_mps != 0:
-            drift = one_minus_cosine_integral_m(t, self._gust) * self._dir
-            wind = np.concatenate([drift, one_minus_cosine_mps(t, self._gust) * self._dir])
-            x = x + wind
-            if self._gust.apply_to_leader:
-                x0 = x0 + wind
+        if self._front is not None:
+            positions = np.concatenate([x0[None, :3], x[0, :, :3]])  # the runs fly alike
+            self._front.update(t, positions)
+            d = self._disturbance(t)
+            x = x + d[1:]
+            x0 = x0 + d[0]
         return x, np.broadcast_to(x0, (self._n_runs, 6))
 
     def advance(self, u_mps2: np.ndarray) -> None:

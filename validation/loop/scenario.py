@@ -119,13 +119,35 @@ class DelaySpec:
 
 @dataclass(frozen=True)
 class GustSpec:
-    """1-cosine gust of Sec. 5.3 (wind speed in m/s; zero amplitude means no gust)."""
+    """1-cosine gust of Sec. 5.3, ``d(t) = (1/2) d_max (1 - cos(2 pi (t - t_g) / T))``.
+
+    The peak is ``vector_mps`` (ENU, the paper's ``[15, 10, 8]``), or ``amplitude_mps`` along
+    ``direction``; zero means no gust. ``model`` says how the ideal model reads it: ``wind``,
+    a wind that carries the vehicle (position rate and measured velocity get ``d``, the command
+    acts on the air-relative velocity: the zero-inertia limit of an aircraft), or
+    ``velocity_disturbance``, the paper's ``d_nu`` added to the velocity dynamics,
+    ``v' = u + d`` (numerically in m/s^2). JSBSim and the point mass always fly it as a wind.
+    With ``front_speed_mps > 0`` the gust is a front that moves along its direction at that
+    speed, reaching the leader's starting point at ``start_s``; each aircraft is hit when the
+    front reaches it.
+    """
 
     amplitude_mps: float = 0.0
     direction: Vec3 = (1.0, 0.0, 0.0)
+    vector_mps: tuple[float, ...] = ()
     start_s: float = 5.0
     duration_s: float = 5.0
     apply_to_leader: bool = False
+    model: Literal["wind", "velocity_disturbance"] = "wind"
+    front_speed_mps: float = 0.0
+
+    def peak_vector_mps(self) -> np.ndarray:
+        """``(3,)`` peak of the gust (ENU, m/s); zero when there is no gust."""
+        if self.vector_mps:
+            return np.array(self.vector_mps, dtype=float)
+        d = np.array(self.direction, dtype=float)
+        norm = np.linalg.norm(d)
+        return self.amplitude_mps * d / norm if norm > 0 else np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -454,6 +476,13 @@ def _check(s: Scenario, where: str) -> None:
     each("gust.direction", [g.direction], MAX_POSITION_M, "")
     if g.amplitude_mps != 0 and not any(g.direction):
         fail("gust.direction must be a non-zero vector")
+    if g.vector_mps:
+        if len(g.vector_mps) != 3:
+            fail(f"gust.vector_mps must have 3 components (ENU), got {len(g.vector_mps)}")
+        each("gust.vector_mps", [g.vector_mps], MAX_GUST_MPS, "m/s")
+        if g.amplitude_mps != 0:
+            fail("give either gust.vector_mps or gust.amplitude_mps with gust.direction, not both")
+    within("gust.front_speed_mps", g.front_speed_mps, 0, MAX_GUST_MPS, "m/s")
     t = s.turbulence
     within("turbulence.severity", t.severity, 1, 7)
     within("turbulence.wind_20ft_mps", t.wind_20ft_mps, 0, 50, "m/s")
