@@ -1,4 +1,11 @@
-"""Formation control laws: the traditional law (Eq. 9) and the coupled delayed law (Eq. 11).
+"""Formation control laws behind one interface: the paper's (Eq. 9, 11) and others.
+
+A law is built once per simulation by a factory ``factory(setup: LawSetup) -> Law`` and called
+once per control step with a :class:`LawInput` (time, own states, observer estimates, the
+messages held with their ages), returning ``(R, N, 3)`` ENU acceleration commands for the ``R``
+runs of a batch. Built-in: ``delay_aware`` (Eq. 11), ``delay_unaware`` (Fig. 14), ``predictor``
+and ``saturation_aware``; users register theirs in the ``wingman.laws`` entry-point group or
+name them ``package.module:factory``.
 
 With ``F = [f_p I3, f_v I3]`` (Sec. 5: ``f_p = 0.02``, ``f_v = 0.1``) the coupled law reads
 ``u_i(t) = -F [a sum_j Lambda_ij (rho_i(t - tau) - rho_j(t - tau)) + K_i rho_i(t - tau)]``,
@@ -9,9 +16,14 @@ i.e. ``u = -(Pi kron F) rho(t - tau)`` with ``Pi`` from
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar, Protocol
+
 import numpy as np
 
 from controllers.model import N_AXES
+from controllers.topology import Topology
 
 
 def apply_f(rho: np.ndarray, position_gain: float, velocity_gain: float) -> np.ndarray:
@@ -117,3 +129,315 @@ class CoupledLaw:
         u = rho_received.reshape(runs, 1, 6 * n) @ self._gain_t
         u *= available[:, None, None]
         return u.reshape(runs, n, N_AXES)
+
+
+class LawError(ValueError):
+    """A law that cannot be found, built or called as the interface says (bad input)."""
+
+
+@dataclass(frozen=True)
+class LawSetup:
+    """What a formation law is built with, once per simulation.
+
+    Attributes
+    ----------
+    topology : Topology
+        The graph (Lambda, pinning) of Sec. 5.
+    feedback_gains : numpy.ndarray
+        ``(N,)`` the ``K_i^u`` of Eq. 9 / 11.
+    position_gain, velocity_gain : float
+        ``f_p``, ``f_v`` of ``F``.
+    coupling_gain : float
+        ``a`` of Eq. 11.
+    coupling_form : str
+        How the coupling enters ``Pi`` (:meth:`Topology.coupling_matrix`).
+    offsets : numpy.ndarray
+        ``(N, 6)`` desired relative states ``f_i`` (Table 2).
+    dt_s : float
+        Control period.
+    n_runs : int
+        Runs stepped together (the batch axis ``R`` of every array).
+    params : dict
+        The law's own parameters, ``[controller.params]`` of the scenario.
+    limits : dict or None
+        The plant's acceleration authority in m/s^2 (``along_track_max_mps2``,
+        ``along_track_min_mps2``, ``lateral_mps2``, ``vertical_up_mps2``,
+        ``vertical_down_mps2``), or None for a plant without limits (the ideal model).
+    """
+
+    topology: Topology
+    feedback_gains: np.ndarray
+    position_gain: float
+    velocity_gain: float
+    coupling_gain: float
+    coupling_form: str
+    offsets: np.ndarray
+    dt_s: float
+    n_runs: int
+    params: dict
+    limits: dict | None = None
+
+    @property
+    def pi(self) -> np.ndarray:
+        """``(N, N)`` coupling matrix ``Pi = Theta + a L`` (Eq. 13)."""
+        return self.topology.coupling_matrix(
+            self.feedback_gains, self.coupling_gain, self.coupling_form
+        )
+
+
+@dataclass(frozen=True)
+class Messages:
+    """The messages each follower holds at a control step, its own delayed one included.
+
+    A message is what its sender transmitted: its error ``rho_j`` (Eq. 8) and its state
+    ``x_j`` as it knew them. With one delay per run the arrays are ``(R, N, 6)`` (``[r, j]``:
+    sender ``j``, the same for every receiver); per link they are ``(R, N, N, 6)``
+    (``[r, i, j]``: what receiver ``i`` holds from ``j``, its own on the diagonal).
+    ``available`` is False where nothing has arrived yet (or the link timed out); ``age_s`` is
+    how old each message is.
+    """
+
+    rho: np.ndarray
+    x: np.ndarray
+    available: np.ndarray
+    age_s: np.ndarray
+
+    @property
+    def per_link(self) -> bool:
+        """Whether the messages are per link (receiver by sender)."""
+        return self.rho.ndim == 4
+
+    def own(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(R, N, 6)`` each follower's own delayed ``rho`` and ``x``."""
+        if not self.per_link:
+            return self.rho, self.x
+        idx = np.arange(self.rho.shape[1])
+        return self.rho[:, idx, idx], self.x[:, idx, idx]
+
+
+@dataclass(frozen=True)
+class LawInput:
+    """What a law receives at each control step (every array batched over the ``R`` runs).
+
+    Attributes
+    ----------
+    k : int
+        Control step; ``t_s = k dt``.
+    t_s : float
+        Time.
+    x : numpy.ndarray
+        ``(R, N, 6)`` each follower's own state now, as it knows it (ENU position, velocity).
+    xhat : numpy.ndarray
+        ``(R, N, 6)`` its observer's estimate of the leader now (Eq. 5-7).
+    rho : numpy.ndarray
+        ``(R, N, 6)`` its own error now, ``x - xhat - f`` (Eq. 8).
+    messages : Messages
+        What it holds from the others (and its own message, as delayed as theirs).
+    """
+
+    k: int
+    t_s: float
+    x: np.ndarray
+    xhat: np.ndarray
+    rho: np.ndarray
+    messages: Messages
+
+
+class Law(Protocol):
+    """A formation law: called once per control step, returns ``(R, N, 3)`` ENU commands.
+
+    Built by a factory ``factory(setup: LawSetup) -> Law``; it may keep any state between
+    steps on itself (it is built anew for every simulation).
+    """
+
+    def __call__(self, step: LawInput) -> np.ndarray:
+        """Acceleration commands (m/s^2)."""
+        ...
+
+
+def _check_params(name: str, params: dict, known: dict) -> dict:
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise LawError(
+            f"law {name!r}: unknown parameter(s) {', '.join(unknown)} "
+            f"(known: {', '.join(sorted(known)) or 'none'})"
+        )
+    return {**known, **params}
+
+
+class DelayAwareLaw:
+    """Eq. 11: ``u = -(Pi kron F) rho(t - tau)``, own and neighbour errors equally delayed."""
+
+    PARAMS: ClassVar[dict] = {}
+
+    def __init__(self, setup: LawSetup) -> None:
+        _check_params("delay_aware", setup.params, self.PARAMS)
+        self._law = CoupledLaw(setup.pi, setup.position_gain, setup.velocity_gain)
+
+    def __call__(self, step: LawInput) -> np.ndarray:
+        """Commands from the delayed errors."""
+        m = step.messages
+        return self._law(m.rho, m.available)
+
+
+class DelayUnawareLaw(DelayAwareLaw):
+    """Fig. 14: own state now, leader information tau late, ``x_i(t) - xhat_0i(t - tau) - f_i``.
+
+    That is ``rho_i(t - tau) + x_i(t) - x_i(t - tau)`` from the follower's own delayed message.
+    """
+
+    def __call__(self, step: LawInput) -> np.ndarray:
+        """Commands with the own term taken now."""
+        m = step.messages
+        rho_own, x_own = m.own()
+        return self._law(m.rho, m.available, rho_own + step.x - x_own)
+
+
+class PredictorLaw(DelayAwareLaw):
+    """Eq. 11 on errors predicted over each message's age (truncated predictor feedback).
+
+    Every received error is propagated with the double integrator's free motion over its age,
+    ``rho_hat_j(t) = e^{A age} rho_j(t - age) = [p_j + age v_j; v_j]``, and Eq. 11 is applied
+    to the predictions: the truncated predictor of Lin and Fang (2007) and Zhou, Lin and Duan
+    (Automatica 48 (2012) 2586), ``u = -K e^{A tau} x(t - tau)``, here per message. It
+    compensates the phase lag of the delay on the position loop; the command history inside the
+    delay, which a full predictor would add, is left out (neighbours do not transmit it).
+    """
+
+    PARAMS: ClassVar[dict] = {"horizon_factor": 1.0}
+
+    def __init__(self, setup: LawSetup) -> None:
+        p = _check_params("predictor", setup.params, self.PARAMS)
+        if not 0.0 <= float(p["horizon_factor"]) <= 2.0:
+            raise LawError("law 'predictor': horizon_factor must be in [0, 2]")
+        self._factor = float(p["horizon_factor"])
+        self._law = CoupledLaw(setup.pi, setup.position_gain, setup.velocity_gain)
+
+    def __call__(self, step: LawInput) -> np.ndarray:
+        """Commands from the predicted errors."""
+        m = step.messages
+        horizon = (
+            self._factor * m.age_s[..., None, None]
+            if not m.per_link
+            else (self._factor * m.age_s[..., None])
+        )
+        pred = m.rho.copy()
+        pred[..., :N_AXES] += horizon * m.rho[..., N_AXES:]
+        return self._law(pred, m.available)
+
+
+class SaturationAwareLaw(DelayAwareLaw):
+    """Eq. 11 scaled, as a vector, into the airframe's acceleration authority.
+
+    The command's path-frame components (along track, lateral, normal; Appendix A) are compared
+    with the plant's authority and the whole vector is scaled by the largest factor ``s <= 1``
+    that fits every component, ``u_i <- s_i u_i``: the direction the law asks for is kept,
+    where clipping each component would turn it (Hu and Lin, Control Systems with Actuator
+    Saturation, 2001, on scaled versus clipped control). Without plant limits (the ideal model)
+    it is Eq. 11 itself, unless ``[controller.params]`` gives them.
+    """
+
+    PARAMS: ClassVar[dict] = {
+        "along_track_max_mps2": None,
+        "along_track_min_mps2": None,
+        "lateral_mps2": None,
+        "vertical_up_mps2": None,
+        "vertical_down_mps2": None,
+    }
+
+    def __init__(self, setup: LawSetup) -> None:
+        p = _check_params("saturation_aware", setup.params, self.PARAMS)
+        given = {k: v for k, v in p.items() if v is not None}
+        limits = {**(setup.limits or {}), **given}
+        self._limits = None
+        if limits:
+            missing = sorted(set(self.PARAMS) - set(limits))
+            if missing:
+                raise LawError(f"law 'saturation_aware': limits missing: {', '.join(missing)}")
+            if not all(isinstance(v, int | float) and np.isfinite(v) for v in limits.values()):
+                raise LawError("law 'saturation_aware': limits must be finite numbers")
+            self._limits = limits
+        self._law = CoupledLaw(setup.pi, setup.position_gain, setup.velocity_gain)
+
+    def __call__(self, step: LawInput) -> np.ndarray:
+        """Commands of Eq. 11, scaled into the authority."""
+        m = step.messages
+        u = self._law(m.rho, m.available)
+        if self._limits is None:
+            return u
+        lim = self._limits
+        v = step.x[..., N_AXES:]
+        t = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
+        up = np.array([0.0, 0.0, 1.0])
+        left = np.cross(up, t)
+        left /= np.maximum(np.linalg.norm(left, axis=-1, keepdims=True), 1e-9)
+        normal = np.cross(t, left)
+        comp = np.stack([(u * t).sum(-1), (u * left).sum(-1), (u * normal).sum(-1)], axis=-1)
+        hi = np.array([lim["along_track_max_mps2"], lim["lateral_mps2"], lim["vertical_up_mps2"]])
+        lo = np.array(
+            [lim["along_track_min_mps2"], -lim["lateral_mps2"], -lim["vertical_down_mps2"]]
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(comp > 0, hi / comp, np.where(comp < 0, lo / comp, np.inf))
+        scale = np.minimum(1.0, room.min(axis=-1))
+        return u * scale[..., None]
+
+
+BUILTIN_LAWS: dict[str, Callable[[LawSetup], Law]] = {
+    "delay_aware": DelayAwareLaw,
+    "delay_unaware": DelayUnawareLaw,
+    "predictor": PredictorLaw,
+    "saturation_aware": SaturationAwareLaw,
+}
+ENTRY_POINT_GROUP = "wingman.laws"
+
+
+def resolve_law(name: str) -> Callable[[LawSetup], Law]:
+    """The factory of a law: built-in, registered in ``wingman.laws``, or ``module:factory``.
+
+    Raises
+    ------
+    LawError
+        If the name is none of these, the module cannot be imported, or the attribute is not
+        callable.
+    """
+    if name in BUILTIN_LAWS:
+        return BUILTIN_LAWS[name]
+    from importlib import import_module
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == name:
+            try:
+                return ep.load()
+            except Exception as exc:
+                raise LawError(f"law {name!r}: entry point cannot be loaded ({exc})") from None
+    module, sep, attr = name.partition(":")
+    if not sep or not module or not attr:
+        raise LawError(
+            f"unknown law {name!r}: a built-in ({', '.join(BUILTIN_LAWS)}), a name registered "
+            f"in the {ENTRY_POINT_GROUP} entry-point group, or package.module:factory"
+        )
+    try:
+        factory = getattr(import_module(module), attr)
+    except ImportError as exc:
+        raise LawError(f"law {name!r}: cannot import {module} ({exc})") from None
+    except AttributeError:
+        raise LawError(f"law {name!r}: {module} has no {attr}") from None
+    if not callable(factory):
+        raise LawError(f"law {name!r}: {attr} is not callable")
+    return factory
+
+
+def build_law(name: str, setup: LawSetup) -> Law:
+    """Build a law and check it is callable; any error is a :class:`LawError` naming it."""
+    factory = resolve_law(name)
+    try:
+        law = factory(setup)
+    except LawError:
+        raise
+    except Exception as exc:
+        raise LawError(f"law {name!r}: its factory failed: {type(exc).__name__}: {exc}") from None
+    if not callable(law):
+        raise LawError(f"law {name!r}: the factory must return a callable law(step)")
+    return law

@@ -174,4 +174,5 @@ def test_base_scenarios_inherit_and_override():
     s = load_scenario("traditional")
     assert s.controller.coupling_gain == 0.0 and s.controller.feedback_gains == (5.2, 4.8, 5.9, 6.4)
     assert load_scenario("random-delay").delay.kind == "random"
-    assert math.isclose(load_scenario("gust").gust.amplitude_mps, 15.0)
+    assert load_scenario("gust").gust.peak_vector_mps().tolist() == [15.0, 10.0, 8.0]
+    assert math.isclose(load_scenario("gust-x").gust.amplitude_mps, 15.0)

@@ -23,6 +23,7 @@ import numpy as np
 
 from aircraft.config import AircraftConfig
 from controllers.delay import delay_steps
+from controllers.laws import LawError, LawSetup, build_law
 from controllers.topology import CouplingForm, Topology, TopologyError
 
 Vec3 = tuple[float, float, float]
@@ -101,7 +102,8 @@ class ControllerSpec:
     velocity_gain: float = 0.1
     coupling_gain: float = 0.3
     coupling_form: CouplingForm = "plus_laplacian"
-    law: Literal["delay_aware", "delay_unaware"] = "delay_aware"
+    law: str = "delay_aware"  # built-in, registered in wingman.laws, or package.module:factory
+    params: dict = field(default_factory=dict)  # the law's own parameters, checked by the law
 
 
 @dataclass(frozen=True)
@@ -239,6 +241,23 @@ class Scenario:
         cap = max(self.criterion.cap_s, self.simulation.horizon_s)
         return round(cap * self.simulation.rate_hz)
 
+    def law_setup(self, n_runs: int, limits: dict | None = None) -> LawSetup:
+        """What this scenario's law is built with (:class:`controllers.laws.LawSetup`)."""
+        c = self.controller
+        return LawSetup(
+            self.build_topology(),
+            np.array(c.feedback_gains, dtype=float),
+            c.position_gain,
+            c.velocity_gain,
+            c.coupling_gain,
+            c.coupling_form,
+            self.offsets(),
+            self.dt_s,
+            n_runs,
+            dict(c.params),
+            limits,
+        )
+
     def build_topology(self) -> Topology:
         """Build the :class:`~controllers.topology.Topology` of this scenario."""
         return Topology(np.array(self.topology.adjacency), np.array(self.topology.pinning))
@@ -280,9 +299,13 @@ def _type_name(tp: Any) -> str:
         if len(args) == 2 and args[1] is Ellipsis:
             return f"a list of {_type_name(args[0])}"
         return f"a list of {len(args)} {_type_name(args[0])}"
-    return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(
-        tp, str(tp)
-    )
+    return {
+        float: "a number",
+        int: "an integer",
+        bool: "true or false",
+        str: "a string",
+        dict: "a table",
+    }.get(tp, str(tp))
 
 
 def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
@@ -327,6 +350,10 @@ def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
         if not isinstance(value, str):
             raise bad
         return value
+    if tp is dict:
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{where}: [{key}] must be a table, got {value!r}")
+        return dict(value)
     raise TypeError(f"unsupported annotation {tp!r}")  # pragma: no cover - programming error
 
 
@@ -494,6 +521,10 @@ def _check(s: Scenario, where: str) -> None:
         s.build_topology().require_spanning_tree()
     except TopologyError as exc:
         fail(f"topology: {exc}")
+    try:
+        build_law(c.law, s.law_setup(1))
+    except LawError as exc:
+        fail(f"controller.law: {exc}")
 
 
 def _builtin(folder) -> list[str]:

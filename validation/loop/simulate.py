@@ -14,12 +14,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from aircraft.envelope import EnvelopeExceeded
 from controllers.delay import DelayLine, delay_steps, random_delay_steps
-from controllers.laws import CoupledLaw, formation_errors
+from controllers.laws import LawError, LawInput, Messages, build_law, formation_errors
 from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
 from validation.loop.criterion import (
     TRACK_HZ,
@@ -30,7 +31,7 @@ from validation.loop.criterion import (
 )
 from validation.loop.metrics import SummaryAccumulator
 from validation.loop.plants import IdealPlant, Plant
-from validation.loop.scenario import Scenario
+from validation.loop.scenario import Scenario, ScenarioError
 
 
 @dataclass(frozen=True)
@@ -195,21 +196,22 @@ def _loop(
     """
     n_runs, n = len(seeds), scenario.n_followers
     c = scenario.controller
-    pi = scenario.build_topology().coupling_matrix(
-        np.array(c.feedback_gains), c.coupling_gain, c.coupling_form
-    )
-    law = CoupledLaw(pi, c.position_gain, c.velocity_gain)
     offsets = scenario.offsets()
     observer = _observer(scenario)
     delays = _delay_table(scenario, n_runs, seeds)
     links = _link_delays(scenario, delays) if scenario.delay.link_extra_s else delays
-    unaware = c.law == "delay_unaware"
-    # A message is the sender's rho (Eq. 8); the delay-unaware law also needs its state x.
-    width = 12 if unaware else 6
-    line = DelayLine(n_runs, n, width, int(links.max()), scenario.delay.prehistory == "initial")
+    # A message is the sender's rho (Eq. 8) and its state x, as it knew them.
+    line = DelayLine(n_runs, n, 12, int(links.max()), scenario.delay.prehistory == "initial")
 
     plant = plant_factory(scenario, n_runs)
-    omega = stiffest_crossing_frequency_rad_s(pi, c.position_gain, c.velocity_gain)
+    setup = scenario.law_setup(n_runs, getattr(plant, "limits", None))
+    try:
+        law = build_law(c.law, setup)
+    except LawError as exc:
+        if hasattr(plant, "close"):
+            plant.close()
+        raise ScenarioError(f"{scenario.name}: controller.law: {exc}") from None
+    omega = stiffest_crossing_frequency_rad_s(setup.pi, c.position_gain, c.velocity_gain)
     ended = _Ended(scenario, n_runs, omega)
     try:
         with np.errstate(over="ignore", invalid="ignore"):  # non-finite states end a run
@@ -254,6 +256,14 @@ class _Ended:
             failure = {"reason": "nan", "time_s": k * self._dt, "aircraft": None, "detail": detail}
             self.fail(int(r), k, failure)
 
+    def bad_command(self, k: int, u: np.ndarray) -> None:
+        """End the runs whose law returned a non-finite command (reason ``law``)."""
+        bad = ~np.isfinite(u).all(axis=(1, 2)) & self.alive
+        for r in np.flatnonzero(bad):
+            detail = "the law returned a non-finite command"
+            failure = {"reason": "law", "time_s": k * self._dt, "aircraft": None, "detail": detail}
+            self.fail(int(r), k, failure)
+
     def track(self, k: int, x: np.ndarray, x0: np.ndarray) -> None:
         """Keep the envelope at about TRACK_HZ; at checkpoints, end the runs now decided."""
         last = k == self._cap
@@ -283,6 +293,16 @@ class _Ended:
                 self.verdicts[r] = judge(t[:n], err[:n, r], amp[:n, r], c, True, failure)
 
 
+def _check_command(scenario: Scenario, u: Any, n_runs: int, n: int) -> None:
+    """The law's first command must be a float array ``(R, N, 3)`` (bad input otherwise)."""
+    shape = getattr(u, "shape", None)
+    if shape != (n_runs, n, 3) or not np.issubdtype(np.asarray(u).dtype, np.floating):
+        raise ScenarioError(
+            f"{scenario.name}: controller.law {scenario.controller.law!r} returned "
+            f"{type(u).__name__} of shape {shape}, not a float array of shape ({n_runs}, {n}, 3)"
+        )
+
+
 def _steps(scenario, plant, law, offsets, observer, links, line, sink, ended: _Ended) -> None:
     try:
         _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended)
@@ -291,9 +311,7 @@ def _steps(scenario, plant, law, offsets, observer, links, line, sink, ended: _E
 
 
 def _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended: _Ended) -> None:
-    c, n, k_max = scenario.controller, scenario.n_followers, scenario.max_steps
-    unaware = c.law == "delay_unaware"
-    diag = np.arange(n)
+    n, k_max, dt = scenario.n_followers, scenario.max_steps, scenario.dt_s
     batched_failures = getattr(plant, "failures", None)
     x, x0 = plant.measure()
     if scenario.observer.init == "leader":
@@ -307,14 +325,13 @@ def _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended:
         if not ended.alive.any():
             return
         rho = formation_errors(x, xhat, offsets)
-        line.push(k, np.concatenate([rho, x], axis=-1) if unaware else rho)
+        line.push(k, np.concatenate([rho, x], axis=-1))
         received, available = line.read(k, links[k])
-        own = None
-        if unaware:
-            # Own state now, leader information tau late (Fig. 14): rho(t-tau) + x(t) - x(t-tau).
-            mine = received if received.ndim == 3 else received[:, diag, diag]
-            own = mine[..., :6] + x - mine[..., 6:]
-        u = law(received[..., :6], available, own)
+        messages = Messages(received[..., :6], received[..., 6:], available, links[k] * dt)
+        u = law(LawInput(k, k * dt, x, xhat, rho, messages))
+        if k == 0:
+            _check_command(scenario, u, x.shape[0], n)
+        ended.bad_command(k, u)
         sink(k, x, x0, xhat, u, ended.alive.copy())
         ended.track(k, x, x0)
         if not ended.alive.any():
