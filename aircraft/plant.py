@@ -10,6 +10,7 @@ the envelope raises :class:`aircraft.envelope.EnvelopeExceeded`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -108,6 +109,7 @@ class JSBSimPlant:
         self._steps = round(ratio)
         self._dt = dt_s
         self.config = config
+        self.limits = dataclasses.asdict(config.authority)  # what saturation-aware laws read
         states = np.vstack([leader_x0[None], followers_x])
         self._ref0 = tuple(float(c) for c in leader_x0)
         # ENU z = 0 sits so that the leader starts at the aircraft's trim altitude.

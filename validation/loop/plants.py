@@ -7,7 +7,7 @@ inertial) and ``advance(u_mps2)`` (one control period with the command held). Th
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import asdict, replace
 from typing import Protocol
 
 import numpy as np
@@ -174,6 +174,7 @@ class LimitedIdealPlant(IdealPlant):
     def __init__(self, scenario: Scenario, n_runs: int, authority, lag_s: float = 0.0) -> None:
         super().__init__(scenario, n_runs)
         a = authority
+        self.limits = asdict(authority)  # what saturation-aware laws read
         self._lo = np.array([a.along_track_min_mps2, -a.lateral_mps2, -a.vertical_down_mps2])
         self._hi = np.array([a.along_track_max_mps2, a.lateral_mps2, a.vertical_up_mps2])
         self._lag = lag_s
