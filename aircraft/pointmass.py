@@ -11,9 +11,9 @@ is the path matrix of Eq. A3 built from ``v_a``, ``mu = -phi`` the bank. The for
 the parameters :func:`aircraft.identify.identify_pointmass` measures on the JSBSim model
 (``[pointmass]``, :class:`aircraft.config.PointMassSpec`):
 
-* thrust ``T`` along ``v_a`` from the identified steady thrust map of throttle and airspeed;
-* drag ``D = q S (CD0 + k CL^2)`` with ``CL = L / (q S)``, ``q = rho V_a^2 / 2``;
-* lift ``L = n m g``, ``n`` the achieved load factor.
+* thrust ``T(throttle, V_a)`` along ``v_a``, the identified steady thrust map;
+* lift ``L = q S CL`` normal to ``v_a``, ``q = rho V_a^2 / 2``;
+* drag ``D = q S (CD0 + k CL^2)``, the identified polar.
 
 The command path is the JSBSim plant's (:mod:`aircraft.inner_loops`): the Appendix A inversion
 of the acceleration command in the path frame of the inertial velocity, then the same envelope
@@ -21,12 +21,17 @@ protection (along-track specific force to ``[authority]`` and the soft speed ban
 ``bank_max_deg``; load factor to ``[n_min, n_max]``, the alpha limit, the climb/dive band with
 speed priority and the speed floor), then the slow integral on the lift-vector error. The
 inner loops themselves are replaced by first-order lags with dead time on the three channels,
-with the time constants identified on the closed JSBSim loops:
+with the time constants and dead times identified on the closed JSBSim loops:
 
-* thrust: toward the thrust that gives the commanded along-track specific force in the inertial
-  path frame (what the JSBSim throttle loop measures and integrates), within the thrust the
-  engine can give at the current airspeed (the thrust map's minimum and maximum);
-* load factor toward the protected command ``n_c``; bank toward ``phi_c``.
+* thrust: the throttle lags toward the throttle whose thrust gives the commanded along-track
+  specific force in the inertial path frame (what the JSBSim throttle loop measures and
+  integrates), within the throttle's travel; the thrust then follows the map, so it answers the
+  airspeed at once (the map is linearised in airspeed over each control period);
+* load factor: the lift coefficient lags toward ``n_c m g / (q S)``, so that the lift answers
+  the dynamic pressure at once, and a change of the wind across the lift direction changes the
+  angle of attack, ``dCL = CL_alpha (dw . e_L) / V_a``, before the loop takes it back (what a
+  gust does to an aircraft that holds its attitude for an instant);
+* bank toward ``phi_c``.
 
 Integration: the lags are solved exactly over each control period (their targets are held,
 as JSBSim holds the controls); position and velocity by classical Runge-Kutta (RK4) on
@@ -47,6 +52,7 @@ from collections import deque
 import numpy as np
 
 from aircraft.config import AircraftConfig, PointMassSpec
+from aircraft.gust import GustFront
 from aircraft.inner_loops import (
     ALPHA_PROTECTION_PER_RAD,
     PATH_PROTECTION_PER_RAD,
@@ -76,6 +82,9 @@ class PointMassModel:
         The spec holds no identification (``wingman identify NAME --write`` fills it).
     """
 
+    GRID_SPEEDS = 271  # uniform airspeed grid the map is resampled on (for direct indexing)
+    INVERSE_POINTS = 801  # thrust grid of the inverse map (throttle from thrust)
+
     def __init__(self, spec: PointMassSpec) -> None:
         if not spec.identified:
             raise ValueError(
@@ -90,45 +99,78 @@ class PointMassModel:
         self.table = np.asarray(spec.thrust_n, float)
         self.thrust_lo = self.table.min(axis=1)
         self.thrust_hi = self.table.max(axis=1)
-        # Rows made monotone from each row's minimum on (for the throttle the log reports).
-        lo_at = self.table.argmin(axis=1)
-        mono = np.maximum.accumulate(
-            np.where(np.arange(self.table.shape[1]) >= lo_at[:, None], self.table, -np.inf),
-            axis=1,
+        # The identified map, piecewise linear in airspeed, resampled on a uniform airspeed
+        # grid (and throttle grid) so that a lookup is arithmetic and four gathers.
+        self._v0, self._v1 = float(self.speeds[0]), float(self.speeds[-1])
+        grid_v = np.linspace(self._v0, self._v1, self.GRID_SPEEDS)
+        self._dv = grid_v[1] - grid_v[0]
+        grid_t = np.linspace(0.0, 1.0, 2 * (len(self.throttles) - 1) + 1)
+        self._dt = grid_t[1] - grid_t[0]
+        by_speed = np.array([np.interp(grid_v, self.speeds, col) for col in self.table.T]).T
+        uniform = np.array([np.interp(grid_t, self.throttles, row) for row in by_speed])
+        self._flat, self._nt = uniform.ravel(), len(grid_t)
+        # Inverse map on a common thrust grid: per speed, the throttle of each thrust along the
+        # row made monotone from its minimum on (below some throttle, JSBSim's windmilling
+        # propeller gives less thrust at a higher throttle than at idle).
+        self.inverse_thrust_n = np.linspace(
+            self.thrust_lo.min(), self.thrust_hi.max(), self.INVERSE_POINTS
         )
-        self._mono = np.where(np.isfinite(mono), mono, self.thrust_lo[:, None])
+        rows = []
+        for row in uniform:
+            lo_at = int(row.argmin())
+            mono = np.maximum.accumulate(row[lo_at:])
+            keep = np.concatenate([[True], np.diff(mono) > 0])
+            rows.append(np.interp(self.inverse_thrust_n, mono[keep], grid_t[lo_at:][keep]))
+        self._inverse_flat = np.array(rows).ravel()
+        self._dthrust = self.inverse_thrust_n[1] - self.inverse_thrust_n[0]
+
+    def _speed_cell(self, airspeed_mps):
+        """Index and weight on the uniform airspeed grid (held outside the identified speeds)."""
+        x = (np.minimum(np.maximum(airspeed_mps, self._v0), self._v1) - self._v0) / self._dv
+        i = np.minimum(x.astype(np.intp), self.GRID_SPEEDS - 2)
+        return i, x - i
+
+    def lookup(
+        self, throttle: np.ndarray, airspeed_mps: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Steady thrust along the wind axis (N) and its slope in airspeed (N s/m), bilinear.
+
+        Outside the identified speeds the map is held (slope 0); throttle clipped to 0..1.
+        """
+        i, w = self._speed_cell(airspeed_mps)
+        y = np.minimum(np.maximum(throttle, 0.0), 1.0) / self._dt
+        j = np.minimum(y.astype(np.intp), self._nt - 2)
+        f = y - j
+        base = i * self._nt + j
+        flat, nt = self._flat, self._nt
+        t00, t01 = flat.take(base), flat.take(base + 1)
+        t10, t11 = flat.take(base + nt), flat.take(base + nt + 1)
+        lo = t00 + f * (t01 - t00)
+        hi = t10 + f * (t11 - t10)
+        inside = (airspeed_mps > self._v0) & (airspeed_mps < self._v1)
+        return lo + w * (hi - lo), np.where(inside, (hi - lo) / self._dv, 0.0)
+
+    def thrust_n(self, throttle: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
+        """Steady thrust along the wind axis (N) at a throttle and airspeed (bilinear)."""
+        throttle, airspeed_mps = np.broadcast_arrays(np.asarray(throttle, float), airspeed_mps)
+        return self.lookup(throttle, airspeed_mps)[0]
 
     def thrust_range_n(self, airspeed_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Least and most thrust the engine gives at an airspeed (N), over all throttles."""
         v = airspeed_mps
         return np.interp(v, self.speeds, self.thrust_lo), np.interp(v, self.speeds, self.thrust_hi)
 
-    def _rows(self, table: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
-        """The thrust map interpolated linearly (clamped) to each airspeed: ``(..., n_thr)``."""
-        v = np.clip(airspeed_mps, self.speeds[0], self.speeds[-1])
-        i = np.clip(np.searchsorted(self.speeds, v) - 1, 0, len(self.speeds) - 2)
-        w = ((v - self.speeds[i]) / (self.speeds[i + 1] - self.speeds[i]))[..., None]
-        return (1.0 - w) * table[i] + w * table[i + 1]
-
-    def thrust_n(self, throttle: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
-        """Steady thrust along the wind axis (N) at a throttle and airspeed (bilinear)."""
-        throttle, airspeed_mps = np.broadcast_arrays(np.asarray(throttle, float), airspeed_mps)
-        rows = self._rows(self.table, airspeed_mps)
-        t = np.clip(throttle, self.throttles[0], self.throttles[-1])
-        j = np.clip(np.searchsorted(self.throttles, t) - 1, 0, len(self.throttles) - 2)
-        w = (t - self.throttles[j]) / (self.throttles[j + 1] - self.throttles[j])
-        lo = np.take_along_axis(rows, j[..., None], -1)[..., 0]
-        hi = np.take_along_axis(rows, j[..., None] + 1, -1)[..., 0]
-        return (1.0 - w) * lo + w * hi
-
     def throttle(self, thrust_n: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
-        """The throttle that gives a thrust at an airspeed (inverse of the monotone map)."""
-        rows = self._rows(self._mono, airspeed_mps)
-        j = np.clip((rows < np.asarray(thrust_n)[..., None]).sum(-1) - 1, 0, rows.shape[-1] - 2)
-        lo = np.take_along_axis(rows, j[..., None], -1)[..., 0]
-        hi = np.take_along_axis(rows, j[..., None] + 1, -1)[..., 0]
-        w = np.clip((thrust_n - lo) / np.maximum(hi - lo, 1e-9), 0.0, 1.0)
-        return self.throttles[j] + w * (self.throttles[j + 1] - self.throttles[j])
+        """The throttle that gives a thrust at an airspeed (the monotone inverse, bilinear)."""
+        i, w = self._speed_cell(airspeed_mps)
+        grid = self.inverse_thrust_n
+        x = (np.minimum(np.maximum(thrust_n, grid[0]), grid[-1]) - grid[0]) / self._dthrust
+        k = np.minimum(x.astype(np.intp), len(grid) - 2)
+        f = x - k
+        base, n, inv = i * len(grid) + k, len(grid), self._inverse_flat
+        lo = inv.take(base) + f * (inv.take(base + 1) - inv.take(base))
+        hi = inv.take(base + n) + f * (inv.take(base + n + 1) - inv.take(base + n))
+        return lo + w * (hi - lo)
 
     def drag_n(self, airspeed_mps: np.ndarray, lift_n: np.ndarray) -> np.ndarray:
         """Drag of the polar ``q S (CD0 + k CL^2)`` with ``CL = L / (q S)`` (N)."""
@@ -355,6 +397,12 @@ class PointMassPlant:
     its own autopilot (:func:`aircraft.inner_loops.leader_command`) toward its constant-velocity
     reference ``x_0(t) = x_0 + t [v_0; 0]``, the followers the commands of the loop.
 
+    Channel states: the throttle (thrust is the identified map of throttle and airspeed, so it
+    answers the airspeed at once), the lift coefficient (lift ``q S CL`` answers the dynamic
+    pressure at once, and a change of the wind across the lift direction changes the angle of
+    attack at once, ``dCL = CL_alpha (dw . e_L) / V_a``, before the loop reacts; the loop then
+    brings the load factor to its command with the identified lag) and the bank.
+
     Parameters
     ----------
     config : AircraftConfig
@@ -369,9 +417,11 @@ class PointMassPlant:
     n_runs : int, optional
         Batch size ``R`` (ignored when ``followers_x`` is ``(R, N, 6)``).
     gust : GustSetup, optional
-        JSBSim's 1-cosine gust (local frame): wind ``vector (1 - cos(2 pi s / T)) / 2`` for
-        ``0 <= s <= T``, ``s`` the time since the control step ``round(start_s / dt_s)``; on
-        the followers, and on the leader if ``on_leader``.
+        JSBSim's 1-cosine gust (local frame): on each gusted aircraft (the followers, and the
+        leader if ``on_leader``) the wind ``vector (1 - cos(2 pi s / T)) / 2`` for
+        ``0 <= s <= T``, ``s`` the time since the control step at which the gust reached it
+        (:class:`aircraft.gust.GustFront`: all at ``start_s``, or a front moving at
+        ``front_speed_mps``), as the JSBSim plant starts JSBSim's cosine gust.
     turbulence : TurbulenceSetup, optional
         MIL-spec turbulence (:class:`DrydenTurbulence`) on every aircraft; ``kind="none"`` is
         none.
@@ -391,10 +441,11 @@ class PointMassPlant:
     bank, non-finite state; the limits and reasons of the JSBSim plant) is recorded in
     :meth:`failures` and frozen at its last state inside the envelope; the other runs go on,
     and :meth:`advance` never raises for one run. Alpha is that of the identified lift curve
-    at the achieved load factor.
+    at the lift coefficient.
     """
 
     name = "pointmass"
+    _STATE = ("p", "v", "throttle", "cl", "bank", "_i_lat", "_i_up", "_w_applied")
 
     def __init__(
         self,
@@ -432,40 +483,49 @@ class PointMassPlant:
         self.v = np.ascontiguousarray(np.moveaxis(x[..., 3:], -1, 0))
         self._g = g = m.g
         self._half_rho_s, self._inv_mass = m.half_rho_s, 1.0 / m.mass_kg
-        self._cd0_per_kg, self._k_kg = spec.cd0 / m.mass_kg, spec.k_induced * m.mass_kg
+        self._cd0, self._k_ind = spec.cd0, spec.k_induced
+        self._weight_n = m.mass_kg * g
         # Channels start in steady flight on each aircraft's path (level: n = 1, T = D).
         cg, sg, _, _, speed = _path_axes(*self.v)
-        self.load_factor = cg.copy()
+        qs = self._half_rho_s * speed * speed
+        self.cl = cg * self._weight_n / qs
         self.bank = np.zeros((r, self._m))
-        lo, hi = m.thrust_range_n(speed)
-        self.thrust = np.clip(m.drag_n(speed, cg * m.mass_kg * g) + m.mass_kg * g * sg, lo, hi)
+        needed = qs * (self._cd0 + self._k_ind * self.cl**2) + self._weight_n * sg
+        self.throttle = self._throttle_for(needed, speed)
         self._i_lat = np.zeros((r, self._m))
         self._i_up = np.zeros((r, self._m))
-        taus = (spec.tau_thrust_s, spec.tau_load_s, spec.tau_bank_s)
-        # exp(-s / tau) at every RK4 stage offset s = j h / 2 of the period (tau = 0: no lag).
+        self._w_applied = np.zeros((3, r, self._m))  # the wind the lift coefficient has seen
+        self._taus = (spec.tau_thrust_s, spec.tau_load_s, spec.tau_bank_s)
+        # exp(-s / tau) at the RK4 stage offsets s = i h / 2 from the period's start, and at
+        # 0, h/2, h within a substep (tau = 0: no lag).
         offsets = 0.5 * self._h * np.arange(2 * substeps + 1)
-        self._decays = [
-            np.exp(-offsets / tau) if tau > 0 else (offsets == 0).astype(float) for tau in taus
-        ]
+
+        def decay(s: np.ndarray, tau: float) -> np.ndarray:
+            return np.exp(-s / tau) if tau > 0 else (s == 0).astype(float)
+
+        self._decays = [decay(offsets, tau) for tau in self._taus]
+        self._local_cl_decay = decay(offsets[:3], spec.tau_load_s)
         self._delay_steps = [
             round(d / dt_s) for d in (spec.delay_thrust_s, spec.delay_load_s, spec.delay_bank_s)
         ]
+        initial = (self.throttle, cg.copy(), self.bank)  # throttle, load factor, bank
         self._lines = [
             deque([init.copy()] * d, maxlen=max(1, d))
-            for d, init in zip(
-                self._delay_steps, (self.thrust, self.load_factor, self.bank), strict=True
-            )
+            for d, init in zip(self._delay_steps, initial, strict=True)
         ]
         self._gust = None
         if gust is not None and any(gust.vector_enu_mps):
-            on = np.ones(self._m)
-            on[0] = 1.0 if gust.on_leader else 0.0
+            gusted = np.ones((r, self._m), bool)
+            gusted[:, 0] = gust.on_leader
             vec = np.asarray(gust.vector_enu_mps, float)
-            self._gust = (
-                vec[:, None, None] * on,  # (3, 1, M)
-                round(gust.start_s / dt_s) * dt_s,
-                gust.duration_s,
+            front = GustFront(
+                vec,
+                gust.start_s,
+                gust.front_speed_mps,
+                leader_x0[:3] + gust.start_s * leader_x0[3:],
+                gusted.ravel(),
             )
+            self._gust = (front, vec[:, None, None], gust.duration_s, gusted)
         self._turb = None
         self._turb_now: np.ndarray | float = 0.0
         if turbulence is not None and turbulence.kind != "none":
@@ -477,6 +537,8 @@ class PointMassPlant:
                 self._h,
                 seed,
             )
+            self._turb_now = self._turb.step()
+            self._w_applied = self._wind(0.0) + np.zeros_like(self._w_applied)
         self._failed = np.zeros(r, bool)
         self._failures: list[dict | None] = [None] * r
         self._log_on = log
@@ -496,6 +558,11 @@ class PointMassPlant:
         The dict of :meth:`aircraft.envelope.EnvelopeExceeded.as_dict`; ``UAV0`` is the leader.
         """
         return list(self._failures)
+
+    def load_factor(self) -> np.ndarray:
+        """Achieved load factor ``q S CL / (m g)`` now, ``(R, N+1)`` (leader first)."""
+        va = self.v - self._wind(self._k * self._dt)
+        return self._half_rho_s * np.einsum("i...,i...->...", va, va) * self.cl / self._weight_n
 
     def advance(self, u_mps2: np.ndarray) -> None:
         """Fly one control period: leader autopilot, followers' commands, protection, lags.
@@ -518,8 +585,11 @@ class PointMassPlant:
         u[:, :, 0] = -lead.position_gain * (self.p[:, :, 0] - ref[:, None]) - (
             lead.velocity_gain * (self.v[:, :, 0] - self._ref0[3:, None])
         )
-        state = ("p", "v", "thrust", "load_factor", "bank", "_i_lat", "_i_up")
-        before = [getattr(self, name) for name in state]  # every update makes new arrays
+        before = [getattr(self, name) for name in self._STATE]  # updates make new arrays
+        if self._gust is not None:
+            front, _, _, gusted = self._gust
+            if np.isnan(front.start_s[gusted.ravel()]).any():
+                front.update(t, np.moveaxis(self.p, 0, -1).reshape(-1, 3))
         targets, report = self._protect(u, t)
         applied = []
         for line, steps, target in zip(self._lines, self._delay_steps, targets, strict=True):
@@ -533,7 +603,7 @@ class PointMassPlant:
         self._check(~self._failed)
         if self._failed.any():
             frozen = self._failed
-            for name, old in zip(state, before, strict=True):
+            for name, old in zip(self._STATE, before, strict=True):
                 now = getattr(self, name)
                 now[..., frozen, :] = old[..., frozen, :]
         if self._log_on:
@@ -561,26 +631,39 @@ class PointMassPlant:
         """Nothing to release (the interface of the JSBSim plant)."""
 
     # ------------------------------------------------------------------ internals
+    def _throttle_for(self, thrust_n: np.ndarray, airspeed_mps: np.ndarray) -> np.ndarray:
+        """Throttle for a thrust, full (empty) where it is at or beyond the map's most (least)."""
+        m = self.model
+        lo, hi = m.thrust_range_n(airspeed_mps)
+        return np.where(thrust_n >= hi, 1.0, m.throttle(np.maximum(thrust_n, lo), airspeed_mps))
+
     def _wind(self, t: float) -> np.ndarray | float:
         """Wind ``(3, R, M)`` (or 0) at ``t``: the 1-cosine gust and the turbulence sample."""
         w = self._turb_now
         if self._gust is not None:
-            vec, t0, duration = self._gust
-            s = t - t0
-            if 0.0 <= s <= duration:
-                w = w + 0.5 * (1.0 - math.cos(2 * math.pi * s / duration)) * vec
+            front, vec, duration, _ = self._gust
+            s = t - front.start_s.reshape(self._n_runs, self._m)  # NaN: not reached yet
+            active = (s >= 0.0) & (s <= duration)
+            if active.any():
+                shape = 0.5 * (1.0 - np.cos((2 * math.pi / duration) * np.where(active, s, 0.0)))
+                w = w + np.where(active, shape, 0.0) * vec
         return w
 
-    def _acceleration(self, v, wind, thrust_n, lift_g, sin_phi, cos_phi) -> np.ndarray:
+    def _acceleration(self, v, wind, thrust, cl, sin_phi, cos_phi) -> np.ndarray:
         """Eq. A1-A3 in the wind axes of ``v - wind``: inertial acceleration ``(3, R, M)``.
 
-        ``lift_g`` is ``L / m = n g``; the drag is the polar's, ``D / m = q S CD0 / m +
-        k m (L / m)^2 / (q S)``.
+        ``thrust = (T_0, dT/dV, V_0)``: the thrust at the airspeed ``V`` is
+        ``T_0 + dT/dV (V - V_0)`` (the map linearised over the period); lift ``q S CL``, drag
+        ``q S (CD0 + k CL^2)``.
         """
         va = v - wind
         cg, sg, cc, sc, speed = _path_axes(va[0], va[1], va[2])
-        qs = self._half_rho_s * speed * speed
-        w1 = thrust_n * self._inv_mass - qs * self._cd0_per_kg - self._k_kg * lift_g * lift_g / qs
+        t0, slope, v0 = thrust
+        qs_m = (self._half_rho_s * self._inv_mass) * speed * speed
+        w1 = (t0 + slope * (speed - v0)) * self._inv_mass - qs_m * (
+            self._cd0 + self._k_ind * cl * cl
+        )
+        lift_g = qs_m * cl
         w2, w3 = -lift_g * sin_phi, lift_g * cos_phi
         horizontal = cg * w1 - sg * w3
         out = np.empty_like(va)
@@ -593,14 +676,16 @@ class PointMassPlant:
         """The command path of :meth:`aircraft.inner_loops.InnerLoops.step`, batched.
 
         Inversion (Eq. A3) in the path frame of the inertial velocity, envelope protection,
-        lift-vector integral; then the thrust that realises the along-track command. Returns
-        the channel targets ``(thrust_n, n_c, phi_c)`` and the log entries.
+        lift-vector integral; then the throttle that realises the along-track command. Returns
+        the channel targets ``(throttle, n_c, phi_c)`` and the log entries.
         """
         lim, auth, g, m = self.config.limits, self.config.authority, self._g, self.model
         v = self.v
         wind = self._wind(t)
         va = v - wind
         airspeed = np.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
+        qs = self._half_rho_s * airspeed * airspeed
+        load_factor = qs * self.cl / self._weight_n
         cg, sg, cc, sc, _ = _path_axes(v[0], v[1], v[2])
         wx, wy, wz = u[0], u[1], u[2] + g
         horizontal = cc * wx + sc * wy
@@ -624,17 +709,21 @@ class PointMassPlant:
         v_dot_wanted = a_t - g * sg
         gamma_hi = np.minimum(
             math.radians(lim.climb_max_deg),
-            np.arcsin(np.clip((auth.along_track_max_mps2 - v_dot_wanted) / g, -1, 1)),
+            np.arcsin(
+                np.minimum(np.maximum((auth.along_track_max_mps2 - v_dot_wanted) / g, -1), 1)
+            ),
         )
         gamma_lo = np.maximum(
             -math.radians(lim.dive_max_deg),
-            np.arcsin(np.clip((auth.along_track_min_mps2 - v_dot_wanted) / g, -1, 0)),
+            np.arcsin(
+                np.minimum(np.maximum((auth.along_track_min_mps2 - v_dot_wanted) / g, -1), 0)
+            ),
         )
         n_level = cg / np.maximum(0.2, cos_pc)
-        alpha = m.alpha_rad(airspeed, self.load_factor)
+        alpha = (self.cl - m.spec.cl0) / m.spec.cl_alpha_per_rad
         band_hi = np.minimum(
             np.minimum(
-                self.load_factor + ALPHA_PROTECTION_PER_RAD * (self._alpha_max - alpha),
+                load_factor + ALPHA_PROTECTION_PER_RAD * (self._alpha_max - alpha),
                 n_level + PATH_PROTECTION_PER_RAD * (gamma_hi - gamma),
             ),
             np.minimum(
@@ -653,14 +742,13 @@ class PointMassPlant:
         n_hi = np.maximum(band_hi, lim.load_factor_min)
         n_c = _clip(n, n_lo, n_hi)
         clipped = (a_t_c != a_t) | (n_c != n) | (phi_c != phi)
-        # |forward(clipped) - forward(raw)|: Xi is a rotation, so the path-frame difference.
         lift_c = n_c * g
         a_l_c, a_n_c = -lift_c * sin_pc, lift_c * cos_pc
-        d1, d2, d3 = a_t_c - a_t, a_l_c - a_l, a_n_c - a_n
-        clip_mps2 = np.where(clipped, np.sqrt(d1 * d1 + d2 * d2 + d3 * d3), 0.0)
         # Specific force now, in the inertial path frame: what the JSBSim loops measure.
+        thrust, slope = m.lookup(self.throttle, airspeed)
+        self._thrust_now = (thrust, slope, airspeed)  # the thrust map at the period's start
         f = self._acceleration(
-            v, wind, self.thrust, self.load_factor * g, np.sin(self.bank), np.cos(self.bank)
+            v, wind, (thrust, 0.0, 0.0), self.cl, np.sin(self.bank), np.cos(self.bank)
         )
         fz = f[2] + g
         horizontal = cc * f[0] + sc * f[1]
@@ -679,66 +767,103 @@ class PointMassPlant:
         # Thrust that gives a_t_c along the inertial track with the present lift and drag:
         # a_t_meas = (T - D)/m (e_air . e_track) + (lift / m) . e_track.
         along_air = (cg * (cc * va[0] + sc * va[1]) + sg * va[2]) / airspeed
-        drag = m.drag_n(airspeed, self.load_factor * (m.mass_kg * g))
-        lift_along = a_t_meas - (self.thrust - drag) * self._inv_mass * along_air
+        drag = qs * (self._cd0 + self._k_ind * self.cl * self.cl)
+        lift_along = a_t_meas - (thrust - drag) * self._inv_mass * along_air
         required = drag + m.mass_kg * (a_t_c - lift_along) / np.maximum(along_air, 0.1)
-        t_lo, t_hi = m.thrust_range_n(airspeed)
         report = ()
         if self._log_on:
-            achieved = np.moveaxis(f, 0, -1)
+            # |forward(clipped) - forward(raw)|: Xi is a rotation, so the path-frame difference.
+            d1, d2, d3 = a_t_c - a_t, lift_c * -sin_pc - a_l, lift_c * cos_pc - a_n
+            clip_mps2 = np.where(clipped, np.sqrt(d1 * d1 + d2 * d2 + d3 * d3), 0.0)
             report = (
-                achieved,
+                np.moveaxis(f, 0, -1),
                 clipped,
                 clip_mps2,
                 self.bank,
                 alpha,
-                self.load_factor,
-                m.throttle(self.thrust, airspeed),
+                load_factor,
+                self.throttle,
                 airspeed,
             )
-        return (np.clip(required, t_lo, t_hi), n_c, phi_c), report
+        return (self._throttle_for(required, airspeed), n_c, phi_c), report
 
     def _integrate(self, t0: float, targets) -> None:
-        """Exact lags and RK4 translation over the control period, the targets held."""
-        h, g = self._h, self._g
-        x0 = (self.thrust, self.load_factor, self.bank)
+        """Exact lags and RK4 translation over the control period, the targets held.
 
-        def channels(j: int):
-            return [c + (x - c) * d[j] for x, c, d in zip(x0, targets, self._decays, strict=True)]
-
+        The lags are solved in closed form from the period's start. The thrust map is
+        linearised over the period about its start: value and airspeed slope at the throttle
+        then and at the target, blended by the lag. At each substep's start the lift
+        coefficient takes the change of the wind across the lift direction,
+        ``dCL = CL_alpha (dw . e_L) / V_a``, which then decays with the load-factor lag.
+        """
+        h, m = self._h, self.model
+        throttle_c, n_c, phi_c = targets
+        d_t, _, d_b = self._decays
+        local = self._local_cl_decay
+        cl_alpha = m.spec.cl_alpha_per_rad
         p, v = self.p, self.v
-        stage = channels(0)
+        throttle0, bank0 = self.throttle, self.bank
+        t_a, s_a, speed0 = self._thrust_now  # from _protect, same state and wind
+        t_c, s_c = m.lookup(throttle_c, speed0)
+        cl_c = n_c * self._weight_n / (self._half_rho_s * speed0 * speed0)
+        excess = self.cl - cl_c
+        gusty = self._gust is not None or self._turb is not None
         for j in range(self._substeps):
-            if self._turb is not None:
-                self._turb_now = self._turb.step()
             s0 = t0 + j * h
-            mid, end = channels(2 * j + 1), channels(2 * j + 2)
-            args = [
-                (self._wind(s), th, n * g, np.sin(phi), np.cos(phi))
-                for s, (th, n, phi) in ((s0, stage), (s0 + 0.5 * h, mid), (s0 + h, end))
-            ]
-            k1 = self._acceleration(v, *args[0])
+            if j and self._turb is not None:
+                self._turb_now = self._turb.step()
+            wind0 = self._wind(s0)
+            if gusty:
+                va = v - wind0
+                cg, sg, cc, sc, speed = _path_axes(va[0], va[1], va[2])
+                bank = phi_c + (bank0 - phi_c) * d_b[2 * j]
+                dw = wind0 - self._w_applied
+                across = -np.sin(bank) * (cc * dw[1] - sc * dw[0]) + np.cos(bank) * (
+                    cg * dw[2] - sg * (cc * dw[0] + sc * dw[1])
+                )
+                excess = excess + cl_alpha * across / speed
+                self._w_applied = wind0 + np.zeros_like(self._w_applied)
+            stages = []
+            for k in range(3):
+                i = 2 * j + k
+                rise = 1.0 - d_t[i]
+                phi = phi_c + (bank0 - phi_c) * d_b[i]
+                stages.append(
+                    (
+                        (t_a + (t_c - t_a) * rise, s_a + (s_c - s_a) * rise, speed0),
+                        cl_c + excess * local[k],
+                        np.sin(phi),
+                        np.cos(phi),
+                    )
+                )
+            w_mid, w_end = self._wind(s0 + 0.5 * h), self._wind(s0 + h)
+            k1 = self._acceleration(v, wind0, *stages[0])
             v2 = v + 0.5 * h * k1
-            k2 = self._acceleration(v2, *args[1])
+            k2 = self._acceleration(v2, w_mid, *stages[1])
             v3 = v + 0.5 * h * k2
-            k3 = self._acceleration(v3, *args[1])
+            k3 = self._acceleration(v3, w_mid, *stages[1])
             v4 = v + h * k3
-            k4 = self._acceleration(v4, *args[2])
+            k4 = self._acceleration(v4, w_end, *stages[2])
             p = p + (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
             v = v + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-            stage = end
+            excess = excess * local[2]
+        if self._turb is not None:  # the sample of the next period's start
+            self._turb_now = self._turb.step()
         self.p, self.v = p, v
-        self.thrust, self.load_factor, self.bank = stage
+        self.throttle = throttle_c + (throttle0 - throttle_c) * d_t[-1]
+        self.cl = cl_c + excess
+        self.bank = phi_c + (bank0 - phi_c) * d_b[-1]
 
     def _check(self, alive: np.ndarray) -> None:
         """Record the first envelope failure of each live run (limits and reasons as JSBSim's)."""
         lim = self.config.limits
         t = self._k * self._dt
         va = self.v - self._wind(t)
-        airspeed = np.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
-        alpha = self.model.alpha_rad(airspeed, self.load_factor)
+        v2 = va[0] * va[0] + va[1] * va[1] + va[2] * va[2]
+        airspeed = np.sqrt(v2)
+        alpha = (self.cl - self.model.spec.cl0) / self.model.spec.cl_alpha_per_rad
         agl = self.p[2] + self._h0
-        n, phi = self.load_factor, self.bank
+        n, phi = self._half_rho_s * v2 * self.cl / self._weight_n, self.bank
         # Fast path: every comparison with a NaN is False, so "inside" catches NaN too.
         inside = (
             (agl >= lim.floor_agl_m)

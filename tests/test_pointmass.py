@@ -287,7 +287,7 @@ def test_gust_moves_the_air_not_the_aircraft():
         plant.advance(np.zeros((1, 1, 3)))
     airspeed = plant.extras()["airspeed_mps"][:, :]
     v = c.trim.speed_mps
-    assert airspeed[:, 0] == pytest.approx(v, abs=1e-6)
+    assert airspeed[:, 0] == pytest.approx(v, abs=0.01)
     assert airspeed[-1, 1] < v - 8.0  # 10 m/s tailwind at the peak, the aircraft barely sped up
     assert np.abs(np.diff(plant.extras()["achieved_mps2"][:, 1, 0])).max() < 0.5
 
