@@ -58,6 +58,7 @@ def coupled_command(
     rho_received: np.ndarray,
     available: np.ndarray,
     own_rho: np.ndarray | None = None,
+    laplacian: bool = True,
 ) -> np.ndarray:
     """Coupled delayed law of Eq. 11 over received (already delayed) errors.
 
@@ -72,11 +73,17 @@ def coupled_command(
         same delay: ``rho_j(t - tau)``. ``(R, N, N, 6)`` for per-link delays:
         ``[r, i, j]`` is ``rho_j(t - tau_ij)`` at receiver ``i`` (its own on the diagonal).
     available : numpy.ndarray
-        ``(R,)`` or ``(R, N, N)`` bool, matching ``rho_received``; a link with no message yet
-        contributes nothing (zero command before ``t = tau``, Sec. 5.2, Fig. 15).
+        ``(R,)`` or ``(R, N, N)`` bool, matching ``rho_received``. Without its own message a
+        follower commands nothing (zero command before ``t = tau``, Sec. 5.2, Fig. 15); a
+        neighbour without a message (none yet, lost past a timeout, or its link absent from
+        the graph) is dropped from the law: its coupling term ``a Lambda_ij (rho_i - rho_j)``
+        goes, the Laplacian of the links that remain.
     own_rho : numpy.ndarray, optional
         ``(R, N, 6)``: the error each follower uses for itself instead of its delayed own
         message. The delay-unaware variant of Fig. 14 passes ``x_i(t) - xhat_0i(t - tau) - f_i``.
+    laplacian : bool, optional
+        Whether ``Pi``'s diagonal holds the link weights (the Laplacian forms), so that a
+        dropped link also leaves the diagonal; False for the adjacency forms.
 
     Returns
     -------
@@ -90,7 +97,17 @@ def coupled_command(
         rho_received[:, idx, idx] = own_rho
     f_rho = apply_f(rho_received, position_gain, velocity_gain)
     if per_link:
-        return -np.einsum("ij,rijc->ric", pi, f_rho * available[..., None])
+        n = pi.shape[0]
+        idx = np.arange(n)
+        off = ~np.eye(n, dtype=bool)
+        heard = available & off  # (R, N, N) neighbours present
+        weights = np.where(heard, pi, 0.0)
+        diag = np.broadcast_to(np.diag(pi), heard.shape[:2]).copy()
+        if laplacian:
+            diag += np.where(off & ~heard, pi, 0.0).sum(axis=-1)
+        weights[:, idx, idx] = diag
+        u = np.einsum("rij,rijc->ric", weights, f_rho)
+        return -u * available[:, idx, idx][..., None]
     u = pi @ f_rho
     if own_rho is not None:
         u += np.diag(pi)[:, None] * apply_f(own_rho - rho_received, position_gain, velocity_gain)
@@ -110,10 +127,15 @@ class CoupledLaw:
         ``(N, N)`` coupling matrix ``Pi`` (Eq. 13).
     position_gain, velocity_gain : float
         The blocks ``f_p``, ``f_v`` of ``F``.
+    laplacian : bool, optional
+        Whether ``Pi``'s diagonal holds the link weights (see :func:`coupled_command`).
     """
 
-    def __init__(self, pi: np.ndarray, position_gain: float, velocity_gain: float) -> None:
+    def __init__(
+        self, pi: np.ndarray, position_gain: float, velocity_gain: float, laplacian: bool = True
+    ) -> None:
         self.pi, self.position_gain, self.velocity_gain = pi, position_gain, velocity_gain
+        self.laplacian = laplacian
         f = np.hstack([position_gain * np.eye(N_AXES), velocity_gain * np.eye(N_AXES)])
         self._gain_t = np.ascontiguousarray(-np.kron(pi, f).T)
 
@@ -123,7 +145,13 @@ class CoupledLaw:
         """``(R, N, 3)`` commands from received errors; arguments as for :func:`coupled_command`."""
         if rho_received.ndim == 4 or own_rho is not None:
             return coupled_command(
-                self.pi, self.position_gain, self.velocity_gain, rho_received, available, own_rho
+                self.pi,
+                self.position_gain,
+                self.velocity_gain,
+                rho_received,
+                available,
+                own_rho,
+                self.laplacian,
             )
         runs, n = rho_received.shape[:2]
         u = rho_received.reshape(runs, 1, 6 * n) @ self._gain_t
@@ -255,6 +283,12 @@ class Law(Protocol):
         ...
 
 
+def _paper_law(setup: LawSetup) -> CoupledLaw:
+    """Eq. 11 for a setup (the Laplacian forms carry the link weights on the diagonal)."""
+    laplacian = setup.coupling_form.endswith("laplacian")
+    return CoupledLaw(setup.pi, setup.position_gain, setup.velocity_gain, laplacian)
+
+
 def _check_params(name: str, params: dict, known: dict) -> dict:
     unknown = sorted(set(params) - set(known))
     if unknown:
@@ -272,7 +306,7 @@ class DelayAwareLaw:
 
     def __init__(self, setup: LawSetup) -> None:
         _check_params("delay_aware", setup.params, self.PARAMS)
-        self._law = CoupledLaw(setup.pi, setup.position_gain, setup.velocity_gain)
+        self._law = _paper_law(setup)
 
     def __call__(self, step: LawInput) -> np.ndarray:
         """Commands from the delayed errors."""
@@ -311,7 +345,7 @@ class PredictorLaw(DelayAwareLaw):
         if not 0.0 <= float(p["horizon_factor"]) <= 2.0:
             raise LawError("law 'predictor': horizon_factor must be in [0, 2]")
         self._factor = float(p["horizon_factor"])
-        self._law = CoupledLaw(setup.pi, setup.position_gain, setup.velocity_gain)
+        self._law = _paper_law(setup)
 
     def __call__(self, step: LawInput) -> np.ndarray:
         """Commands from the predicted errors."""
@@ -357,7 +391,7 @@ class SaturationAwareLaw(DelayAwareLaw):
             if not all(isinstance(v, int | float) and np.isfinite(v) for v in limits.values()):
                 raise LawError("law 'saturation_aware': limits must be finite numbers")
             self._limits = limits
-        self._law = CoupledLaw(setup.pi, setup.position_gain, setup.velocity_gain)
+        self._law = _paper_law(setup)
 
     def __call__(self, step: LawInput) -> np.ndarray:
         """Commands of Eq. 11, scaled into the authority."""

@@ -82,10 +82,17 @@ class DiscreteObserver:
         2x2 per-axis correction gain ``K_c``.
     dt_s : float
         Control period in s.
+    require_tree : bool, optional
+        Refuse a graph without a spanning tree rooted at the leader (Lemma A1). A switching
+        schedule may pass through such a graph; the followers it cuts off then keep predicting
+        the leader with their last estimate.
     """
 
-    def __init__(self, topology: Topology, correction: np.ndarray, dt_s: float) -> None:
-        topology.require_spanning_tree()
+    def __init__(
+        self, topology: Topology, correction: np.ndarray, dt_s: float, require_tree: bool = True
+    ) -> None:
+        if require_tree:
+            topology.require_spanning_tree()
         n = topology.n_followers
         a2, _ = axis_matrices()
         h = topology.observer_matrix()
@@ -121,3 +128,84 @@ class DiscreteObserver:
         nxt = xhat.reshape(runs, 1, 6 * self._n) @ self._phi_hat_t
         nxt += x0[:, None, :] @ self._phi_leader_t
         return nxt.reshape(runs, self._n, 6)
+
+
+class DelayedObserver:
+    """The observer of Eq. 5-7 fed by delayed, possibly missing, messages.
+
+    The paper's observers exchange their estimates without delay (:class:`DiscreteObserver`).
+    Here each follower uses the estimates ``xhat_0j`` its neighbours sent, as old as the
+    network made them, and the leader's state through its pinning link as late:
+    ``xhat_0i' = (A - d_i K_c) xhat_0i + K_c (sum_j a*_ij y_j + g_i y_0)``, with ``y`` the
+    messages held over the control period and ``d_i = sum_j a*_ij + g_i`` summed over the links
+    that have a message (a dropped neighbour leaves the sum). The step is exact for held inputs
+    (zero-order hold): ``xhat(k+1) = Phi(d_i) xhat(k) + Gamma(d_i) (...)``; the uncompensated
+    age of each message is the observer's error, about ``V tau`` per hop for a leader at speed
+    ``V``.
+
+    Parameters
+    ----------
+    topology : Topology
+        The graph (``a*_ij``, pinning plus leader links).
+    correction : numpy.ndarray
+        2x2 per-axis correction gain ``K_c``.
+    dt_s : float
+        Control period in s.
+    """
+
+    def __init__(self, topology: Topology, correction: np.ndarray, dt_s: float) -> None:
+        topology.require_spanning_tree()
+        self._a = topology.follower_adjacency
+        self._g = topology.pinning + topology.leader_links
+        self._k, self._dt = correction, dt_s
+        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _matrices(self, degree: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(Phi, Gamma)`` per axis for a degree, as 6x6 maps on ``[p(3), v(3)]``."""
+        if degree not in self._cache:
+            a2, _ = axis_matrices()
+            m = np.zeros((4, 4))
+            m[:2, :2] = a2 - degree * self._k
+            m[:2, 2:] = self._k
+            e = expm(m * self._dt)  # [[Phi, Gamma], [0, I]] for an input held over the step
+            self._cache[degree] = (np.kron(e[:2, :2], np.eye(3)), np.kron(e[:2, 2:], np.eye(3)))
+        return self._cache[degree]
+
+    def step(
+        self,
+        xhat: np.ndarray,
+        neighbours: np.ndarray,
+        heard: np.ndarray,
+        leader: np.ndarray,
+        leader_heard: np.ndarray,
+    ) -> np.ndarray:
+        """Advance every observer one control period.
+
+        Parameters
+        ----------
+        xhat : numpy.ndarray
+            ``(R, N, 6)`` current estimates.
+        neighbours : numpy.ndarray
+            ``(R, N, N, 6)`` the estimates each follower holds from each other one.
+        heard : numpy.ndarray
+            ``(R, N, N)`` bool: which of them are available.
+        leader : numpy.ndarray
+            ``(R, N, 6)`` the leader's state as each follower holds it (delayed).
+        leader_heard : numpy.ndarray
+            ``(R, N)`` bool: whether that is available.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(R, N, 6)`` estimates one step later.
+        """
+        w = np.where(heard, self._a[None], 0.0)
+        g = np.where(leader_heard, self._g[None], 0.0)
+        drive = np.einsum("rij,rijc->ric", w, neighbours) + g[..., None] * leader
+        degree = w.sum(axis=-1) + g
+        out = np.empty_like(xhat)
+        for d in np.unique(degree):
+            phi, gamma = self._matrices(float(d))
+            sel = degree == d
+            out[sel] = xhat[sel] @ phi.T + drive[sel] @ gamma.T
+        return out

@@ -73,11 +73,55 @@ class FormationSpec:
 
 
 @dataclass(frozen=True)
+class GraphSpec:
+    """One graph of a switching schedule, in effect from ``start_s`` to the next one's start."""
+
+    start_s: float
+    adjacency: tuple[tuple[float, ...], ...]
+    pinning: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class TopologySpec:
-    """Lambda (leader first, row = receiver) and the pinning ``g_i`` of the followers."""
+    """Lambda (leader first, row = receiver) and the pinning ``g_i`` of the followers.
+
+    ``schedule`` switches the graph (``[[topology.schedule]]`` with start times; the base graph
+    holds before the first); it may change the follower links and the pinning, not the links
+    from the leader. The law's link weights are those of the union of all the graphs.
+    """
 
     adjacency: tuple[tuple[float, ...], ...]
     pinning: tuple[float, ...]
+    schedule: tuple[GraphSpec, ...] = ()
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """The communication network (:mod:`controllers.network`); the defaults are the paper's.
+
+    ``broadcast_period_s`` (0: every control period), ``jitter_s`` (each message's latency
+    gets an extra uniform ``[0, jitter_s]``), ``loss`` per link and message (``bernoulli`` with
+    ``loss_probability``; ``gilbert_elliott`` with ``ge_*``), ``timeout_s`` (a neighbour silent
+    for longer is dropped; 0: never), ``link_failure`` (``[P(up -> down), P(down -> up)]`` per
+    link and control period), and ``observer_messages``: ``instant`` (the paper: observers
+    exchange estimates without delay) or ``delayed`` (through the same latencies and losses).
+    """
+
+    broadcast_period_s: float = 0.0
+    jitter_s: float = 0.0
+    loss: Literal["none", "bernoulli", "gilbert_elliott"] = "none"
+    loss_probability: float = 0.0
+    ge_good_to_bad: float = 0.0
+    ge_bad_to_good: float = 1.0
+    ge_loss_good: float = 0.0
+    ge_loss_bad: float = 1.0
+    timeout_s: float = 0.0
+    link_failure: tuple[float, ...] = ()
+    observer_messages: Literal["instant", "delayed"] = "instant"
+
+    def is_ideal(self) -> bool:
+        """Whether this is the paper's network (every message, every step, one delay)."""
+        return self == NetworkSpec()
 
 
 @dataclass(frozen=True)
@@ -219,6 +263,7 @@ class Scenario:
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     criterion: CriterionSpec = field(default_factory=CriterionSpec)
     safety: SafetySpec = field(default_factory=SafetySpec)
+    network: NetworkSpec = field(default_factory=NetworkSpec)
 
     @property
     def n_followers(self) -> int:
@@ -259,8 +304,25 @@ class Scenario:
         )
 
     def build_topology(self) -> Topology:
-        """Build the :class:`~controllers.topology.Topology` of this scenario."""
-        return Topology(np.array(self.topology.adjacency), np.array(self.topology.pinning))
+        """The :class:`~controllers.topology.Topology` the law is built on.
+
+        Without a schedule, the scenario's graph; with one, the union of all its graphs
+        (largest weight per link), whose links the network then switches on and off.
+        """
+        adj = np.array(self.topology.adjacency, dtype=float)
+        pin = np.array(self.topology.pinning, dtype=float)
+        for g in self.topology.schedule:
+            adj = np.maximum(adj, np.array(g.adjacency, dtype=float))
+            pin = np.maximum(pin, np.array(g.pinning, dtype=float))
+        return Topology(adj, pin)
+
+    def graphs(self) -> list[tuple[float, Topology]]:
+        """``(start_s, Topology)`` of every graph in effect, the base graph first at 0 s."""
+        base = Topology(np.array(self.topology.adjacency), np.array(self.topology.pinning))
+        return [(0.0, base)] + [
+            (g.start_s, Topology(np.array(g.adjacency), np.array(g.pinning)))
+            for g in self.topology.schedule
+        ]
 
     def offsets(self) -> np.ndarray:
         """``(N, 6)`` desired relative states ``f_i`` (positions of Table 2, zero velocity)."""
@@ -521,6 +583,45 @@ def _check(s: Scenario, where: str) -> None:
         s.build_topology().require_spanning_tree()
     except TopologyError as exc:
         fail(f"topology: {exc}")
+    starts = [g.start_s for g in s.topology.schedule]
+    if starts != sorted(starts) or any(t < 0 for t in starts):
+        fail("topology.schedule: start_s must be non-negative and increasing")
+    for i, g in enumerate(s.topology.schedule):
+        where_g = f"topology.schedule[{i}]"
+        if len(g.adjacency) != n + 1 or any(len(row) != n + 1 for row in g.adjacency):
+            fail(f"{where_g}.adjacency must be {n + 1}x{n + 1}")
+        if len(g.pinning) != n:
+            fail(f"{where_g}.pinning has {len(g.pinning)} values, need {n}")
+        try:
+            Topology(np.array(g.adjacency), np.array(g.pinning))
+        except TopologyError as exc:
+            fail(f"{where_g}: {exc}")
+        if [row[0] for row in g.adjacency[1:]] != [row[0] for row in adj[1:]]:
+            fail(
+                f"{where_g}: the links from the leader (column 0) must stay those of "
+                "topology.adjacency"
+            )
+    net = s.network
+    for key in ("broadcast_period_s", "jitter_s", "timeout_s"):
+        within(f"network.{key}", getattr(net, key), 0, MAX_DELAY_S, "s")
+        try:
+            delay_steps(getattr(net, key), sim.rate_hz)
+        except ValueError as exc:
+            fail(f"network.{key}: {exc}")
+    for key in (
+        "loss_probability",
+        "ge_good_to_bad",
+        "ge_bad_to_good",
+        "ge_loss_good",
+        "ge_loss_bad",
+    ):
+        within(f"network.{key}", getattr(net, key), 0, 1)
+    if net.link_failure and (
+        len(net.link_failure) != 2 or not all(0 <= p <= 1 for p in net.link_failure)
+    ):
+        fail("network.link_failure must be [P(up -> down), P(down -> up)], each in [0, 1]")
+    if net.loss == "gilbert_elliott" and net.ge_bad_to_good == 0:
+        fail("network.ge_bad_to_good must be > 0 (else a bad spell never ends)")
     try:
         build_law(c.law, s.law_setup(1))
     except LawError as exc:

@@ -21,7 +21,13 @@ import numpy as np
 from aircraft.envelope import EnvelopeExceeded
 from controllers.delay import DelayLine, delay_steps, random_delay_steps
 from controllers.laws import LawError, LawInput, Messages, build_law, formation_errors
-from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
+from controllers.network import LossModel, Network
+from controllers.observer import (
+    DelayedObserver,
+    DiscreteObserver,
+    lqr_correction,
+    scalar_correction,
+)
 from validation.loop.criterion import (
     TRACK_HZ,
     Verdict,
@@ -105,16 +111,136 @@ def _link_delays(scenario: Scenario, base: np.ndarray) -> np.ndarray:
     return base[:, :, None, None] + extra[None, None]
 
 
-def _observer(scenario: Scenario) -> DiscreteObserver:
+def _correction(scenario: Scenario) -> np.ndarray:
+    """The observer's per-axis correction gain ``K_c`` (Eq. 7 or Appendix B)."""
     o = scenario.observer
-    topology = scenario.build_topology()
     if o.design == "scalar":
-        correction = scalar_correction(o.gain)
-    else:
-        correction, _ = lqr_correction(
-            topology, o.lqr_q_position, o.lqr_q_velocity, o.lqr_r, o.lqr_c_factor
+        return scalar_correction(o.gain)
+    correction, _ = lqr_correction(
+        scenario.build_topology(), o.lqr_q_position, o.lqr_q_velocity, o.lqr_r, o.lqr_c_factor
+    )
+    return correction
+
+
+class _Comms:
+    """Messages and observers: the paper's exchange, or the network of ``[network]``.
+
+    With the paper's network (every message every step, one delay per run or per link) the
+    messages go through one delay line and the observers exchange their estimates without
+    delay (Eq. 5-7). Otherwise :class:`controllers.network.Network` decides, step by step,
+    which message each receiver holds and how old it is; with ``network.observer_messages =
+    "delayed"`` the observers use those messages too (:class:`DelayedObserver`).
+    """
+
+    def __init__(self, scenario: Scenario, n_runs: int, seeds: list[int]) -> None:
+        n, rate = scenario.n_followers, scenario.simulation.rate_hz
+        net = scenario.network
+        self.delays = _delay_table(scenario, n_runs, seeds)
+        self._dt = scenario.dt_s
+        k_c = _correction(scenario)
+        self._observers = [
+            (round(start * rate), DiscreteObserver(topo, k_c, scenario.dt_s, require_tree=i == 0))
+            for i, (start, topo) in enumerate(scenario.graphs())
+        ]
+        prehistory = scenario.delay.prehistory == "initial"
+        self.network = None
+        if net.is_ideal() and not scenario.topology.schedule:
+            self._links = (
+                _link_delays(scenario, self.delays) if scenario.delay.link_extra_s else self.delays
+            )
+            self._line = DelayLine(n_runs, n, 12, int(self._links.max()), prehistory)
+            self._delayed_observer = None
+            return
+        extra = (
+            np.array([[delay_steps(v, rate) for v in row] for row in scenario.delay.link_extra_s])
+            if scenario.delay.link_extra_s
+            else np.zeros((n, n), dtype=np.int64)
         )
-    return DiscreteObserver(topology, correction, scenario.dt_s)
+        rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(3)[2]) for s in seeds]
+        graphs = [
+            (round(start * rate), topo.follower_adjacency > 0) for start, topo in scenario.graphs()
+        ]
+        loss = LossModel(
+            net.loss,
+            net.loss_probability,
+            net.ge_good_to_bad,
+            net.ge_bad_to_good,
+            net.ge_loss_good,
+            net.ge_loss_bad,
+        )
+        jitter = delay_steps(net.jitter_s, rate)
+        self.network = Network(
+            self.delays,
+            extra,
+            max(1, delay_steps(net.broadcast_period_s, rate)),
+            jitter,
+            loss,
+            delay_steps(net.timeout_s, rate),
+            graphs,
+            tuple(net.link_failure) or None,
+            rngs,
+        )
+        lossy = net.loss != "none" or bool(net.link_failure)
+        longest = (
+            scenario.max_steps
+            if lossy
+            else int(
+                self.delays.max()
+                + extra.max()
+                + jitter
+                + max(1, round(net.broadcast_period_s * rate))
+            )
+        )
+        self._delayed_observer = (
+            DelayedObserver(scenario.build_topology(), k_c, scenario.dt_s)
+            if net.observer_messages == "delayed"
+            else None
+        )
+        # the observers' estimates travel too only when the observers use them
+        width = 12 if self._delayed_observer is None else 18
+        self._line = DelayLine(n_runs, n, width, longest, prehistory)
+        self._longest = longest
+        self._leader = DelayLine(n_runs, 1, 6, int(self.delays.max()), prehistory)
+
+    def exchange(self, k: int, x, xhat, rho, x0) -> Messages:
+        """Transmit this step's messages and return what each follower holds."""
+        dt = self._dt
+        if self.network is None:
+            self._line.push(k, np.concatenate([rho, x], axis=-1))
+            received, available = self._line.read(k, self._links[k])
+            self._held = None
+            return Messages(received[..., :6], received[..., 6:], available, self._links[k] * dt)
+        parts = [rho, x] if self._delayed_observer is None else [rho, x, xhat]
+        self._line.push(k, np.concatenate(parts, axis=-1))
+        self._leader.push(k, x0[:, None, :])
+        ages, heard = self.network.step(k)
+        self._held = None
+        links = self.network.graph(k)
+        everyone = (heard | ~links).all() and (ages == ages[:, :1, :1])[:, links].all()
+        if self._delayed_observer is None and everyone:
+            # every link as late as the others: the paper's exchange, the same arithmetic
+            steps = ages[:, 0, 0]
+            received, available = self._line.read(k, steps)
+            return Messages(received[..., :6], received[..., 6:12], available, steps * dt)
+        received, arrived = self._line.read(k, np.minimum(ages, self._longest))
+        available = heard & arrived
+        if self._delayed_observer is not None:
+            self._held = (received[..., 12:], available, self._leader.read(k, self.delays[k]))
+        return Messages(received[..., :6], received[..., 6:12], available, ages * dt)
+
+    def observe(self, k: int, xhat: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """Advance the observers one step (Eq. 5-7), as the messages allow."""
+        if self._delayed_observer is not None:
+            neighbours, heard, (leader, leader_ok) = self._held
+            n = xhat.shape[1]
+            leader_all = np.repeat(leader, n, axis=1)
+            leader_heard = np.repeat(leader_ok[:, None], n, axis=1)
+            return self._delayed_observer.step(xhat, neighbours, heard, leader_all, leader_heard)
+        observer = self._observers[0][1]
+        for start, obs in self._observers:
+            if start <= k:
+                observer = obs
+        return observer.step(xhat, x0)
 
 
 class _Recorder:
@@ -194,15 +320,10 @@ def _loop(
     ``failures()`` for a batched one) or when its state stops being finite (reason ``nan``);
     the other runs of the batch go on.
     """
-    n_runs, n = len(seeds), scenario.n_followers
+    n_runs = len(seeds)
     c = scenario.controller
     offsets = scenario.offsets()
-    observer = _observer(scenario)
-    delays = _delay_table(scenario, n_runs, seeds)
-    links = _link_delays(scenario, delays) if scenario.delay.link_extra_s else delays
-    # A message is the sender's rho (Eq. 8) and its state x, as it knew them.
-    line = DelayLine(n_runs, n, 12, int(links.max()), scenario.delay.prehistory == "initial")
-
+    comms = _Comms(scenario, n_runs, seeds)
     plant = plant_factory(scenario, n_runs)
     setup = scenario.law_setup(n_runs, getattr(plant, "limits", None))
     try:
@@ -215,12 +336,18 @@ def _loop(
     ended = _Ended(scenario, n_runs, omega)
     try:
         with np.errstate(over="ignore", invalid="ignore"):  # non-finite states end a run
-            _steps(scenario, plant, law, offsets, observer, links, line, sink, ended)
+            _steps(scenario, plant, law, offsets, comms, sink, ended)
     finally:
         extras = plant.extras() if hasattr(plant, "extras") else {}
         if hasattr(plant, "close"):
             plant.close()
-    return _Outcome(plant.name, delays, ended.samples, ended.failures, ended.verdicts, extras)
+    if comms.network is not None:
+        extras = {
+            **extras,
+            "messages_sent": comms.network.sent,
+            "messages_lost": comms.network.lost_count,
+        }
+    return _Outcome(plant.name, comms.delays, ended.samples, ended.failures, ended.verdicts, extras)
 
 
 class _Ended:
@@ -303,14 +430,14 @@ def _check_command(scenario: Scenario, u: Any, n_runs: int, n: int) -> None:
         )
 
 
-def _steps(scenario, plant, law, offsets, observer, links, line, sink, ended: _Ended) -> None:
+def _steps(scenario, plant, law, offsets, comms, sink, ended: _Ended) -> None:
     try:
-        _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended)
+        _step_all(scenario, plant, law, offsets, comms, sink, ended)
     finally:
         ended.finish()
 
 
-def _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended: _Ended) -> None:
+def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended) -> None:
     n, k_max, dt = scenario.n_followers, scenario.max_steps, scenario.dt_s
     batched_failures = getattr(plant, "failures", None)
     x, x0 = plant.measure()
@@ -325,9 +452,7 @@ def _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended:
         if not ended.alive.any():
             return
         rho = formation_errors(x, xhat, offsets)
-        line.push(k, np.concatenate([rho, x], axis=-1))
-        received, available = line.read(k, links[k])
-        messages = Messages(received[..., :6], received[..., 6:], available, links[k] * dt)
+        messages = comms.exchange(k, x, xhat, rho, x0)
         u = law(LawInput(k, k * dt, x, xhat, rho, messages))
         if k == 0:
             _check_command(scenario, u, x.shape[0], n)
@@ -347,7 +472,7 @@ def _step_all(scenario, plant, law, offsets, observer, links, line, sink, ended:
                 for r, failure in enumerate(batched_failures()):
                     if failure is not None:
                         ended.fail(r, k + 1, failure)
-            xhat = observer.step(xhat, x0)
+            xhat = comms.observe(k, xhat, x0)
 
 
 def simulate(
