@@ -96,8 +96,9 @@ class PointMassSpec:
     thrust_n : tuple of tuple of float
         Steady thrust (N) along the body x axis, one row per speed, one column per throttle.
     tau_thrust_s, tau_load_s, tau_bank_s : float
-        First-order time constants of the closed inner loops' thrust (along-track specific
-        force), load-factor and bank channels.
+        First-order time constants of the closed inner loops' thrust (fitted on the along-track
+        specific force; the point mass lags its throttle with it), load-factor (the point mass
+        lags its lift coefficient) and bank channels.
     delay_thrust_s, delay_load_s, delay_bank_s : float
         Dead time of each channel fitted with its time constant.
     sustained_along_track_max_mps2, sustained_along_track_min_mps2 : float

@@ -200,6 +200,35 @@ def test_summed_iae_within_15_percent_of_jsbsim_on_c172p(scenario):
     assert summed(pm) == pytest.approx(summed(jsb), rel=0.15)
 
 
+def test_paper_gust_fails_like_jsbsim_on_c172p():
+    """The paper's gust ([15, 10, 8] m/s, 5-10 s) stalls the same follower on both plants
+    within half a second (the point mass's lift answers the airspeed and the gust's angle of
+    attack at once, as the airframe's does)."""
+    from aircraft.plant import GustSetup
+
+    c = load_aircraft("c172p")
+    s = adapt_to_aircraft(load_scenario("gust"), c)
+    g = s.gust
+    gust = GustSetup(
+        tuple(float(x) for x in g.peak_vector_mps()),
+        g.start_s,
+        g.duration_s,
+        g.apply_to_leader,
+        g.front_speed_mps,
+    )
+    jsb = simulate(s, jsbsim_factory(s, c))[0]
+    pm = simulate(
+        s,
+        lambda sc, n: PointMassPlant(
+            c, sc.leader_initial(), sc.followers_initial(), sc.dt_s, n, gust
+        ),
+    )[0]
+    assert jsb.failure is not None and pm.failure is not None
+    assert pm.failure["aircraft"] == jsb.failure["aircraft"]
+    assert pm.failure["reason"] == jsb.failure["reason"] == "stall"
+    assert abs(pm.failure["time_s"] - jsb.failure["time_s"]) < 0.5
+
+
 def test_acceleration_steps_follow_jsbsim_closed_loops():
     """The identified lags against the JSBSim inner loops' own steps (1 m/s^2 north and up,
     half the step authority east, flying east): RMS error under a quarter of the step."""
