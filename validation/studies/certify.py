@@ -16,16 +16,23 @@ from typing import Any
 import numpy as np
 
 from aircraft.config import AircraftConfig
+from controllers.observer import lqr_correction, scalar_correction
 from controllers.stability import (
     ClosedLoop,
     DelayLmi,
+    discrete_delay_margin,
+    discrete_spectral_radius,
     exact_delay_margin,
+    lmi_bessel_max_tau,
+    lmi_interval_max_tau,
     lmi_max_tau,
+    lmi_wirtinger_max_tau,
     norm_bound_max_tau,
+    observer_spectral_radius,
     spectral_abscissa,
 )
 from validation.loop import metrics
-from validation.loop.scenario import Scenario
+from validation.loop.scenario import DelaySpec, Scenario
 from validation.loop.simulate import Run, simulate
 
 DIVERGED_FRACTION = 0.5  # observed margin: a run diverged if final error >= this x initial
@@ -66,6 +73,46 @@ def simulated_growth_rate(scenario: Scenario, tau_s: float, horizon_s: float) ->
     return float(np.log(peak_late / peak_mid) / dt)
 
 
+def _observer_correction(scenario: Scenario) -> np.ndarray:
+    """The per-axis observer correction gain ``K_c`` of a scenario (Eq. 7 or Appendix B)."""
+    o = scenario.observer
+    if o.design == "scalar":
+        return scalar_correction(o.gain)
+    correction, _ = lqr_correction(
+        scenario.build_topology(), o.lqr_q_position, o.lqr_q_velocity, o.lqr_r, o.lqr_c_factor
+    )
+    return correction
+
+
+def _interval_range(scenario: Scenario) -> tuple[float, float]:
+    """Delay range for the time-varying certificate: the scenario's random range, else the paper's.
+
+    The paper's range (Sec. 5.3, 0.15-0.25 s) is :class:`DelaySpec`'s default.
+    """
+    d = scenario.delay if scenario.delay.kind == "random" else DelaySpec()
+    return d.min_s, d.max_s
+
+
+def _discrete_checks(scenario: Scenario, loop: ClosedLoop, tau_s: float) -> dict[str, Any]:
+    """Sampled-loop margin, radius at the scenario's delay step, and the observer's radius."""
+    dt = scenario.dt_s
+    margin = discrete_delay_margin(loop, dt)
+    steps = round(tau_s / dt)
+    radius = discrete_spectral_radius(loop, dt, steps)
+    observer = observer_spectral_radius(
+        scenario.build_topology(), _observer_correction(scenario), dt
+    )
+    return {
+        "discrete_delay_margin_s": margin.margin_s,
+        "discrete_delay_margin_steps": margin.margin_steps,
+        "discrete_first_unstable_step": margin.first_unstable_step,
+        "discrete_tau_steps": steps,
+        "discrete_spectral_radius_at_tau": radius,
+        "observer_spectral_radius": observer,
+        "sampled_loop_stable_at_tau": bool(radius < 1 and observer < 1),
+    }
+
+
 def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[str, Any]:
     """Compute the stability guarantees of a scenario as a JSON-ready dict (``wingman stability``).
 
@@ -79,9 +126,15 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
     Returns
     -------
     dict
-        ``exact_delay_margin_s``, ``crossing_frequency_rad_s``, ``lmi_max_tau_s``,
-        ``norm_bound_max_tau_s``, ``spectral_abscissa`` and ``stable_at_tau`` at the scenario's
-        delay, ``modes``, ``solver``, ``checks``, ``timing_s`` and ``notes``.
+        ``exact_delay_margin_s``, ``crossing_frequency_rad_s``, ``lmi_max_tau_s`` (Jensen),
+        ``lmi_wirtinger_max_tau_s``, ``lmi_bessel_max_tau_s`` (second order),
+        ``lmi_interval_max_tau_s`` for ``lmi_interval_min_tau_s`` (any rate of variation),
+        ``norm_bound_max_tau_s``, ``spectral_abscissa`` and ``decay_rate_per_s`` (the same
+        rightmost root) and ``stable_at_tau`` at the scenario's delay; for the loop as sampled
+        (:mod:`controllers.stability`, last section): ``discrete_delay_margin_s`` / ``_steps``,
+        ``discrete_spectral_radius_at_tau`` at the scenario's delay step,
+        ``observer_spectral_radius`` and ``sampled_loop_stable_at_tau``; ``modes``, ``solver``,
+        ``checks``, ``timing_s`` and ``notes``.
     """
     loop = closed_loop(scenario)
     tau = scenario.nominal_tau_s()
@@ -112,6 +165,23 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
     )
 
     start = time.perf_counter()
+    wirtinger_tau = lmi_wirtinger_max_tau(loop, margin)[0] if margin > 0 else 0.0
+    timing["lmi_wirtinger"] = time.perf_counter() - start
+    start = time.perf_counter()
+    bessel_tau = lmi_bessel_max_tau(loop, margin)[0] if margin > 0 else 0.0
+    timing["lmi_bessel"] = time.perf_counter() - start
+    start = time.perf_counter()
+    interval_min, interval_max = _interval_range(scenario)
+    interval_tau = (
+        lmi_interval_max_tau(loop, interval_min, margin)[0] if margin > interval_min else 0.0
+    )
+    timing["lmi_interval"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    discrete = _discrete_checks(scenario, loop, tau)
+    timing["discrete"] = time.perf_counter() - start
+
+    start = time.perf_counter()
     checks: dict[str, Any] = {"spectral_abscissa_at_tau": spectral_abscissa(loop, tau)}
     taus = [f * margin for f in CHECK_FACTORS]
     for name, t in zip(("below", "above"), taus if margin > 0 else [], strict=False):
@@ -133,6 +203,13 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         timing["simulation_check"] = time.perf_counter() - start
 
     abscissa = checks["spectral_abscissa_at_tau"]
+    if discrete["discrete_delay_margin_s"] is not None and margin > 0:
+        side = "below" if discrete["discrete_delay_margin_s"] < margin else "at or above"
+        notes.append(
+            f"the loop as simulated (sampled at {scenario.simulation.rate_hz} Hz, zero-order "
+            f"hold) is stable up to {discrete['discrete_delay_margin_steps']} delay steps, "
+            f"{side} the continuous exact margin"
+        )
     return {
         "scenario": scenario.name,
         "tau_s": tau,
@@ -141,11 +218,18 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         "exact_delay_margin_s": margin,
         "crossing_frequency_rad_s": omega,
         "lmi_max_tau_s": lmi_tau,
+        "lmi_wirtinger_max_tau_s": wirtinger_tau,
+        "lmi_bessel_max_tau_s": bessel_tau,
+        "lmi_interval_min_tau_s": interval_min,
+        "lmi_interval_max_tau_s": interval_tau,
+        "lmi_interval_certifies_range": bool(interval_tau >= interval_max > 0),
         "norm_bound_max_tau_s": norm_tau,
         "norm_bound_identity_max_tau_s": norm_bound_max_tau(loop, eye, eye),
         "spectral_abscissa": abscissa,
+        "decay_rate_per_s": abscissa,
         "stable_at_tau": bool(margin > 0 and tau < margin and abscissa < 0),
         "lmi_certifies_tau": bool(at_tau.feasible if at_tau is not None else lmi_tau > 0),
+        **discrete,
         "modes": [
             {
                 "eigenvalue": {"re": m.eigenvalue.real, "im": m.eigenvalue.imag},
