@@ -63,8 +63,8 @@ class JSBSimPlant:
 
     Parameters
     ----------
-    config : AircraftConfig
-        The aircraft type flown by every UAV.
+    config : AircraftConfig or list of AircraftConfig
+        The aircraft type flown by every UAV, or one per UAV, the leader first (a mixed fleet).
     leader_x0 : numpy.ndarray
         ``(6,)`` leader initial state (ENU); its reference is ``x_0(t) = x_0 + t [v_0; 0]``.
     followers_x : numpy.ndarray
@@ -88,7 +88,7 @@ class JSBSimPlant:
 
     def __init__(
         self,
-        config: AircraftConfig,
+        config: AircraftConfig | list[AircraftConfig],
         leader_x0: np.ndarray,
         followers_x: np.ndarray,
         dt_s: float,
@@ -108,15 +108,50 @@ class JSBSimPlant:
             raise ValueError(f"inner_loops must be one of {INNER_LOOPS}, not {inner_loops!r}")
         self._steps = round(ratio)
         self._dt = dt_s
-        self.config = config
-        self.limits = dataclasses.asdict(config.authority)  # what saturation-aware laws read
         states = np.vstack([leader_x0[None], followers_x])
+        configs = config if isinstance(config, list) else [config] * len(states)
+        if len(configs) != len(states):
+            raise ValueError(f"need {len(states)} aircraft configurations, got {len(configs)}")
+        self.configs = configs
+        self.config = configs[0]
+        # what saturation-aware laws read: each follower's authority
+        self.limits = {
+            key: np.array([dataclasses.asdict(c.authority)[key] for c in configs[1:]])
+            for key in dataclasses.asdict(configs[0].authority)
+        }
         self._ref0 = tuple(float(c) for c in leader_x0)
-        # ENU z = 0 sits so that the leader starts at the aircraft's trim altitude.
-        self.frame = EnuFrame(ORIGIN_LAT_RAD, ORIGIN_LON_RAD, config.trim.altitude_m - leader_x0[2])
+        # ENU z = 0 sits so that the leader starts at its aircraft's trim altitude.
+        alt0 = configs[0].trim.altitude_m
+        self.frame = EnuFrame(ORIGIN_LAT_RAD, ORIGIN_LON_RAD, alt0 - leader_x0[2])
         self.aircraft: list[JSBSimAircraft] = []
         self.loops: list[InnerLoops] = []
+        try:
+            self._build(states, configs, fdm_dt_s, seeds, gust, turbulence, inner_loops)
+        except BaseException:  # a trim that fails: release the aircraft already built
+            self.close()
+            raise
+        self._gravity = np.array([ac.gravity_mps2 for ac in self.aircraft])
+        gusted = np.array(
+            [i > 0 or (gust is not None and gust.on_leader) for i in range(len(states))]
+        )
+        self._front = None
+        if gust is not None:
+            self._front = GustFront(
+                np.array(gust.vector_enu_mps),
+                gust.start_s,
+                gust.front_speed_mps,
+                leader_x0[:3] + gust.start_s * leader_x0[3:],
+                gusted,
+            )
+        self._k = 0
+        self._log: list[tuple] = []
+        self._samples: list[tuple] = []
+        self._read()
+
+    def _build(self, states, configs, fdm_dt_s, seeds, gust, turbulence, inner_loops) -> None:
+        """Trim one FDM per aircraft at its initial state, with its inner loops."""
         for i, x in enumerate(states):
+            config = configs[i]
             lat, lon, h = self.frame.to_geodetic(x[:3])
             speed = float(np.linalg.norm(x[3:]))
             heading = math.atan2(x[3], x[4])  # from north, clockwise
@@ -138,34 +173,19 @@ class JSBSimPlant:
                 ac.arm_gust(np.array(gust.vector_enu_mps), gust.duration_s)
             self.aircraft.append(ac)
             if inner_loops == "python":
-                self.loops.append(InnerLoops(config, ac.trim_controls, dt_s, ac.gravity_mps2))
+                self.loops.append(InnerLoops(config, ac.trim_controls, self._dt, ac.gravity_mps2))
             else:
                 ac.engage_inner_loops(
-                    system_parameters(config, ac.trim_controls, dt_s, ac.gravity_mps2)
+                    system_parameters(config, ac.trim_controls, self._dt, ac.gravity_mps2)
                 )
-        self._gravity = np.array([ac.gravity_mps2 for ac in self.aircraft])
-        gusted = np.array(
-            [i > 0 or (gust is not None and gust.on_leader) for i in range(len(states))]
-        )
-        self._front = None
-        if gust is not None:
-            self._front = GustFront(
-                np.array(gust.vector_enu_mps),
-                gust.start_s,
-                gust.front_speed_mps,
-                leader_x0[:3] + gust.start_s * leader_x0[3:],
-                gusted,
-            )
-        self._k = 0
-        self._log: list[tuple] = []
-        self._samples: list[tuple] = []
-        self._read()
 
     def _read(self) -> None:
-        from_geodetic, lim = self.frame.from_geodetic, self.config.limits
-        alpha_max, bank_max = math.radians(lim.fail_alpha_deg), math.radians(lim.fail_bank_deg)
+        from_geodetic = self.frame.from_geodetic
         samples, rows = [], []
         for i, ac in enumerate(self.aircraft):
+            lim = self.configs[i].limits
+            alpha_max = math.radians(lim.fail_alpha_deg)
+            bank_max = math.radians(lim.fail_bank_deg)
             lat, lon, alt, agl, ve, vn, vu, airspeed, alpha, nz, phi = v = ac.sample()
             samples.append(v)
             rows.append((*from_geodetic(lat, lon, alt), ve, vn, vu))
@@ -183,7 +203,7 @@ class JSBSimPlant:
 
     def _fail(self, i: int, sample: tuple, t: float) -> None:
         _, _, _, agl, _, _, _, airspeed, alpha, nz, phi = sample
-        lim = self.config.limits
+        lim = self.configs[i].limits
         alpha_deg, bank_deg = math.degrees(alpha), math.degrees(phi)
         finite = math.isfinite(sum(sample))
         checks = (

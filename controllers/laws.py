@@ -388,7 +388,11 @@ class SaturationAwareLaw(DelayAwareLaw):
             missing = sorted(set(self.PARAMS) - set(limits))
             if missing:
                 raise LawError(f"law 'saturation_aware': limits missing: {', '.join(missing)}")
-            if not all(isinstance(v, int | float) and np.isfinite(v) for v in limits.values()):
+            try:
+                finite = all(np.all(np.isfinite(np.asarray(v, float))) for v in limits.values())
+            except (TypeError, ValueError):
+                finite = False
+            if not finite:
                 raise LawError("law 'saturation_aware': limits must be finite numbers")
             self._limits = limits
         self._law = _paper_law(setup)
@@ -407,10 +411,21 @@ class SaturationAwareLaw(DelayAwareLaw):
         left /= np.maximum(np.linalg.norm(left, axis=-1, keepdims=True), 1e-9)
         normal = np.cross(t, left)
         comp = np.stack([(u * t).sum(-1), (u * left).sum(-1), (u * normal).sum(-1)], axis=-1)
-        hi = np.array([lim["along_track_max_mps2"], lim["lateral_mps2"], lim["vertical_up_mps2"]])
-        lo = np.array(
-            [lim["along_track_min_mps2"], -lim["lateral_mps2"], -lim["vertical_down_mps2"]]
-        )
+        # one authority for all, or one per follower (a mixed fleet): (3,) or (N, 3)
+        hi = np.stack(
+            np.broadcast_arrays(
+                lim["along_track_max_mps2"], lim["lateral_mps2"], lim["vertical_up_mps2"]
+            ),
+            axis=-1,
+        ).astype(float)
+        lo = np.stack(
+            np.broadcast_arrays(
+                lim["along_track_min_mps2"],
+                -np.asarray(lim["lateral_mps2"]),
+                -np.asarray(lim["vertical_down_mps2"]),
+            ),
+            axis=-1,
+        ).astype(float)
         with np.errstate(divide="ignore", invalid="ignore"):
             room = np.where(comp > 0, hi / comp, np.where(comp < 0, lo / comp, np.inf))
         scale = np.minimum(1.0, room.min(axis=-1))

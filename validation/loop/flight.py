@@ -26,10 +26,38 @@ FDM_RATE_HZ = 120
 FDM_DT_S = 1.0 / FDM_RATE_HZ
 
 
+def fleet(scenario: Scenario, config: AircraftConfig) -> list[AircraftConfig]:
+    """The airframe of every UAV, the leader first: ``formation.aircraft``, or ``config`` for all.
+
+    Raises
+    ------
+    ScenarioError
+        If a follower's speed band does not hold the leader's trim speed (it could not keep
+        station with the leader), naming the airframe.
+    """
+    from validation.loop.scenario import load_aircraft
+
+    names = scenario.formation.aircraft
+    configs = (
+        [load_aircraft(name) for name in names] if names else [config] * (scenario.n_followers + 1)
+    )
+    speed = configs[0].trim.speed_mps
+    for i, c in enumerate(configs[1:], 1):
+        lim = c.limits
+        if not lim.speed_min_mps <= speed <= lim.speed_max_mps:
+            raise ScenarioError(
+                f"{scenario.name}: formation.aircraft: UAV{i} ({c.name}) cannot fly the "
+                f"leader's ({configs[0].name}) {speed:g} m/s: its speed band is "
+                f"{lim.speed_min_mps:g}-{lim.speed_max_mps:g} m/s"
+            )
+    return configs
+
+
 def check_flyable(scenario: Scenario, config: AircraftConfig) -> None:
     """Refuse, before any run, what the JSBSim plant cannot fly (exit 2 at the door).
 
-    The control period must be a whole number of JSBSim steps, and the model must exist.
+    The control period must be a whole number of JSBSim steps, the model must exist, and a
+    mixed fleet's followers must be able to fly the leader's speed.
     """
     rate = scenario.simulation.rate_hz
     if FDM_RATE_HZ % rate:
@@ -38,11 +66,17 @@ def check_flyable(scenario: Scenario, config: AircraftConfig) -> None:
             f"{scenario.name}: simulation.rate_hz = {rate} Hz does not divide the JSBSim rate "
             f"of {FDM_RATE_HZ} Hz (use one of {', '.join(map(str, ok))})"
         )
-    require_jsbsim_model(config)
+    for c in fleet(scenario, config):
+        require_jsbsim_model(c)
 
 
 def adapt_to_aircraft(scenario: Scenario, config: AircraftConfig) -> Scenario:
-    """The scenario with the leader flying at the aircraft's trim speed (same direction)."""
+    """The scenario with the leader flying at its aircraft's trim speed (same direction).
+
+    The leader's aircraft is ``config``, or the first of ``formation.aircraft``.
+    """
+    if scenario.formation.aircraft:
+        config = fleet(scenario, config)[0]
     v = np.array(scenario.leader.velocity_mps, float)
     speed = float(np.linalg.norm(v))
     direction = v / speed if speed > 0 else np.array([1.0, 0.0, 0.0])
@@ -68,11 +102,13 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
     t = scenario.turbulence
     turb = None if t.kind == "none" else TurbulenceSetup(t.kind, t.severity, t.wind_20ft_mps)
 
+    configs = fleet(scenario, config)
+
     def factory(s: Scenario, n_runs: int) -> JSBSimPlant:
         if n_runs != 1:
             raise ValueError("the JSBSim plant flies one run at a time")
         return JSBSimPlant(
-            config,
+            configs,
             s.leader_initial(),
             s.followers_initial(),
             s.dt_s,
@@ -153,7 +189,9 @@ def fly_result(scenario: Scenario, config: AircraftConfig, save: Path | None = N
         save_runs(save, {"jsbsim": jsb, "ideal": ideal})
     return {
         "scenario": scenario.name,
-        "aircraft": config.name,
+        "aircraft": "+".join(c.name for c in fleet(scenario, config))
+        if scenario.formation.aircraft
+        else config.name,
         "status": "failed" if jsb.failure else "ok",
         "failure": jsb.failure,
         "leader_speed_mps": math.hypot(*adapted.leader.velocity_mps),

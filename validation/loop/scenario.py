@@ -25,6 +25,7 @@ from aircraft.config import AircraftConfig
 from controllers.delay import delay_steps
 from controllers.laws import LawError, LawSetup, build_law
 from controllers.topology import CouplingForm, Topology, TopologyError
+from validation.loop import formations
 
 Vec3 = tuple[float, float, float]
 
@@ -70,6 +71,7 @@ class FormationSpec:
     offsets_m: tuple[Vec3, ...]
     initial_position_m: tuple[Vec3, ...]
     initial_velocity_mps: tuple[Vec3, ...] = ()
+    aircraft: tuple[str, ...] = ()  # a mixed fleet on JSBSim: one airframe per UAV, leader first
 
 
 @dataclass(frozen=True)
@@ -506,6 +508,9 @@ def _check(s: Scenario, where: str) -> None:
         if got != n and not (key == "initial_velocity_mps" and got == 0):
             fail(f"formation.{key} has {got} rows, formation.offsets_m has {n}")
     each("formation.offsets_m", s.formation.offsets_m, MAX_POSITION_M, "m")
+    fleet = s.formation.aircraft
+    if fleet and len(fleet) != n + 1:
+        fail(f"formation.aircraft needs {n + 1} airframes (the leader first), got {len(fleet)}")
     each("formation.initial_position_m", s.formation.initial_position_m, MAX_POSITION_M, "m")
     each("formation.initial_velocity_mps", s.formation.initial_velocity_mps, MAX_SPEED_MPS, "m/s")
     c = s.controller
@@ -871,6 +876,11 @@ def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) ->
         if not isinstance(target, dict):
             raise ScenarioError(f"--set {dotted}: {section} is not a table")
         target[key] = value
+
+    def fail(msg: str) -> None:
+        raise ScenarioError(f"{where}: {msg}")
+
+    table = formations.expand(table, fail)
     scenario = _build(Scenario, table, "", where)
     _check(scenario, where)
     return scenario

@@ -250,9 +250,17 @@ def _known_key(dotted: str) -> bool:
     import dataclasses
     import typing
 
+    from validation.loop.formations import FORMATION_KEYS
     from validation.loop.scenario import Scenario
 
     section, _, key = dotted.partition(".")
+    generated = {("formation", k) for k in FORMATION_KEYS} | {
+        ("topology", "graph"),
+        ("topology", "k"),
+        ("controller", "gain"),
+    }
+    if (section, key) in generated:
+        return True
     hints = typing.get_type_hints(Scenario)
     kind = hints.get(section)
     if kind is None or not dataclasses.is_dataclass(kind):
