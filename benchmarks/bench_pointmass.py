@@ -19,44 +19,15 @@ import statistics
 import sys
 import time
 
-import numpy as np
-
-from aircraft.plant import GustSetup, TurbulenceSetup
-from aircraft.pointmass import PointMassPlant
 from validation.loop.flight import adapt_to_aircraft, jsbsim_factory
+from validation.loop.flight import pointmass_factory as flight_pointmass_factory
 from validation.loop.scenario import Scenario, load_aircraft, load_scenario
 from validation.loop.simulate import simulate_summaries
 
 
 def pointmass_factory(scenario: Scenario, config):
-    """Plant factory flying the scenario's gust and turbulence on the point mass (no logs)."""
-    g, t = scenario.gust, scenario.turbulence
-    peak = g.peak_vector_mps()
-    gust = None
-    if np.any(peak):
-        gust = GustSetup(
-            tuple(float(c) for c in peak),
-            g.start_s,
-            g.duration_s,
-            g.apply_to_leader,
-            g.front_speed_mps,
-        )
-    turb = None if t.kind == "none" else TurbulenceSetup(t.kind, t.severity, t.wind_20ft_mps)
-
-    def factory(s: Scenario, n_runs: int) -> PointMassPlant:
-        return PointMassPlant(
-            config,
-            s.leader_initial(),
-            s.followers_initial(),
-            s.dt_s,
-            n_runs,
-            gust,
-            turb,
-            seed=s.simulation.seed,
-            log=False,
-        )
-
-    return factory
+    """The loop's point-mass factory, without the per-step logs (a large batch)."""
+    return flight_pointmass_factory(scenario, config, log=False)
 
 
 def _timed(scenario: Scenario, factory, n_runs: int) -> tuple[float, list[dict]]:

@@ -1,5 +1,6 @@
 import json
 import re
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -42,10 +43,35 @@ def test_every_case_has_a_stored_baseline_and_every_bound_a_reason():
     assert ("small-signal", "jsbsim", "c172p") in cases and ("paper", "ideal", "") in cases
 
 
+def without_margins(tmp_path) -> Path:
+    """The shipped bounds without the margin searches (several runs each), for quick checks.
+
+    `make test` checks the whole file; these tests bite on the other bounds.
+    """
+    table = tomllib.loads(DEFAULT_BOUNDS.read_text())
+    rows = [r for r in table["bound"] if "margin" not in r["metric"]]
+    lines = [
+        "[baseline]",
+        f"rate_hz = {table['baseline']['rate_hz']}",
+        "tolerance_m = { "
+        + ", ".join(f"{k} = {v}" for k, v in table["baseline"]["tolerance_m"].items())
+        + " }",
+        "[baseline.channel_tolerance_m.jsbsim]",
+        "sigma_z = 0.3",
+    ]
+    for r in rows:
+        lines.append("[[bound]]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in r.items()]
+    path = tmp_path / "bounds-no-margins.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def test_unchanged_code_passes_and_is_deterministic(tmp_path):
-    first = check(out=tmp_path / "a")
+    bounds = without_margins(tmp_path)
+    first = check(bounds, out=tmp_path / "a")
     assert first["ok"], [r for r in first["bounds"] if not r["pass"]] + first["baseline_diffs"][:5]
-    second = check(out=tmp_path / "b")
+    second = check(bounds, out=tmp_path / "b")
     assert [r["value"] for r in first["bounds"]] == [r["value"] for r in second["bounds"]]
     assert not (tmp_path / "a").exists()  # evidence only on failure
 
@@ -67,11 +93,15 @@ def test_an_inner_loop_gain_cut_to_a_third_fails(tmp_path, capsys):
     )
     assert code == 1
     assert re.search(r"small-signal/jsbsim/c172p\s+final_error_m.*FAIL", cap.out)
+    # the margins fall too: the tail gust is not held at all, the delay margin drops to 0.18 s
+    assert re.search(r"small-signal/jsbsim/c172p\s+margin.gust:tail.*FAIL", cap.out)
+    assert re.search(r"small-signal/jsbsim/c172p\s+observed_delay_margin_s.*FAIL", cap.out)
     assert (out / "check.txt").exists() and (out / "small-signal-jsbsim-c172p.csv").exists()
 
 
 def test_a_delay_past_the_margin_fails(tmp_path):
-    result = check(scenarios=["small-signal"], overrides={"delay.tau_s": 2.5}, out=tmp_path)
+    bounds = without_margins(tmp_path)
+    result = check(bounds, ["small-signal"], overrides={"delay.tau_s": 2.5}, out=tmp_path / "e")
     assert not result["ok"]
     assert ("small-signal/ideal", "final_error_m") in failing(result)
     assert ("small-signal/jsbsim/c172p", "final_error_m") in failing(result)
@@ -82,6 +112,8 @@ def test_a_changed_aircraft_mass_fails(tmp_path):
     path.write_text(C172P.replace("[trim]\n", "[trim]\npayload_kg = 250.0\n"))
     result = check(scenarios=["paper"], aircraft_files=[str(path)], out=tmp_path / "e")
     assert ("paper/jsbsim/c172p", "final_error_m") in failing(result)
+    # 250 kg more: the coupling gain that still holds falls from 5.5 to 4.3
+    assert ("paper/jsbsim/c172p", "margin.coupling") in failing(result)
     assert result["baseline_diffs"]
 
 
@@ -122,7 +154,7 @@ def test_malformed_bounds_file_is_exit_2(tmp_path, capsys):
     bad = tmp_path / "bounds.toml"
     bad.write_text('[[bound]]\nscenario = "paper"\nplant = "moon"\nmetric = "x"\nwhy = "?"\n')
     code, cap = run_check(capsys, "--bounds", str(bad))
-    assert code == 2 and "plant must be ideal or jsbsim" in cap.err
+    assert code == 2 and "plant must be one of ideal, jsbsim, pointmass" in cap.err
     with pytest.raises(ScenarioError):
         load_bounds(tmp_path / "missing.toml")
 

@@ -167,7 +167,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     config = load_aircraft(args.aircraft)
     scenario = load_scenario(args.scenario, _overrides(args.set))
     save = writable_dir(Path(args.save), "--save") if args.save else None
-    result = fly_result(scenario, config, save)
+    result = fly_result(scenario, config, save, args.plant)
     _emit(result, args.json)
     return 0
 
@@ -366,6 +366,12 @@ def build_parser() -> argparse.ArgumentParser:
     fly = scenario_cmd("fly", "JSBSim run of a scenario, with the ideal run alongside", False)
     fly.add_argument("--aircraft", default="c172p", help="aircraft name (aircraft/NAME.toml)")
     fly.add_argument("--save", metavar="DIR", help="write both runs' time series (CSV) here")
+    fly.add_argument(
+        "--plant",
+        choices=["jsbsim", "pointmass"],
+        default="jsbsim",
+        help="JSBSim 6-DoF (default) or the airframe's Appendix A point mass",
+    )
     fly.set_defaults(func=_cmd_fly)
     ident = sub.add_parser("identify", help="measure an aircraft's authority and inner-loop gains")
     ident.add_argument("name", help="aircraft name (aircraft/NAME.toml)")

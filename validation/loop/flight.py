@@ -53,12 +53,27 @@ def fleet(scenario: Scenario, config: AircraftConfig) -> list[AircraftConfig]:
     return configs
 
 
-def check_flyable(scenario: Scenario, config: AircraftConfig) -> None:
-    """Refuse, before any run, what the JSBSim plant cannot fly (exit 2 at the door).
+def check_flyable(scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim") -> None:
+    """Refuse, before any run, what an aircraft plant cannot fly (exit 2 at the door).
 
-    The control period must be a whole number of JSBSim steps, the model must exist, and a
-    mixed fleet's followers must be able to fly the leader's speed.
+    JSBSim: the control period must be a whole number of JSBSim steps, the model must exist,
+    and a mixed fleet's followers must be able to fly the leader's speed. The point mass: its
+    ``[pointmass]`` table must be identified, and it flies one airframe.
     """
+    if plant not in PLANTS:
+        raise ScenarioError(f"unknown plant {plant!r} (one of {', '.join(PLANTS)})")
+    if plant == "pointmass":
+        if not config.pointmass.identified:
+            raise ScenarioError(
+                f"{config.name}: its [pointmass] table is not identified: run "
+                f"wingman identify {config.name} --write"
+            )
+        if scenario.formation.aircraft:
+            raise ScenarioError(
+                f"{scenario.name}: formation.aircraft: the point mass flies one airframe "
+                "(mixed fleets fly on JSBSim)"
+            )
+        return
     rate = scenario.simulation.rate_hz
     if FDM_RATE_HZ % rate:
         ok = [r for r in range(1, FDM_RATE_HZ + 1) if FDM_RATE_HZ % r == 0]
@@ -86,6 +101,86 @@ def adapt_to_aircraft(scenario: Scenario, config: AircraftConfig) -> Scenario:
     return dataclasses.replace(scenario, leader=leader)
 
 
+PLANTS = ("jsbsim", "pointmass")
+
+
+def parse_plant(text: str) -> tuple[str, str | None]:
+    """A plant as batches name it: ``ideal``, ``NAME`` or ``jsbsim:NAME``, ``pointmass:NAME``.
+
+    Returns ``(kind, aircraft)``; the aircraft is loaded (and so checked) by the caller.
+
+    Raises
+    ------
+    ScenarioError
+        On an unknown kind.
+    """
+    if text == "ideal":
+        return "ideal", None
+    kind, sep, name = text.partition(":")
+    if not sep:
+        return "jsbsim", text
+    if kind not in PLANTS or not name:
+        raise ScenarioError(
+            f"unknown plant {text!r}: ideal, an aircraft (JSBSim), jsbsim:NAME or pointmass:NAME"
+        )
+    return kind, name
+
+
+def plant_key(kind: str, aircraft: str | None) -> str:
+    """The inverse of :func:`parse_plant`: ``ideal``, ``NAME`` (JSBSim) or ``pointmass:NAME``."""
+    if kind == "ideal":
+        return "ideal"
+    return aircraft if kind == "jsbsim" else f"{kind}:{aircraft}"
+
+
+def disturbances(scenario: Scenario) -> tuple[GustSetup | None, TurbulenceSetup | None]:
+    """The scenario's gust and turbulence as the aircraft plants take them."""
+    g, t = scenario.gust, scenario.turbulence
+    peak = g.peak_vector_mps()
+    gust = None
+    if np.any(peak):
+        vec = tuple(float(c) for c in peak)
+        gust = GustSetup(vec, g.start_s, g.duration_s, g.apply_to_leader, g.front_speed_mps)
+    turb = None if t.kind == "none" else TurbulenceSetup(t.kind, t.severity, t.wind_20ft_mps)
+    return gust, turb
+
+
+def pointmass_factory(scenario: Scenario, config: AircraftConfig, log: bool = True):
+    """Plant factory flying ``config``'s Appendix A point mass (batched; ``log`` keeps extras)."""
+    from aircraft.pointmass import PointMassPlant
+
+    gust, turb = disturbances(scenario)
+
+    def factory(s: Scenario, n_runs: int) -> PointMassPlant:
+        return PointMassPlant(
+            config,
+            s.leader_initial(),
+            s.followers_initial(),
+            s.dt_s,
+            n_runs,
+            gust,
+            turb,
+            seed=s.simulation.seed,
+            log=log,
+        )
+
+    return factory
+
+
+def plant_factory(scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim"):
+    """The factory of an aircraft plant: ``jsbsim`` (6-DoF) or ``pointmass`` (Appendix A)."""
+    if plant == "pointmass":
+        return pointmass_factory(scenario, config)
+    return jsbsim_factory(scenario, config)
+
+
+def fly_alone(scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim") -> Run:
+    """The scenario adapted to the aircraft, flown on one aircraft plant only (no ideal twin)."""
+    check_flyable(scenario, config, plant)
+    adapted = adapt_to_aircraft(scenario, config)
+    return simulate(adapted, plant_factory(adapted, config, plant))[0]
+
+
 def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str = "system"):
     """Plant factory for :func:`validation.loop.simulate.simulate` flying ``config`` on JSBSim.
 
@@ -93,15 +188,7 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
     """
     seq = np.random.SeedSequence(scenario.simulation.seed).spawn(scenario.n_followers + 2)[1:]
     seeds = [int(s.generate_state(1)[0] % (2**31 - 1)) for s in seq]
-    g = scenario.gust
-    peak = g.peak_vector_mps()
-    gust = None
-    if np.any(peak):
-        vec = tuple(float(c) for c in peak)
-        gust = GustSetup(vec, g.start_s, g.duration_s, g.apply_to_leader, g.front_speed_mps)
-    t = scenario.turbulence
-    turb = None if t.kind == "none" else TurbulenceSetup(t.kind, t.severity, t.wind_20ft_mps)
-
+    gust, turb = disturbances(scenario)
     configs = fleet(scenario, config)
 
     def factory(s: Scenario, n_runs: int) -> JSBSimPlant:
@@ -137,17 +224,18 @@ def _run_summary(run: Run, scenario: Scenario, span_m: float | None = None) -> d
 
 
 def fidelity(jsb: Run, ideal: Run) -> dict[str, float]:
-    """How far the JSBSim run is from the ideal one.
+    """How far the JSBSim (or point-mass) run is from the ideal one, over the horizon.
 
     ``accel_tracking_rms_mps2``: RMS over followers and time of achieved minus commanded
     acceleration (the achieved value one control period after the command);
     ``max_deviation_m``: max over time and followers of ``|p_jsbsim - p_ideal|``;
     ``saturation_fraction``: share of follower samples whose command the envelope clipped.
     """
-    ex = jsb.extras
+    horizon = int(np.searchsorted(jsb.t_s, jsb.horizon_s + 1e-9, side="right"))
+    ex = {k: v[:horizon] for k, v in jsb.extras.items() if isinstance(v, np.ndarray)}
     u, ach = ex["u_mps2"][:, 1:], ex["achieved_mps2"][:, 1:]
     err = ach[1:] - u[:-1]
-    k = min(len(jsb.t_s), len(ideal.t_s))
+    k = min(len(jsb.t_s), len(ideal.t_s), horizon)
     dev = np.linalg.norm(jsb.x[:k, :, :3] - ideal.x[:k, :, :3], axis=-1)
     return {
         "accel_tracking_rms_mps2": float(np.sqrt(np.mean(np.sum(err**2, axis=-1)))),
@@ -169,26 +257,36 @@ def gap_runs(adapted: Scenario, config: AircraftConfig) -> dict[str, Run]:
     }
 
 
-def fly(scenario: Scenario, config: AircraftConfig, inner_loops: str = "system") -> tuple[Run, Run]:
-    """Fly the scenario on JSBSim and on the ideal model; returns ``(jsbsim_run, ideal_run)``.
+def fly(
+    scenario: Scenario, config: AircraftConfig, inner_loops: str = "system", plant: str = "jsbsim"
+) -> tuple[Run, Run]:
+    """Fly the scenario on an aircraft plant and on the ideal model: ``(plant_run, ideal_run)``.
 
-    ``inner_loops``: ``system`` (in JSBSim, the default) or ``python`` (the reference loops).
+    ``plant``: ``jsbsim`` (default) or ``pointmass`` (the airframe's Appendix A twin);
+    ``inner_loops`` (JSBSim): ``system`` (in JSBSim, the default) or ``python`` (reference).
     """
-    check_flyable(scenario, config)
+    check_flyable(scenario, config, plant)
     adapted = adapt_to_aircraft(scenario, config)
-    jsb = simulate(adapted, jsbsim_factory(adapted, config, inner_loops))[0]
+    if plant == "pointmass":
+        factory = pointmass_factory(adapted, config)
+    else:
+        factory = jsbsim_factory(adapted, config, inner_loops)
+    flown = simulate(adapted, factory)[0]
     ideal = simulate(adapted)[0]
-    return jsb, ideal
+    return flown, ideal
 
 
-def fly_result(scenario: Scenario, config: AircraftConfig, save: Path | None = None) -> dict:
+def fly_result(
+    scenario: Scenario, config: AircraftConfig, save: Path | None = None, plant: str = "jsbsim"
+) -> dict:
     """``wingman fly`` as a JSON-ready dict (and the time series under ``save`` if given)."""
     adapted = adapt_to_aircraft(scenario, config)
-    jsb, ideal = fly(scenario, config)
+    jsb, ideal = fly(scenario, config, plant=plant)
     if save is not None:
-        save_runs(save, {"jsbsim": jsb, "ideal": ideal})
+        save_runs(save, {plant: jsb, "ideal": ideal})
     return {
         "scenario": scenario.name,
+        "plant": plant,
         "aircraft": "+".join(c.name for c in fleet(scenario, config))
         if scenario.formation.aircraft
         else config.name,

@@ -17,8 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from aircraft.config import AircraftConfig
-from controllers.stability import exact_delay_margin
 from validation.loop import metrics
 from validation.loop.scenario import (
     ScenarioError,
@@ -29,17 +27,13 @@ from validation.loop.scenario import (
 )
 from validation.loop.simulate import Run, simulate
 from validation.output import dumps, safe_name
-from validation.studies.certify import (
-    MARGIN_SEARCH_FACTOR,
-    closed_loop,
-    observed_delay_margin,
-    stability_result,
-)
+from validation.studies.certify import stability_result
 
 DEFAULT_BOUNDS = Path(__file__).parents[1] / "bounds.toml"
 BASELINES = Path(__file__).parents[1] / "baselines"
 LATE_FRACTION = 0.25  # late_max_error_m: the last quarter of the horizon
 OBSERVED_MARGIN = "observed_delay_margin_s"
+MARGIN_PREFIX = "margin."  # margin.gust:tail, margin.initial-error, ...: the largest value held
 CERTIFIED = ("exact_delay_margin_s", "lmi_max_tau_s")
 
 
@@ -76,6 +70,7 @@ PLANT_METRICS = {
     "ideal": (*RUN_METRICS, *CERTIFIED),
     "jsbsim": (*RUN_METRICS, "accel_tracking_rms_mps2", "max_deviation_m", "saturation_fraction"),
 }
+PLANT_METRICS["pointmass"] = PLANT_METRICS["jsbsim"]
 BOUND_KEYS = {"scenario", "plant", "aircraft", "metric", "why", "max", "min"}
 
 
@@ -98,12 +93,19 @@ def _bound(row: Any, where: str) -> Bound:
             raise ScenarioError(f"{where}: {key} must be a non-empty string, got {row[key]!r}")
     plant = row["plant"]
     if plant not in PLANT_METRICS:
-        raise ScenarioError(f"{where}: plant must be ideal or jsbsim, got {plant!r}")
-    if plant == "jsbsim":
+        raise ScenarioError(
+            f"{where}: plant must be one of {', '.join(PLANT_METRICS)}, got {plant!r}"
+        )
+    if plant != "ideal":
         if "aircraft" not in row:
-            raise ScenarioError(f"{where}: a jsbsim bound needs aircraft")
+            raise ScenarioError(f"{where}: a {plant} bound needs aircraft")
         load_aircraft(row["aircraft"])
-    if row["metric"] not in PLANT_METRICS[plant]:
+    if row["metric"].startswith(MARGIN_PREFIX):
+        from validation.studies.margins import parse_axes
+
+        label = row["metric"].removeprefix(MARGIN_PREFIX)
+        parse_axes([label], load_scenario(row["scenario"]), 1.0)  # unknown axis: exit 2
+    elif row["metric"] not in PLANT_METRICS[plant]:
         raise ScenarioError(
             f"{where}: unknown metric {row['metric']!r} for plant {plant} "
             f"(known: {', '.join(PLANT_METRICS[plant])})"
@@ -129,11 +131,13 @@ def _baseline_table(table: Any, where: str) -> dict[str, Any]:
     rate, tol = table.get("rate_hz"), table.get("tolerance_m")
     if isinstance(rate, bool) or not isinstance(rate, int) or not 1 <= rate <= 1000:
         raise ScenarioError(f"{where}: baseline.rate_hz must be an integer in [1, 1000]")
-    if not isinstance(tol, dict) or set(tol) != set(PLANT_METRICS):
-        raise ScenarioError(f"{where}: baseline.tolerance_m needs exactly ideal and jsbsim")
+    if not isinstance(tol, dict) or not {"ideal", "jsbsim"} <= set(tol) <= set(PLANT_METRICS):
+        raise ScenarioError(
+            f"{where}: baseline.tolerance_m needs ideal and jsbsim (and may give pointmass)"
+        )
     channel = table.get("channel_tolerance_m", {})
     if not isinstance(channel, dict) or not set(channel) <= set(PLANT_METRICS):
-        raise ScenarioError(f"{where}: baseline.channel_tolerance_m: tables ideal and jsbsim")
+        raise ScenarioError(f"{where}: baseline.channel_tolerance_m: tables per plant")
     values = [*tol.values(), *(v for t in channel.values() for v in dict(t).values())]
     if not all(_finite(v) and v >= 0 for v in values):
         raise ScenarioError(f"{where}: baseline tolerances must be finite numbers >= 0 (m)")
@@ -274,23 +278,32 @@ def compare(
 def run_case(
     case: tuple[str, str, str],
     overrides: dict,
-    configs: dict[str, AircraftConfig],
+    configs: dict[str, str],
     wanted: set[str] = frozenset(),
 ) -> tuple[Run, dict[str, float]]:
     """Run one case and return its run and flat metrics.
 
     The costly metrics are computed only if they are in ``wanted``: ``observed_delay_margin_s``
-    (a bisection of several runs, see :func:`validation.studies.certify.observed_delay_margin`) and,
-    for the ideal model, the certified margins of ``CERTIFIED`` (an LMI bisection).
+    (the delay axis of ``wingman margins``: bisected fixed delays, several runs, judged by the
+    held criterion) and, for the ideal model, the certified margins of ``CERTIFIED``.
+    ``configs`` maps an aircraft name to the file to fly instead of the built-in one.
     """
+    from validation.studies.margins import axis_margin
+
     scenario, plant, aircraft = case
     s = load_scenario(scenario, overrides)
-    config = None if plant == "ideal" else configs.get(aircraft) or load_aircraft(aircraft)
+    ref = configs.get(aircraft, aircraft)
+    config = None if plant == "ideal" else load_aircraft(ref)
     extra = {}
+    name = "ideal" if plant == "ideal" else (ref if plant == "jsbsim" else f"{plant}:{ref}")
     if OBSERVED_MARGIN in wanted:
-        exact_s, _, _ = exact_delay_margin(closed_loop(s))
-        found = observed_delay_margin(s, config, MARGIN_SEARCH_FACTOR * exact_s)
-        extra[OBSERVED_MARGIN] = found["observed_margin_s"]
+        row = axis_margin(scenario, overrides, name, "delay", workers=None)
+        extra[OBSERVED_MARGIN] = row["critical"]
+    for metric in sorted(m for m in wanted if m.startswith(MARGIN_PREFIX)):
+        axis = metric.removeprefix(MARGIN_PREFIX)
+        row = axis_margin(scenario, overrides, name, axis, workers=None)
+        held = row["held_up_to"]  # None: not held even at the bottom of the range
+        extra[metric] = float("-inf") if held is None else held
     if plant == "ideal":
         run = simulate(s)[0]
         if wanted & set(CERTIFIED):
@@ -299,7 +312,7 @@ def run_case(
         return run, case_metrics(run, extra, s)
     from validation.loop.flight import fidelity, fly
 
-    jsb, ideal = fly(s, config)
+    jsb, ideal = fly(s, config, plant=plant)
     return jsb, case_metrics(jsb, {**extra, **fidelity(jsb, ideal)}, s)
 
 
@@ -321,7 +334,7 @@ def check(
                 f"(its scenarios: {', '.join(sorted({b.scenario for b in bounds}))})"
             )
         bounds = chosen
-    configs = {c.name: c for c in (load_aircraft(p) for p in aircraft_files or [])}
+    configs = {load_aircraft(p).name: p for p in aircraft_files or []}
     rows, diffs, runs = [], [], {}
     for case in dict.fromkeys(b.case for b in bounds):
         wanted = {b.metric for b in bounds if b.case == case}
@@ -329,7 +342,7 @@ def check(
         runs[case] = run
         for b in (b for b in bounds if b.case == case):
             v = values.get(b.metric)
-            if v is None and b.metric not in values:
+            if v is None and b.metric not in values and not b.metric.startswith(MARGIN_PREFIX):
                 raise ScenarioError(
                     f"{bounds_file}: unknown metric {b.metric!r} "
                     f"(known: {', '.join(sorted({*values, OBSERVED_MARGIN}))})"
@@ -367,7 +380,7 @@ def check(
                 }
             )
         else:
-            tol = baseline["tolerance_m"][case[1]]
+            tol = baseline["tolerance_m"].get(case[1], baseline["tolerance_m"]["jsbsim"])
             per_channel = baseline.get("channel_tolerance_m", {}).get(case[1], {})
             for d in compare(read_baseline(path), series, tol, per_channel):
                 diffs.append({"case": "/".join(c for c in case if c), **d})

@@ -121,7 +121,7 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
 
 
 def applies(axis: Axis, plant: str) -> bool:
-    """Whether an axis can be searched on a plant (turbulence needs JSBSim)."""
+    """Whether an axis can be searched on a plant (turbulence needs an aircraft plant)."""
     return not (axis.name == "turbulence" and plant == "ideal")
 
 
@@ -162,23 +162,16 @@ def axis_overrides(axis: Axis, value: float, scenario: Scenario) -> dict[str, An
 def run_point(name: str, overrides: dict, plant: str, seed: int | None) -> dict[str, Any]:
     """One run at one point of an axis; returns the criterion's verdict as a dict.
 
-    ``plant``: ``ideal`` or an aircraft name (JSBSim), the scenario adapted to the aircraft as
-    in ``wingman fly``.
+    ``plant``: ``ideal``, an aircraft name or file (JSBSim), or ``pointmass:NAME``; the
+    scenario is adapted to the aircraft as in ``wingman fly``.
     """
+    from validation.loop.flight import fly_alone, parse_plant
+    from validation.loop.simulate import simulate
+
     ov = dict(overrides) if seed is None else {**overrides, "simulation.seed": seed}
     s = load_scenario(name, ov)
-    if plant == "ideal":
-        from validation.loop.simulate import simulate
-
-        run = simulate(s)[0]
-    else:
-        from validation.loop.flight import adapt_to_aircraft, check_flyable, jsbsim_factory
-        from validation.loop.simulate import simulate
-
-        config = load_aircraft(plant)
-        check_flyable(s, config)
-        adapted = adapt_to_aircraft(s, config)
-        run = simulate(adapted, jsbsim_factory(adapted, config))[0]
+    kind, aircraft = parse_plant(plant)
+    run = simulate(s)[0] if kind == "ideal" else fly_alone(s, load_aircraft(aircraft), kind)
     return run.verdict.as_dict()
 
 
@@ -237,11 +230,14 @@ class Search:
         """The row of ``wingman margins`` for this axis and plant."""
         a = self.axis
         held_lo, held_hi = self._known.get(self.lo), self._known.get(self.hi)
+        from validation.loop.flight import parse_plant
+
+        kind, aircraft = parse_plant(self.plant)
         row = {
             "axis": a.name,
             "direction": a.direction,
-            "plant": "ideal" if self.plant == "ideal" else "jsbsim",
-            "aircraft": None if self.plant == "ideal" else self.plant,
+            "plant": kind,
+            "aircraft": aircraft,
             "tolerance": a.tolerance,
             "runs": self.runs,
             "range": [a.lo, a.hi],
@@ -273,8 +269,12 @@ def search_all(
     scheduler: str | None,
     seeds: int = 5,
     progress: bool = True,
+    overrides: dict | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every (axis, plant) search on one pool or cluster; returns one row per search."""
+    """Run every (axis, plant) search on one pool or cluster; returns one row per search.
+
+    ``overrides`` are scenario keys set under every point (``--set``).
+    """
     rate = scenario.simulation.rate_hz
     searches = [
         Search(a, p, 1.0 / rate if a.name == "delay" else (1.0 if a.integer else None))
@@ -291,7 +291,7 @@ def search_all(
         def feed() -> None:
             for search in searches:
                 for x in search.ask():
-                    ov = axis_overrides(search.axis, x, scenario)
+                    ov = {**(overrides or {}), **axis_overrides(search.axis, x, scenario)}
                     stochastic = search.axis.name in STOCHASTIC
                     for k in range(seeds if stochastic else 1):
                         seed = scenario.simulation.seed + k if stochastic else None
@@ -317,6 +317,24 @@ def search_all(
                         )
             feed()
     return [s.result() for s in searches]
+
+
+def axis_margin(
+    name: str, overrides: dict, plant: str, axis_text: str, workers: int | None = 0
+) -> dict[str, Any]:
+    """One axis (``delay``, ``gust:tail``, ...) for one plant: its row (``critical``, ...).
+
+    ``workers=0`` runs the bisection in this process (``wingman check``).
+    """
+    from controllers.stability import exact_delay_margin
+    from validation.studies.certify import closed_loop
+
+    s = load_scenario(name, overrides)
+    exact_s, _, _ = exact_delay_margin(closed_loop(s))
+    axis = parse_axes([axis_text], s, exact_s)[0]
+    return search_all(
+        name, s, [axis], [plant], workers, None, progress=False, overrides=overrides
+    )[0]
 
 
 def margins_result(

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from validation.loop.flight import parse_plant, plant_key
 from validation.loop.scenario import (
     ScenarioError,
     builtin_aircraft,
@@ -164,10 +165,11 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
     if len(set(plants)) != len(plants):
         raise ScenarioError(f"{where}: plants lists a plant twice: {plants}")
     for p in plants:
-        if p != "ideal" and p not in builtin_aircraft():
+        _, name = parse_plant(p)
+        if name is not None and name not in builtin_aircraft():
             raise ScenarioError(
-                f"{where}: unknown plant {p!r} (ideal or an aircraft: "
-                f"{', '.join(builtin_aircraft())})"
+                f"{where}: unknown plant {p!r} (ideal, an aircraft: "
+                f"{', '.join(builtin_aircraft())}, or pointmass:NAME)"
             )
     raw_vary = t.get("vary", [])
     if not isinstance(raw_vary, list):
@@ -200,7 +202,8 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
             from validation.loop.scenario import load_aircraft
 
             for p in (p for p in plants if p != "ideal"):
-                check_flyable(base, load_aircraft(p))
+                kind, name = parse_plant(p)
+                check_flyable(base, load_aircraft(name), kind)
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     return spec
@@ -309,10 +312,11 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
     from validation.loop import metrics
 
     start = time.perf_counter()
+    kind, aircraft = parse_plant(plant)
     row: dict[str, Any] = {
         "sample": k,
-        "plant": "ideal" if plant == "ideal" else "jsbsim",
-        "aircraft": "" if plant == "ideal" else plant,
+        "plant": kind,
+        "aircraft": aircraft or "",
         "wingman_version": version("wingman"),
     }
     try:
@@ -341,7 +345,7 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
             from validation.loop.flight import fidelity, fly
             from validation.loop.scenario import load_aircraft
 
-            run, ideal = fly(s, load_aircraft(plant))
+            run, ideal = fly(s, load_aircraft(aircraft), plant=kind)
             fid = fidelity(run, ideal)
             row["jsbsim_version"] = jsbsim_version()
         m = metrics.summary(run)
@@ -409,7 +413,7 @@ def done_pairs(out: Path) -> set[tuple[int, str]]:
     done = set()
     for part in _readable_parts(out):
         t = pq.read_table(part, columns=["sample", "plant", "aircraft"]).to_pylist()
-        done |= {(r["sample"], r["aircraft"] or r["plant"]) for r in t}
+        done |= {(r["sample"], plant_key(r["plant"], r["aircraft"])) for r in t}
     return done
 
 
@@ -520,8 +524,8 @@ def lost_rows(pairs: list[tuple[int, str]], exc: BaseException) -> list[dict[str
     return [
         {
             "sample": k,
-            "plant": "ideal" if p == "ideal" else "jsbsim",
-            "aircraft": "" if p == "ideal" else p,
+            "plant": parse_plant(p)[0],
+            "aircraft": parse_plant(p)[1] or "",
             "status": "error",
             "failure_reason": f"worker lost: {type(exc).__name__}: {exc}",
             "held": False,

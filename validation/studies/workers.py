@@ -100,9 +100,27 @@ class Runner:
         return concurrent.futures.wait(futures, return_when="FIRST_COMPLETED").done
 
 
+class _Serial:
+    """Runs each task at once in this process (``workers=0``): for checks and tests."""
+
+    def submit(self, fn: Callable, *args: Any) -> concurrent.futures.Future:
+        fut: concurrent.futures.Future = concurrent.futures.Future()
+        try:
+            fut.set_result(fn(*args))
+        except Exception as exc:
+            fut.set_exception(exc)
+        return fut
+
+
 @contextlib.contextmanager
 def runner(workers: int | None, scheduler: str | None = None) -> Iterator[Runner]:
-    """A :class:`Runner` on ``workers`` local processes, or on the Dask ``scheduler``."""
+    """A :class:`Runner` on ``workers`` local processes, or on the Dask ``scheduler``.
+
+    ``workers=0`` runs every task in this process, one after the other.
+    """
+    if workers == 0:
+        yield Runner(_Serial(), False)
+        return
     if scheduler:
         with connect(scheduler) as client:
             yield Runner(client, True)
