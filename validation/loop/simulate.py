@@ -383,12 +383,21 @@ class _Ended:
             failure = {"reason": "nan", "time_s": k * self._dt, "aircraft": None, "detail": detail}
             self.fail(int(r), k, failure)
 
-    def bad_command(self, k: int, u: np.ndarray) -> None:
-        """End the runs whose law returned a non-finite command (reason ``law``)."""
+    def bad_command(self, k: int, u: np.ndarray, x: np.ndarray) -> None:
+        """End the runs whose law returned a non-finite command.
+
+        Reason ``nan`` when the state had already run away (beyond 1e100: the command
+        overflowed), ``law`` when the law failed on a sane state.
+        """
         bad = ~np.isfinite(u).all(axis=(1, 2)) & self.alive
         for r in np.flatnonzero(bad):
-            detail = "the law returned a non-finite command"
-            failure = {"reason": "law", "time_s": k * self._dt, "aircraft": None, "detail": detail}
+            runaway = np.abs(x[r]).max() > 1e100
+            reason, detail = (
+                ("nan", "non-finite command: the loop diverged numerically")
+                if runaway
+                else ("law", "the law returned a non-finite command")
+            )
+            failure = {"reason": reason, "time_s": k * self._dt, "aircraft": None, "detail": detail}
             self.fail(int(r), k, failure)
 
     def track(self, k: int, x: np.ndarray, x0: np.ndarray) -> None:
@@ -456,7 +465,7 @@ def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended)
         u = law(LawInput(k, k * dt, x, xhat, rho, messages))
         if k == 0:
             _check_command(scenario, u, x.shape[0], n)
-        ended.bad_command(k, u)
+        ended.bad_command(k, u, x)
         sink(k, x, x0, xhat, u, ended.alive.copy())
         ended.track(k, x, x0)
         if not ended.alive.any():
