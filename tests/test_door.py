@@ -263,7 +263,7 @@ def test_a_diverging_run_is_strict_json_with_null_and_reason_nan(capsys):
     res = strict_json(out)
     assert code == 0 and res["status"] == "failed" and res["failure"]["reason"] == "nan"
     assert res["final_error_m"] is None
-    assert "RuntimeWarning" not in err  # no raw numpy warning on the terminal
+    assert not re.search(r"\w+Warning: ", err)  # no raw numpy warning on the terminal
 
 
 @pytest.mark.parametrize(

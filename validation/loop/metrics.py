@@ -298,6 +298,11 @@ def safety(run: Run, hops: np.ndarray, spec, span_m: float | None = None) -> dic
         ``chain`` (each follower's hops, IAE and max error; whether errors grow down the chain)
         and the errors in spans.
     """
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverged run's errors overflow
+        return _safety(run, hops, spec, span_m)
+
+
+def _safety(run: Run, hops: np.ndarray, spec, span_m: float | None) -> dict:
     span = span_m or spec.span_m
     pos = np.concatenate([run.x0[:, None, :3], run.x[..., :3]], axis=1)
     vel = np.concatenate([run.x0[:, None, 3:], run.x[..., 3:]], axis=1)
