@@ -3,8 +3,8 @@
 A gust that crosses a formation does not hit every aircraft at the same instant: modelled as a
 front (a plane normal to the gust's direction) moving along that direction at
 ``front_speed_mps`` and reaching the leader's reference position at ``start_s``, each aircraft
-is hit at the first control step at which the front has reached its position. With speed 0 every gusted
-aircraft is hit at ``start_s`` (the paper's case). Every plant uses this one rule.
+is hit at the first control step at which the front has reached its position. With speed 0
+every gusted aircraft is hit at ``start_s`` (the paper's case). Every plant uses this rule.
 """
 
 from __future__ import annotations

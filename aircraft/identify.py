@@ -131,12 +131,14 @@ def _path_force(ac: JSBSimAircraft) -> tuple[float, float, float]:
 def _open_loop(
     config: AircraftConfig, control: str, delta: float, seconds: float
 ) -> JSBSimAircraft:
+    """A trimmed aircraft after an open-loop step of one control; closed, its state read."""
     ac = _trimmed(config)
     c = dict(ac.trim_controls)
     c[control] = min(1.0, max(0.0 if control == "throttle" else -1.0, c[control] + delta))
     ac.write_controls(**c)
     ac.run(round(seconds / FDM_DT_S))
     ac.read()
+    ac.close()
     return ac
 
 
@@ -144,6 +146,7 @@ def measure_authority(config: AircraftConfig) -> tuple[AuthoritySpec, dict[str, 
     """Open-loop steps at trim: authority and the sensitivities the gain rules need."""
     ac = _trimmed(config)
     thr0, g = ac.trim_controls["throttle"], ac.gravity_mps2
+    ac.close()
     full = _path_force(_open_loop(config, "throttle", 1.0, 3.0))[0]
     idle = _path_force(_open_loop(config, "throttle", -1.0, 3.0))[0]
     k_t = full / max(1e-3, 1.0 - thr0)
@@ -633,7 +636,7 @@ def sustained_authority(config: AircraftConfig, spec: PointMassSpec) -> Authorit
 
 
 def identify(
-    config: AircraftConfig, authority: Literal["step", "sustained"] = "step"
+    config: AircraftConfig, authority: Literal["step", "sustained"] = "sustained"
 ) -> tuple[AircraftConfig, dict]:
     """Run the whole procedure; returns the updated config and a report of what was measured.
 
@@ -642,9 +645,11 @@ def identify(
     config : AircraftConfig
         The aircraft as configured now (its inner loops fly the lag steps).
     authority : {"step", "sustained"}, optional
-        Which along-track authority the returned configuration carries: the 3 s throttle step
-        (``step``, what ``[authority]`` holds today) or the sustained values with the speed
-        held (``sustained``). The report has both, and the current ones, either way.
+        Which along-track authority the returned configuration carries: the sustained values
+        with the speed held (``sustained``, the default: trimmed climbs and descents at the
+        trim speed) or the force 3 s into a throttle step with the elevator held (``step``,
+        mid-transient and 13-19 % low; what the aircraft files held before). The report has
+        both, and the current ones, either way.
 
     Returns
     -------

@@ -404,9 +404,11 @@ def test_identify_write_writes_the_path_it_was_given(tmp_path, monkeypatch, caps
     path.write_text(C172P)
     written = []
     monkeypatch.setattr(
-        ident, "identify", lambda config: (config, {"sensitivities": {}, "rise_time_s": {}})
+        ident,
+        "identify",
+        lambda config: (config, {"sensitivities": {}, "rise_time_s": {}, "authority": {}}),
     )
-    monkeypatch.setattr(ident, "write_tables", lambda target, config: written.append(target))
+    monkeypatch.setattr(ident, "write_all_tables", lambda target, c: written.append(target))
     assert main(["identify", str(path), "--write"]) == 0
     assert written == [path]
 

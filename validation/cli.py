@@ -173,7 +173,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from aircraft.identify import identify, toml_table, write_tables
+    from aircraft.identify import identify, toml_table, write_all_tables
 
     config = load_aircraft(args.name)
     target = Path(args.name) if is_path(args.name) else aircraft_path(args.name)
@@ -185,12 +185,13 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     updated, report = identify(config)
-    print(toml_table("authority", updated.authority))
-    print(toml_table("gains", updated.gains))
+    for table in ("authority", "gains", "pointmass"):
+        print(toml_table(table, getattr(updated, table)))
     print(f"# sensitivities: {report['sensitivities']}")
     print(f"# 63 % rise of the acceleration steps (s): {report['rise_time_s']}")
+    print(f"# along-track authority (m/s^2): {report['authority']}")
     if args.write:
-        write_tables(target, updated)
+        write_all_tables(target, updated)
         print(f"wrote {target}", file=sys.stderr)
     return 0
 
