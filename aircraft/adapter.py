@@ -85,6 +85,11 @@ PROPERTIES = {
     "wind_north_fps": "atmosphere/total-wind-north-fps",
     "wind_east_fps": "atmosphere/total-wind-east-fps",
     "wind_down_fps": "atmosphere/total-wind-down-fps",
+    "steady_wind_north_fps": "atmosphere/wind-north-fps",
+    "steady_wind_east_fps": "atmosphere/wind-east-fps",
+    "steady_wind_down_fps": "atmosphere/wind-down-fps",
+    "ground_speed_fps": "velocities/vg-fps",  # with gamma_rad: inner_loops.xml's v (wind axes)
+    "ground_track_rad": "flight-path/psi-gt-rad",
     "loops_go": "wingman/go",
     "loops_u_east_mps2": "wingman/u-east-mps2",
     "loops_u_north_mps2": "wingman/u-north-mps2",
@@ -132,6 +137,9 @@ READ_KEYS = (
     "nx",
     "ny",
     "nz",
+    "wind_north_fps",
+    "wind_east_fps",
+    "wind_down_fps",
 )
 
 SAMPLE_KEYS = (*READ_KEYS[:8], "alpha_rad", "nz", "phi_rad")  # position, velocity, airspeed, ...
@@ -215,7 +223,13 @@ def jsbsim_version() -> str:
 
 @dataclass
 class AircraftState:
-    """Measured state of one aircraft, SI units, ENU frame (set by :meth:`JSBSimAircraft.read`)."""
+    """Measured state of one aircraft, SI units, ENU frame (set by :meth:`JSBSimAircraft.read`).
+
+    ``wind_enu_mps`` is JSBSim's total wind at the aircraft (steady + gust + turbulence) and
+    ``v_air_enu_mps = v_enu_mps - wind_enu_mps`` the air-relative velocity, whose wind axes the
+    Appendix A inversion uses (:mod:`aircraft.inversion`): what the aircraft's air data give
+    (``|v_air_enu_mps|`` is JSBSim's true airspeed ``velocities/vt-fps``).
+    """
 
     lat_rad: float = 0.0
     lon_rad: float = 0.0
@@ -233,6 +247,8 @@ class AircraftState:
     beta_rad: float = 0.0
     load_factor: float = 1.0
     specific_force_enu_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    wind_enu_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    v_air_enu_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class JSBSimAircraft:
@@ -331,6 +347,11 @@ class JSBSimAircraft:
         ve = n["v_east_fps"].get_double_value() * M_PER_FT
         vd = n["v_down_fps"].get_double_value() * M_PER_FT
         s.v_enu_mps = (ve, vn, -vd)
+        wn = n["wind_north_fps"].get_double_value() * M_PER_FT
+        we = n["wind_east_fps"].get_double_value() * M_PER_FT
+        wd = n["wind_down_fps"].get_double_value() * M_PER_FT
+        s.wind_enu_mps = (we, wn, -wd)
+        s.v_air_enu_mps = (ve - we, vn - wn, wd - vd)
         s.airspeed_mps = n["vt_fps"].get_double_value() * M_PER_FT
         phi, th, psi = (n[k].get_double_value() for k in ("phi_rad", "theta_rad", "psi_rad"))
         s.phi_rad, s.theta_rad, s.psi_rad = phi, th, psi
@@ -452,6 +473,16 @@ class JSBSimAircraft:
             f[PROPERTIES["wind_north_fps"]] * M_PER_FT,
             -f[PROPERTIES["wind_down_fps"]] * M_PER_FT,
         )
+
+    def set_steady_wind(self, wind_enu_mps) -> None:
+        """Set JSBSim's steady wind (``atmosphere/wind-*-fps``, ENU in m/s, where the air goes).
+
+        Gust and turbulence add to it in the total wind (:meth:`wind_enu_mps`).
+        """
+        f = self.fdm
+        f[PROPERTIES["steady_wind_east_fps"]] = wind_enu_mps[0] * FT_PER_M
+        f[PROPERTIES["steady_wind_north_fps"]] = wind_enu_mps[1] * FT_PER_M
+        f[PROPERTIES["steady_wind_down_fps"]] = -wind_enu_mps[2] * FT_PER_M
 
     def forces(self) -> dict[str, float]:
         """Propulsion and aerodynamic forces now, SI (for identification, not per step).

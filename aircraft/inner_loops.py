@@ -5,16 +5,18 @@ by default is the JSBSim system ``inner_loops.xml``, the same computation in C++
 ``fdm.run()`` with the parameters of :func:`system_parameters` (a test checks that both give
 the same controls on the same states).
 
-1. Eq. A3 inverted (:func:`aircraft.inversion.invert`): ``u`` -> along-track specific force
-   ``a_t``, load factor ``n`` and bank ``phi``.
+1. Eq. A3 inverted in true wind axes (:func:`aircraft.inversion.invert`, Appendix A, Eq.
+   A1-A4): the inertial command ``u`` (ENU) -> specific force ``a_t`` along the air-relative
+   velocity ``v_a = v - w`` (the state's ``v_air_enu_mps``: inertial velocity minus JSBSim's
+   total wind), load factor ``n`` and bank ``phi`` of the lift normal to ``v_a``.
 2. Envelope protection clips the three: ``a_t`` to the measured authority and a soft speed band,
    ``n`` to ``[n_min, n_max]``, below the angle-of-attack limit and within a band that protects
-   the climb and dive angles and the speed floor, ``|phi| <= phi_max``; what was clipped is
-   recorded (``clipped``, ``clip_mps2``: the acceleration that was not commanded).
+   the air-path climb and dive angles and the speed floor, ``|phi| <= phi_max``; what was
+   clipped is recorded (``clipped``, ``clip_mps2``: the acceleration that was not commanded).
 3. Loops closed on measured quantities: bank -> aileron (PD on ``phi`` and roll rate), load factor
    -> elevator (PI on the measured normal load factor ``Nz``, pitch-rate damping), along-track
-   specific force -> throttle (feed-forward plus integral on the measured specific force),
-   sideslip -> rudder.
+   specific force -> throttle (feed-forward plus integral on the measured specific force, in
+   the same wind axes), sideslip -> rudder.
 """
 
 from __future__ import annotations
@@ -74,8 +76,10 @@ class InnerLoops:
         (a descent when more acceleration is wanted than thrust gives) and a hard deceleration
         gets no dive. The band is enforced around
         ``n_level = cos(gamma) / cos(phi)``, the load factor that holds the path angle.
+        ``V`` is the airspeed and ``gamma`` the air-path angle of ``v_a`` (the airspeed equation
+        of Appendix A in air that does not accelerate).
         """
-        lim, auth, v, g = self.lim, self.auth, s.v_enu_mps, self.gravity
+        lim, auth, v, g = self.lim, self.auth, s.v_air_enu_mps, self.gravity
         gamma = math.atan2(v[2], math.hypot(v[0], v[1]))
         v_dot_wanted = a_t - g * math.sin(gamma)
         gamma_hi = min(
@@ -109,7 +113,7 @@ class InnerLoops:
         u_enu_mps2 : sequence of float
             Commanded inertial acceleration (ENU, m/s^2).
         s : AircraftState
-            The aircraft's measured state.
+            The aircraft's measured state; its ``v_air_enu_mps`` sets the wind axes.
 
         Returns
         -------
@@ -117,7 +121,7 @@ class InnerLoops:
             Normalised aileron, elevator, rudder and throttle commands.
         """
         lim, auth, g = self.lim, self.auth, self.g
-        v = s.v_enu_mps
+        v = s.v_air_enu_mps
         a_t, n, phi = invert(u_enu_mps2, v, self.gravity)
         lo = max(
             auth.along_track_min_mps2, SPEED_PROTECTION_PER_S * (lim.speed_min_mps - s.airspeed_mps)
@@ -139,7 +143,7 @@ class InnerLoops:
         self.commands = (a_t_c, n_c, phi_c)
         dt = self.dt
 
-        # Lift vector (left, up) in the path frame, measured from the specific force; integral
+        # Lift vector (left, up) in the wind axes, measured from the specific force; integral
         # action on its error makes the achieved acceleration match the command at low frequency.
         a_t_meas, a_l_meas, a_n_meas = to_path(path_matrix(v), s.specific_force_enu_mps2)
         lift = n_c * self.gravity

@@ -13,20 +13,26 @@
   wingman/f-east-mps2, f-north, f-up (measured specific force, ENU) for the logs.
 
   Steps (see the Python module for the reasoning):
-    1. Eq. A3 inverted in the path frame of the inertial velocity: u -> a_t, n, phi.
+    1. Eq. A3 inverted in true wind axes, the path frame of the air-relative velocity
+       v_a = v - w (w: atmosphere/total-wind-*): u (inertial, ENU) -> a_t, n, phi.
     2. Envelope protection: a_t to the authority and a soft speed band, phi to the bank limit,
-       n to the load band (structure, alpha, climb/dive angle with speed priority, speed).
+       n to the load band (structure, alpha, air-path climb/dive angle with speed priority,
+       speed).
     3. Lift vector integral on the measured specific force, then bank PD, load-factor PI with
        pitch damping, along-track feed-forward plus PI on throttle, sideslip P on rudder.
   Integrators are forward Euler over wingman/param/dt-s; a component that reads its own output
   property gets the value of the previous period. The channel runs after this frame's
   propagation and before its auxiliary computations: it sees this frame's attitude and the
-  previous frame's flight-path angle, ground track, alpha, beta, airspeed and Nx/Ny/Nz (what
-  Python reads after fdm.run()). With integration suspended the two coincide, which is how the
-  tests compare it with the Python loops.
+  previous frame's flight-path angle, ground track, ground speed, alpha, beta, airspeed and
+  Nx/Ny/Nz (what Python reads after fdm.run()), and the previous frame's total wind (stored by
+  the air-data channel, which runs every frame). With integration suspended the two coincide,
+  which is how the tests compare it with the Python loops.
 -->
 <system name="wingman-inner-loops">
   <property value="0">wingman/go</property>
+  <property value="0">wingman/wind-east-fps</property>
+  <property value="0">wingman/wind-north-fps</property>
+  <property value="0">wingman/wind-down-fps</property>
   <property value="0">wingman/u-east-mps2</property>
   <property value="0">wingman/u-north-mps2</property>
   <property value="0">wingman/u-up-mps2</property>
@@ -62,19 +68,77 @@
   <property value="0">wingman/param/trim-throttle</property>
   <channel name="wingman inner loops" execute="wingman/go">
 
-    <!-- Path frame Xi of Eq. A3 from JSBSim's inertial flight-path angle and ground track:
-         cg, sg = cos, sin gamma; cc, sc = cos, sin of the azimuth from east = sin, cos psi_gt -->
+    <!-- Path frame Xi of Eq. A3 in true wind axes: from the air-relative velocity
+         v_a = v - w (ENU, ft/s), w the total wind (steady + gust + turbulence), both those Python
+         reads after fdm.run(), the previous frame's (JSBSim's own air data of that frame): v
+         rebuilt from the auxiliary ground speed, ground track and flight-path angle
+         (v_east = vg sin psi_gt, v_north = vg cos psi_gt, v_up = vg tan gamma), w as stored by
+         the air-data channel below in the previous frame. cg, sg = cos, sin gamma_a;
+         cc, sc = cos, sin chi_a (azimuth from east) -->
+    <fcs_function name="wingman/va-east-fps">
+      <function>
+        <difference>
+          <product><p>velocities/vg-fps</p><sin><p>flight-path/psi-gt-rad</p></sin></product>
+          <p>wingman/wind-east-fps</p>
+        </difference>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/va-north-fps">
+      <function>
+        <difference>
+          <product><p>velocities/vg-fps</p><cos><p>flight-path/psi-gt-rad</p></cos></product>
+          <p>wingman/wind-north-fps</p>
+        </difference>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/va-up-fps">
+      <function>
+        <sum>
+          <product><p>velocities/vg-fps</p><tan><p>flight-path/gamma-rad</p></tan></product>
+          <p>wingman/wind-down-fps</p>
+        </sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/va-horizontal-fps">
+      <function>
+        <sqrt>
+          <sum>
+            <product><p>wingman/va-east-fps</p><p>wingman/va-east-fps</p></product>
+            <product><p>wingman/va-north-fps</p><p>wingman/va-north-fps</p></product>
+          </sum>
+        </sqrt>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/va-fps">
+      <function>
+        <sqrt>
+          <sum>
+            <product><p>wingman/va-horizontal-fps</p><p>wingman/va-horizontal-fps</p></product>
+            <product><p>wingman/va-up-fps</p><p>wingman/va-up-fps</p></product>
+          </sum>
+        </sqrt>
+      </function>
+    </fcs_function>
     <fcs_function name="wingman/cg">
-      <function><cos><p>flight-path/gamma-rad</p></cos></function>
+      <function><quotient><p>wingman/va-horizontal-fps</p><p>wingman/va-fps</p></quotient></function>
     </fcs_function>
     <fcs_function name="wingman/sg">
-      <function><sin><p>flight-path/gamma-rad</p></sin></function>
+      <function><quotient><p>wingman/va-up-fps</p><p>wingman/va-fps</p></quotient></function>
     </fcs_function>
     <fcs_function name="wingman/cc">
-      <function><sin><p>flight-path/psi-gt-rad</p></sin></function>
+      <function>
+        <quotient><p>wingman/va-east-fps</p><p>wingman/va-horizontal-fps</p></quotient>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/sc">
-      <function><cos><p>flight-path/psi-gt-rad</p></cos></function>
+      <function>
+        <quotient><p>wingman/va-north-fps</p><p>wingman/va-horizontal-fps</p></quotient>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/gamma-air-rad">
+      <function>
+        <atan2><p>wingman/va-up-fps</p><p>wingman/va-horizontal-fps</p></atan2>
+      </function>
     </fcs_function>
     <fcs_function name="wingman/airspeed-mps">
       <function><product><p>velocities/vt-fps</p><v>0.3048</v></product></function>
@@ -273,7 +337,7 @@
               <p>wingman/n-level</p>
               <product>
                 <p>wingman/param/path-protection-per-rad</p>
-                <difference><p>wingman/gamma-hi-rad</p><p>flight-path/gamma-rad</p></difference>
+                <difference><p>wingman/gamma-hi-rad</p><p>wingman/gamma-air-rad</p></difference>
               </product>
             </sum>
             <difference>
@@ -300,7 +364,7 @@
               <p>wingman/n-level</p>
               <product>
                 <p>wingman/param/path-protection-per-rad</p>
-                <difference><p>flight-path/gamma-rad</p><p>wingman/gamma-lo-rad</p></difference>
+                <difference><p>wingman/gamma-air-rad</p><p>wingman/gamma-lo-rad</p></difference>
               </product>
             </difference>
             <sum>
@@ -742,6 +806,25 @@
     <fcs_function name="wingman/done">
       <function><v>0</v></function>
       <output>wingman/go</output>
+    </fcs_function>
+  </channel>
+
+  <!-- Air data, every frame, after the inner loops: the total wind of this frame (FGWinds runs
+       before the systems), stored for the next frame's inner loops, which so see the wind of
+       the frame Python read (in a gust or turbulence the wind changes every frame, even in a
+       frame run with integration suspended). -->
+  <channel name="wingman air data">
+    <fcs_function name="wingman/store-wind-east">
+      <function><p>atmosphere/total-wind-east-fps</p></function>
+      <output>wingman/wind-east-fps</output>
+    </fcs_function>
+    <fcs_function name="wingman/store-wind-north">
+      <function><p>atmosphere/total-wind-north-fps</p></function>
+      <output>wingman/wind-north-fps</output>
+    </fcs_function>
+    <fcs_function name="wingman/store-wind-down">
+      <function><p>atmosphere/total-wind-down-fps</p></function>
+      <output>wingman/wind-down-fps</output>
     </fcs_function>
   </channel>
 </system>

@@ -16,17 +16,19 @@ the parameters :func:`aircraft.identify.identify_pointmass` measures on the JSBS
 * drag ``D = q S (CD0 + k CL^2)``, the identified polar.
 
 The command path is the JSBSim plant's (:mod:`aircraft.inner_loops`): the Appendix A inversion
-of the acceleration command in the path frame of the inertial velocity, then the same envelope
-protection (along-track specific force to ``[authority]`` and the soft speed band; bank to
-``bank_max_deg``; load factor to ``[n_min, n_max]``, the alpha limit, the climb/dive band with
-speed priority and the speed floor), then the slow integral on the lift-vector error. The
-inner loops themselves are replaced by first-order lags with dead time on the three channels,
-with the time constants and dead times identified on the closed JSBSim loops:
+of the inertial acceleration command in true wind axes, the path frame ``Xi_a`` of the same
+``v_a`` the forces act in (:mod:`aircraft.inversion`), then the same envelope protection
+(along-track specific force to ``[authority]`` and the soft speed band; bank to
+``bank_max_deg``; load factor to ``[n_min, n_max]``, the alpha limit, the air-path climb/dive
+band with speed priority and the speed floor), then the slow integral on the lift-vector error.
+The inner loops themselves are replaced by first-order lags with dead time on the three
+channels, with the time constants and dead times identified on the closed JSBSim loops:
 
 * thrust: the throttle lags toward the throttle whose thrust gives the commanded along-track
-  specific force in the inertial path frame (what the JSBSim throttle loop measures and
-  integrates), within the throttle's travel; the thrust then follows the map, so it answers the
-  airspeed at once (the map is linearised in airspeed over each control period);
+  specific force ``(T - D)/m`` along ``v_a`` (what the JSBSim throttle loop measures and
+  integrates, in the same wind axes), within the throttle's travel; the thrust then follows
+  the map, so it answers the airspeed at once (the map is linearised in airspeed over each
+  control period);
 * load factor: the lift coefficient lags toward ``n_c m g / (q S)``, so that the lift answers
   the dynamic pressure at once, and a change of the wind across the lift direction changes the
   angle of attack, ``dCL = CL_alpha (dw . e_L) / V_a``, before the loop takes it back (what a
@@ -205,6 +207,9 @@ def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 def _path_axes(vx, vy, vz):
     """``cos g, sin g, cos c, sin c`` of Xi (Eq. A3) for velocity components, and the speed.
 
+    Given the air-relative velocity ``v_a = v - w`` it is the wind-axes frame ``Xi_a`` of
+    :func:`aircraft.inversion.path_matrix` (what every caller here passes).
+
     A velocity without a horizontal part takes ``cos c = sin c = 0`` (fixed wings never fly
     one; the envelope fails them first).
     """
@@ -217,14 +222,18 @@ def _path_axes(vx, vy, vz):
 
 
 def invert_batched(
-    u_enu_mps2: np.ndarray, v_enu_mps: np.ndarray, g_mps2: float
+    u_enu_mps2: np.ndarray, v_air_enu_mps: np.ndarray, g_mps2: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`aircraft.inversion.invert` over arrays ``(..., 3)``: ``(a_t, n, phi)`` (Eq. A3)."""
-    return _invert(np.moveaxis(u_enu_mps2, -1, 0), np.moveaxis(v_enu_mps, -1, 0), g_mps2)
+    """:func:`aircraft.inversion.invert` over arrays ``(..., 3)``: ``(a_t, n, phi)`` (Eq. A3).
+
+    ``u_enu_mps2`` is the inertial acceleration command, ``v_air_enu_mps`` the air-relative
+    velocity ``v - w`` whose wind axes carry the forces (the inertial velocity in calm air).
+    """
+    return _invert(np.moveaxis(u_enu_mps2, -1, 0), np.moveaxis(v_air_enu_mps, -1, 0), g_mps2)
 
 
 def _invert(u, v, g_mps2: float):
-    """Eq. A3 inverted on component-first arrays ``(3, ...)``."""
+    """Eq. A3 inverted on component-first arrays ``(3, ...)``, ``v`` the air-relative velocity."""
     cg, sg, cc, sc, _ = _path_axes(v[0], v[1], v[2])
     wx, wy, wz = u[0], u[1], u[2] + g_mps2
     horizontal = cc * wx + sc * wy
@@ -238,11 +247,14 @@ def forward_batched(
     a_t_mps2: np.ndarray,
     load_factor: np.ndarray,
     bank_rad: np.ndarray,
-    v_enu_mps: np.ndarray,
+    v_air_enu_mps: np.ndarray,
     g_mps2: float,
 ) -> np.ndarray:
-    """:func:`aircraft.inversion.forward` over arrays: inertial acceleration ``(..., 3)``."""
-    v = np.moveaxis(v_enu_mps, -1, 0)
+    """:func:`aircraft.inversion.forward` over arrays: inertial acceleration ``(..., 3)``.
+
+    The forces in the wind axes of the air-relative velocity ``v_air_enu_mps`` (Eq. A3).
+    """
+    v = np.moveaxis(v_air_enu_mps, -1, 0)
     cg, sg, cc, sc, _ = _path_axes(v[0], v[1], v[2])
     lift = load_factor * g_mps2
     w1, w2, w3 = a_t_mps2, -lift * np.sin(bank_rad), lift * np.cos(bank_rad)
@@ -675,7 +687,8 @@ class PointMassPlant:
     def _protect(self, u: np.ndarray, t: float):
         """The command path of :meth:`aircraft.inner_loops.InnerLoops.step`, batched.
 
-        Inversion (Eq. A3) in the path frame of the inertial velocity, envelope protection,
+        Inversion (Eq. A3) in true wind axes (the frame ``Xi_a`` of ``v_a = v - w``, as the
+        JSBSim loops and as :meth:`_acceleration` applies the forces), envelope protection,
         lift-vector integral; then the throttle that realises the along-track command. Returns
         the channel targets ``(throttle, n_c, phi_c)`` and the log entries.
         """
@@ -686,7 +699,7 @@ class PointMassPlant:
         airspeed = np.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
         qs = self._half_rho_s * airspeed * airspeed
         load_factor = qs * self.cl / self._weight_n
-        cg, sg, cc, sc, _ = _path_axes(v[0], v[1], v[2])
+        cg, sg, cc, sc, _ = _path_axes(va[0], va[1], va[2])
         wx, wy, wz = u[0], u[1], u[2] + g
         horizontal = cc * wx + sc * wy
         a_t = cg * horizontal + sg * wz
@@ -744,7 +757,7 @@ class PointMassPlant:
         clipped = (a_t_c != a_t) | (n_c != n) | (phi_c != phi)
         lift_c = n_c * g
         a_l_c, a_n_c = -lift_c * sin_pc, lift_c * cos_pc
-        # Specific force now, in the inertial path frame: what the JSBSim loops measure.
+        # Specific force now, in the wind axes: what the JSBSim loops measure.
         thrust, slope = m.lookup(self.throttle, airspeed)
         self._thrust_now = (thrust, slope, airspeed)  # the thrust map at the period's start
         f = self._acceleration(
@@ -752,7 +765,6 @@ class PointMassPlant:
         )
         fz = f[2] + g
         horizontal = cc * f[0] + sc * f[1]
-        a_t_meas = cg * horizontal + sg * fz
         a_l_meas = cc * f[1] - sc * f[0]
         a_n_meas = cg * fz - sg * horizontal
         # Slow integral on the lift vector (InnerLoops.step), only while nothing is clipped.
@@ -764,12 +776,11 @@ class PointMassPlant:
         a_n_c = a_n_c + lift_i * self._i_up
         phi_c = np.minimum(np.maximum(np.arctan2(-a_l_c, a_n_c), -bank_max), bank_max)
         n_c = _clip(np.sqrt(a_l_c * a_l_c + a_n_c * a_n_c) / g, n_lo, n_hi)
-        # Thrust that gives a_t_c along the inertial track with the present lift and drag:
-        # a_t_meas = (T - D)/m (e_air . e_track) + (lift / m) . e_track.
-        along_air = (cg * (cc * va[0] + sc * va[1]) + sg * va[2]) / airspeed
+        # Thrust that gives a_t_c along v_a with the present drag: in the wind axes the lift is
+        # normal to the track, so the measured along-track specific force is (T - D)/m and
+        # T = D + m a_t_c.
         drag = qs * (self._cd0 + self._k_ind * self.cl * self.cl)
-        lift_along = a_t_meas - (thrust - drag) * self._inv_mass * along_air
-        required = drag + m.mass_kg * (a_t_c - lift_along) / np.maximum(along_air, 0.1)
+        required = drag + m.mass_kg * a_t_c
         report = ()
         if self._log_on:
             # |forward(clipped) - forward(raw)|: Xi is a rotation, so the path-frame difference.
