@@ -147,7 +147,12 @@ class LeaderSpec:
 
 @dataclass(frozen=True)
 class AircraftConfig:
-    """One supported aircraft: JSBSim model, trim point, limits, authority, gains, point mass."""
+    """One supported aircraft: JSBSim model, trim point, limits, authority, gains, point mass.
+
+    ``span_m`` is the wing span of the JSBSim model (its ``metrics/bw-ft``): the unit in which
+    formation errors and separations are also given (close-formation benefit is lost at about
+    10 % of it); 0 means not given.
+    """
 
     name: str
     model: str
@@ -157,3 +162,4 @@ class AircraftConfig:
     gains: GainsSpec
     leader: LeaderSpec = LeaderSpec()
     pointmass: PointMassSpec = PointMassSpec()
+    span_m: float = 0.0

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import io
+from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -23,7 +24,7 @@ def _new(figsize: tuple[float, float], *grid, **kwargs):
 
 
 def to_data_uri(fig) -> str:
-    """Render a figure to a PNG data URI and close it.
+    """Render a figure to a PNG data URI.
 
     Every text is drawn literally (no mathtext): names from user files may hold ``$``.
     """
@@ -34,13 +35,29 @@ def to_data_uri(fig) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
+def embed(fig, name: str | None = None, folder: Path | None = None) -> str:
+    """The PNG data URI of a figure; with ``folder``, also ``NAME.svg`` and ``NAME.pdf`` there."""
+    uri = to_data_uri(fig)
+    if folder is not None and name is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        for fmt in ("svg", "pdf"):
+            fig.savefig(folder / f"{name}.{fmt}", format=fmt, bbox_inches="tight")
+    return uri
+
+
 def _both_plants(ax, ideal: dict, jsb: dict | None, series, plot: str = "plot", **kwargs) -> None:
     """One line per follower: ideal solid, JSBSim dashed; ``series(run, i)`` gives ``(x, y)``."""
     draw = getattr(ax, plot)
     for i in range(ideal["p_m"].shape[1]):
-        draw(*series(ideal, i), color=COLORS[i], label=f"UAV{i + 1} ideal", **kwargs)
+        draw(*series(ideal, i), color=COLORS[i % len(COLORS)], label=f"UAV{i + 1} ideal", **kwargs)
         if jsb is not None:
-            draw(*series(jsb, i), "--", color=COLORS[i], label=f"UAV{i + 1} JSBSim", **kwargs)
+            draw(
+                *series(jsb, i),
+                "--",
+                color=COLORS[i % len(COLORS)],
+                label=f"UAV{i + 1} JSBSim",
+                **kwargs,
+            )
 
 
 def _finish(ax, xlabel: str, ylabel: str, title: str) -> None:
@@ -52,16 +69,16 @@ def _finish(ax, xlabel: str, ylabel: str, title: str) -> None:
     ax.grid(alpha=0.3)
 
 
-def trajectories(ideal: dict, jsb: dict | None, title: str) -> str:
+def trajectories(ideal: dict, jsb: dict | None, title: str) -> Figure:
     """x-y trajectories (Fig. 8b / 16b analogue): ideal solid, JSBSim dashed, leader black."""
     fig, ax = _new((6.4, 4.2))
     ax.plot(ideal["p0_m"][:, 0], ideal["p0_m"][:, 1], "k-", lw=1.5, label="leader UAV0")
     _both_plants(ax, ideal, jsb, lambda r, i: (r["p_m"][:, i, 0], r["p_m"][:, i, 1]), lw=1.2)
     _finish(ax, "x east (m)", "y north (m)", title)
-    return to_data_uri(fig)
+    return fig
 
 
-def error_norms(ideal: dict, jsb: dict | None, title: str) -> str:
+def error_norms(ideal: dict, jsb: dict | None, title: str) -> Figure:
     """Position error norm of each follower vs time, both plants, and JSBSim minus ideal."""
     fig, axes = _new((9.6, 3.6), 1, 2 if jsb is not None else 1, squeeze=False)
     ax = axes[0, 0]
@@ -73,16 +90,16 @@ def error_norms(ideal: dict, jsb: dict | None, title: str) -> str:
         k = min(len(jsb["t_s"]), len(ideal["t_s"]))
         dev = np.linalg.norm(jsb["p_m"][:k] - ideal["p_m"][:k], axis=-1)
         for i in range(dev.shape[1]):
-            ax.plot(jsb["t_s"][:k], dev[:, i], color=COLORS[i], label=f"UAV{i + 1}")
+            ax.plot(jsb["t_s"][:k], dev[:, i], color=COLORS[i % len(COLORS)], label=f"UAV{i + 1}")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("|p JSBSim - p ideal| (m)")
         ax.set_title("difference, JSBSim minus ideal")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-    return to_data_uri(fig)
+    return fig
 
 
-def acceleration_tracking(jsb: dict, title: str) -> str:
+def acceleration_tracking(jsb: dict, title: str) -> Figure:
     """UAV1 commanded vs achieved acceleration per axis, saturated intervals shaded."""
     fig, axes = _new((9.6, 5.6), 3, 1, sharex=True)
     t = jsb["t_s"][: len(jsb["u_mps2"])]
@@ -105,10 +122,10 @@ def acceleration_tracking(jsb: dict, title: str) -> str:
     axes[0].set_title(title)
     axes[0].legend(fontsize=7, ncol=3)
     axes[-1].set_xlabel("t (s)")
-    return to_data_uri(fig)
+    return fig
 
 
-def envelope(jsb: dict, title: str) -> str:
+def envelope(jsb: dict, title: str) -> Figure:
     """Inner-loop envelope of the followers: bank, alpha, load factor, throttle."""
     fig, axes = _new((9.6, 5.2), 2, 2, sharex=True)
     t = jsb["t_s"][: len(jsb["bank_rad"])]
@@ -121,17 +138,17 @@ def envelope(jsb: dict, title: str) -> str:
     for ax, (key, label, conv) in zip(axes.flat, items, strict=True):
         data = jsb[key] if conv is None else conv(jsb[key])
         for i in range(data.shape[1]):
-            ax.plot(t, data[:, i], color=COLORS[i], lw=1, label=f"UAV{i + 1}")
+            ax.plot(t, data[:, i], color=COLORS[i % len(COLORS)], lw=1, label=f"UAV{i + 1}")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(title)
     axes[0, 0].legend(fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
-    return to_data_uri(fig)
+    return fig
 
 
-def coupling_sweep(series_by_gain: dict[float, dict], title: str, state: int = 0) -> str:
+def coupling_sweep(series_by_gain: dict[float, dict], title: str, state: int = 0) -> Figure:
     """Fig. 12/13 analogue: max and absolute error of one state for each coupling gain."""
     fig, axes = _new((9.6, 3.6), 1, 2)
     for a, s in sorted(series_by_gain.items()):
@@ -144,10 +161,10 @@ def coupling_sweep(series_by_gain: dict[float, dict], title: str, state: int = 0
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     axes[0].set_title(title)
-    return to_data_uri(fig)
+    return fig
 
 
-def observer(ideal: dict, jsb: dict | None, title: str) -> str:
+def observer(ideal: dict, jsb: dict | None, title: str) -> Figure:
     """Fig. 11 analogue: observer error norm of each follower, log scale."""
     fig, ax = _new((6.4, 3.4))
     floor = 1e-6  # log scale: an exact zero would vanish
@@ -157,10 +174,10 @@ def observer(ideal: dict, jsb: dict | None, title: str) -> str:
     ax.axvline(3.0, color="k", lw=0.8, ls=":", label="3 s (paper)")
     ax.set_xlim(0, 10)
     _finish(ax, "t (s)", "|xhat_0i - x_0| (m, m/s)", title)
-    return to_data_uri(fig)
+    return fig
 
 
-def margins(values: dict[str, float | None], title: str) -> str:
+def margins(values: dict[str, float | None], title: str) -> Figure:
     """Delay margins side by side: LMI, exact, observed per plant (bar chart)."""
     fig, ax = _new((6.4, 3.2))
     names = list(values)
@@ -174,10 +191,10 @@ def margins(values: dict[str, float | None], title: str) -> str:
     for label in ax.get_xticklabels():
         label.set_rotation(20)
         label.set_horizontalalignment("right")
-    return to_data_uri(fig)
+    return fig
 
 
-def states(ideal: dict, jsb: dict | None, title: str) -> str:
+def states(ideal: dict, jsb: dict | None, title: str) -> Figure:
     """Figs 9-10 analogue: positions and velocities of every follower and the leader."""
     fig, axes = _new((9.6, 6.4), 2, 3, sharex=True)
     for j, axis in enumerate("xyz"):
@@ -191,10 +208,10 @@ def states(ideal: dict, jsb: dict | None, title: str) -> str:
         ax.set_xlabel("t (s)")
     axes[0, 0].set_title(title)
     axes[0, 0].legend(fontsize=6, ncol=2)
-    return to_data_uri(fig)
+    return fig
 
 
-def trajectories_3d(ideal: dict, jsb: dict | None, title: str) -> str:
+def trajectories_3d(ideal: dict, jsb: dict | None, title: str) -> Figure:
     """Fig. 8a analogue: 3-D trajectories, ideal solid, JSBSim dashed."""
     fig = Figure(figsize=(6.4, 5.0))
     ax = fig.add_subplot(projection="3d")
@@ -205,10 +222,10 @@ def trajectories_3d(ideal: dict, jsb: dict | None, title: str) -> str:
     ax.set_zlabel("z up (m)")
     ax.set_title(title)
     ax.legend(fontsize=6)
-    return to_data_uri(fig)
+    return fig
 
 
-def delay_profile(series: dict, title: str) -> str:
+def delay_profile(series: dict, title: str) -> Figure:
     """Fig. 18a analogue: the delay in effect over time."""
     fig, ax = _new((6.4, 2.6))
     ax.step(series["t_s"], series["tau_s"], where="post", color="k", lw=1)
@@ -216,10 +233,10 @@ def delay_profile(series: dict, title: str) -> str:
     ax.set_ylabel("tau (s)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    return to_data_uri(fig)
+    return fig
 
 
-def delay_comparison(by_label: dict[str, dict], title: str, follower: int = 0) -> str:
+def delay_comparison(by_label: dict[str, dict], title: str, follower: int = 0) -> Figure:
     """Figs 14-15 analogue: one follower's position error per axis for several variants."""
     fig, axes = _new((9.6, 3.2), 1, 3)
     for n, (label, s) in enumerate(by_label.items()):
@@ -232,4 +249,103 @@ def delay_comparison(by_label: dict[str, dict], title: str, follower: int = 0) -
         ax.grid(alpha=0.3)
     axes[0].set_title(title)
     axes[0].legend(fontsize=7)
-    return to_data_uri(fig)
+    return fig
+
+
+def ladder(rows: list[dict], labels: dict[str, str], title: str) -> Figure:
+    """The fidelity ladder as stacked bars: each rung's share of the summed-IAE gap.
+
+    One bar per scenario and airframe; a row whose rung failed is drawn empty, with the rung
+    named (no shares over a failed run).
+    """
+    fig, ax = _new((9.6, 3.8))
+    names = [f"{r['scenario']}\n{r['aircraft']}" for r in rows]
+    rungs = [k for k in labels if k != "ideal"]
+    bottom = np.zeros(len(rows))
+    for j, rung in enumerate(rungs):
+        vals = np.array(
+            [
+                (r.get("increments") or {}).get(rung, 0.0) if r.get("shares") is not None else 0.0
+                for r in rows
+            ]
+        )
+        ax.bar(names, vals, bottom=bottom, color=COLORS[j % len(COLORS)], label=labels[rung])
+        bottom += vals
+    for i, r in enumerate(rows):
+        if r.get("first_failed"):
+            f = r["first_failed"]
+            ax.text(i, 0, f"fails at\n{labels[f['rung']]}", ha="center", va="bottom", fontsize=7)
+    ax.set_ylabel("summed IAE above the ideal model (m s)")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, axis="y")
+    return fig
+
+
+def validity_map(
+    rows: list[dict], axis: str, plant: str, delays: dict[str, float], title: str
+) -> Figure:
+    """Held / not-held boundary over delay x an axis, from a bisection per delay.
+
+    ``rows`` are margins rows of one plant and axis, each at a fixed delay (``at``); the
+    region below the boundary is held. ``delays`` are the theory's margins to draw.
+    """
+    fig, ax = _new((6.4, 3.6))
+    pts = sorted(
+        (
+            r["at"]["delay.tau_s"],
+            r["critical"] if r["critical"] is not None else r["range"][1],
+            r["critical"] is None,
+        )
+        for r in rows
+    )
+    tau = [p[0] for p in pts]
+    edge = [p[1] for p in pts]
+    ax.fill_between(tau, 0, edge, color="tab:green", alpha=0.25, step=None, label="held")
+    ax.plot(tau, edge, "k.-", lw=1, label="boundary (bisection per delay)")
+    for label, value in delays.items():
+        if value:
+            ax.axvline(
+                value, ls="--", lw=1, color="tab:red" if "exact" in label else "0.4", label=label
+            )
+    ax.set_xlabel("delay tau (s)")
+    ax.set_ylabel(
+        {"gust": "tail gust amplitude (m/s)", "initial-error": "initial-error scale s (-)"}.get(
+            axis, axis
+        )
+    )
+    ax.set_title(f"{title}: {plant}")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def bandwidth(rows: list[dict], title: str) -> Figure:
+    """The aircraft's delay margin and the lag theory's against the inner-loop bandwidth."""
+    fig, ax = _new((6.4, 3.4))
+    rows = sorted(rows, key=lambda r: r["scale"])
+    scale = [r["scale"] for r in rows]
+    observed = [r["observed"]["critical"] or r["observed"]["held_up_to"] for r in rows]
+    ax.plot(scale, observed, "o-", color="tab:blue", label="observed (JSBSim, held criterion)")
+    ax.plot(
+        scale,
+        [r["theory_s"] for r in rows],
+        "s--",
+        color="k",
+        label="double integrator + measured lag (exact)",
+    )
+    for r in rows:
+        ax.annotate(
+            f"lag {r['lag_s']:.2f} s",
+            (r["scale"], r["theory_s"]),
+            fontsize=7,
+            textcoords="offset points",
+            xytext=(4, 4),
+        )
+    ax.set_xscale("log", base=2)
+    ax.set_xlabel("inner-loop bandwidth (x the identification rules)")
+    ax.set_ylabel("delay margin (s)")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig

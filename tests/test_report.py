@@ -3,66 +3,101 @@ import os
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from reports import build
-from reports.build import short
 from validation.cli import main
-from validation.studies.validate import (
-    ValidationSet,
-    _verdict_convergence,
-    _verdict_coupling,
-    _verdict_delay_aware,
-    _verdict_lmi,
-    _verdict_observer,
-    judge,
-)
+from validation.studies import audit
 
 EVIL = "<script>alert(1)</script>"
 
 
-def ok_run(final, status="ok", observer=0.5):
+def summ(status="ok", verdict="converged", within=20.0, observer=0.5, final=0.1):
+    held = verdict in ("converged", "converging")
     return {
         "status": status,
+        "failure": {"reason": "stall", "time_s": 7.35, "aircraft": "UAV1"}
+        if status == "failed"
+        else None,
         "final_error_m": final,
         "observer_convergence_s": observer,
-        "iae": {"x": 1.0, "y": 1.0, "z": 1.0},
+        "criterion": {
+            "verdict": verdict,
+            "held": held,
+            "reason": verdict,
+            "within_tolerance_from_s": within if held else None,
+        },
     }
 
 
-def test_verdict_rules_on_synthetic_inputs():
-    assert _verdict_convergence(ok_run(0.5), "ideal") == "holds"
-    assert _verdict_convergence(ok_run(3.0), "ideal") == "holds with margin eroded"
-    assert _verdict_convergence(ok_run(3.0), "jsbsim") == "holds"
-    assert _verdict_convergence(ok_run(50.0), "jsbsim") == "fails"
-    assert _verdict_convergence(ok_run(0.0, status="failed"), "jsbsim") == "fails"
-    assert _verdict_convergence(None, "jsbsim") == "not testable"
-    assert _verdict_observer(ok_run(0, observer=2.0)) == "holds"
-    assert _verdict_observer(ok_run(0, observer=5.0)) == "holds with margin eroded"
-    assert _verdict_observer(ok_run(0, observer=None)) == "fails"
-    assert _verdict_coupling([100, 98, 96, 94]) == "holds"
-    assert _verdict_coupling([100, 99.5, 99.4, 99.3]) == "holds with margin eroded"
-    assert _verdict_coupling([100, 101, 102, 103]) == "fails"
-    assert _verdict_delay_aware(ok_run(0.1), ok_run(10.0), "ideal") == "holds"
-    assert _verdict_delay_aware(ok_run(0.1), ok_run(0.2), "ideal") == "fails"
-    assert _verdict_lmi(1.7, True, {"observed_margin_s": 1.9}) == "holds"
-    assert _verdict_lmi(1.7, True, {"observed_margin_s": 1.0}) == "holds with margin eroded"
-    assert _verdict_lmi(1.7, True, {"observed_margin_s": 0.1}) == "fails"
+def test_convergence_verdicts_name_their_cause():
+    ideal = summ(within=22.0)
+    join = {"time_s": 31.3, "binding": "climb", "follower": "UAV2", "distance_m": 150.0}
+    assert audit.convergence(summ(within=24.0), ideal, join)["verdict"] == "holds"
+    slow = audit.convergence(summ(within=58.0), ideal, join)
+    assert slow["verdict"] == "slower" and "climb-limited: 150 m for UAV2" in slow["cause"]
+    failed = audit.convergence(summ(status="failed"), ideal, join)
+    assert failed["verdict"] == "fails" and "failed at 7.3 s (stall" in failed["cause"]
+    assert audit.convergence(summ(verdict="bounded"), ideal, join)["verdict"] == "fails"
+    assert audit.convergence(None, ideal, join)["verdict"] == "not testable"
 
 
-def test_a_run_that_fails_in_jsbsim_gives_fails():
-    vset = ValidationSet(("paper",), ("c172p",))
-    failed = {**ok_run(0.2, status="failed"), "failure": {"reason": "stall"}}
-    results = {
-        ("ideal", "paper"): {"summary": ok_run(1e-5)},
-        ("fly", "paper", "c172p"): {"summary": failed},
+def test_a_settling_at_80_s_is_converges_slower_not_fails():
+    cell = audit.convergence(summ(within=80.0), summ(within=22.0), None)
+    assert cell["verdict"] == "slower"
+
+
+def test_the_minimum_join_time_of_a_climb():
+    # 150 m below the slot at 4.8 m/s of sustained climb: at least 31 s
+    limits = {
+        "climb_rate_mps": 4.8,
+        "descent_rate_mps": 9.0,
+        "accel_mps2": 1.0,
+        "decel_mps2": 1.0,
+        "speed_up_mps": 15.0,
+        "speed_down_mps": 12.0,
+        "lateral_mps2": 6.9,
     }
-    stability = {"lmi_max_tau_s": 1.7, "lmi_certifies_tau": True, "norm_bound_max_tau_s": 0.1}
-    audit = {row["claim"]: row["verdicts"] for row in judge(results, vset, stability)}
-    assert audit["convergence"] == {"ideal": "holds", "c172p": "fails"}
-    assert audit["gust"] == {"ideal": "not testable", "c172p": "not testable"}
-    assert audit["norm_bound"]["ideal"] == "fails"
-    assert short({"observed_margin_s": 1.07}) == "observed 1.07 s"
+    j = audit.min_join_time(np.array([[0.0, 0.0, -150.0]]), np.array([45.0, 0, 0]), limits)
+    assert j["binding"] == "climb" and j["time_s"] == 150 / 4.8
+    # 400 m behind: accelerate at 1 m/s^2 to +15 m/s (15 s, 112.5 m), cruise, decelerate
+    j = audit.min_join_time(np.array([[-400.0, 0.0, 0.0]]), np.array([45.0, 0, 0]), limits)
+    assert j["binding"] == "catch-up" and j["time_s"] == pytest.approx(400 / 15 + 15)
+    # 100 m behind: the band's edge is never reached, 2 sqrt(d / a)
+    j = audit.min_join_time(np.array([[-100.0, 0.0, 0.0]]), np.array([45.0, 0, 0]), limits)
+    assert j["time_s"] == pytest.approx(20.0)
+
+
+def test_coupling_against_its_control():
+    rows = lambda xs: [{"iae": x, "status": "ok"} for x in xs]  # noqa: E731
+    assert audit.coupling(rows([100, 101, 99]), rows([110, 111, 109]))["verdict"] == "holds"
+    assert audit.coupling(rows([110, 111, 109]), rows([100, 101, 99]))["verdict"] == "fails"
+    same = audit.coupling(rows([100.0, 110.0, 90.0]), rows([100.5, 109.0, 91.0]))
+    assert same["verdict"] == "no effect"
+
+
+def test_a_failed_rung_gives_a_ladder_row_without_shares():
+    rungs = {
+        "ideal": {"iae": 100.0, "status": "ok"},
+        "limits": {"iae": 150.0, "status": "ok"},
+        "jsbsim": {
+            "iae": 90.0,
+            "status": "failed",
+            "failure": {"reason": "stall", "time_s": 7.35, "aircraft": "UAV1"},
+        },
+    }
+    row = audit.ladder_row(rungs, ("ideal", "limits", "jsbsim"))
+    assert row["shares"] is None and row["first_failed"]["rung"] == "jsbsim"
+    ok = dict(rungs, jsbsim={"iae": 200.0, "status": "ok"})
+    shares = audit.ladder_row(ok, ("ideal", "limits", "jsbsim"))["shares"]
+    assert shares == {"limits": 0.5, "jsbsim": 0.5}
+
+
+def test_a_failed_run_never_enters_an_iae_comparison():
+    failed = {"status": "failed", "failure": {"reason": "stall", "time_s": 7.0, "aircraft": "UAV1"}}
+    cell = audit.coupling([{"iae": 1.0, "status": "ok"}], [{"iae": 9e9, **failed}])
+    assert cell["verdict"] == "fails" and "failed at 7.0 s" in cell["cause"]
 
 
 @pytest.fixture(scope="module")
@@ -107,15 +142,26 @@ def test_pages_drawn_on_the_pool_equal_pages_drawn_in_one_process(report_run, tm
 def test_report_builds_with_audit_and_pages(report):
     summary = json.loads((report / "summary.json").read_text())
     claims = {row["claim"] for row in summary["audit"]}
-    assert {"observer", "convergence", "coupling", "lmi", "norm_bound"} <= claims
+    assert {"observer", "convergence", "coupling", "delay_margin"} <= claims
     for row in summary["audit"]:
-        assert set(row["verdicts"]) == {"ideal", "c172p"}
-    assert summary["delay_margins"]["observed"]["c172p"] is not None
+        assert set(row["cells"]) == {"ideal", "c172p"}
+    assert summary["margins"] == []  # a choice of scenarios runs them, not the set's studies
+    assert {t["claim"] for t in summary["theory"]}  # the plant-independent claims, once
     html = (report / "index.html").read_text()
-    assert "Claims audit" in html and "Table 4" in html and "Delay margin three ways" in html
+    for section in (
+        "How far the guarantees hold",
+        "Claims audit",
+        "Table 4",
+        "Delay margin four ways",
+        "Fidelity ladder",
+        "Predicted against measured",
+    ):
+        assert section in html, section
     pages = sorted(p.name for p in report.glob("*.html"))
     assert len(pages) == 3  # index + two scenario pages
-    assert any(report.glob("data/fly-observer-zero-c172p.npz"))
+    assert any(report.glob("data/run-observer-zero-c172p.npz"))
+    svgs = {p.stem for p in (report / "figures").glob("*.svg")}
+    assert "delay-margins" in svgs and svgs == {p.stem for p in (report / "figures").glob("*.pdf")}
 
 
 def test_user_text_is_escaped(report):

@@ -328,7 +328,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     plants = ["ideal", *summary["aircraft"]]
     print(f"{'claim':14s} " + " ".join(f"{p:>26s}" for p in plants))
     for row in summary["audit"]:
-        print(f"{row['claim']:14s} " + " ".join(f"{row['verdicts'][p]:>26s}" for p in plants))
+        cells = " ".join(f"{row['cells'][p]['verdict']:>26s}" for p in plants)
+        print(f"{row['claim']:14s} {cells}")
     print(f"report: {out / 'index.html'}", file=sys.stderr)
     return 0
 

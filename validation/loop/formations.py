@@ -93,7 +93,9 @@ def expand(table: dict[str, Any], fail) -> dict[str, Any]:
             fail(f"{name} must be a number in {'[0' if 'error' in name else '(0'}, {hi:g}]")
     if graph not in GRAPHS:
         fail(f"topology.graph must be one of {', '.join(GRAPHS)}, got {graph!r}")
-    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k < max(2, count):
+    if graph == "k_nearest" and (
+        isinstance(k, bool) or not isinstance(k, int) or not 1 <= k < max(2, count)
+    ):
         fail(f"topology.k must be an integer in [1, {max(1, count - 1)}], got {k!r}")
     leader = table.get("leader", {})
     v = np.array(leader.get("velocity_mps", [50.0, 0.0, 0.0]), dtype=float)[:2]

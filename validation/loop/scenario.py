@@ -777,6 +777,7 @@ def _check_aircraft(a: AircraftConfig, where: str) -> None:
     gains = [getattr(g, f.name) for f in dataclasses.fields(g)]
     need(all(abs(v) <= MAX_GAIN for v in gains), f"gains must be within +-{MAX_GAIN:g}")
     need(0 <= g.lag_s <= 60, "gains.lag_s must be in [0, 60] s")
+    need(0 <= a.span_m <= 100, "span_m must be in [0, 100] m")
 
 
 def require_jsbsim_model(config: AircraftConfig) -> None:

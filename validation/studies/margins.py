@@ -16,7 +16,10 @@ Axes (value, search range, tolerance):
   every one of ``seeds`` seeded runs holds);
 * ``initial-error``: the factor s on the scenario's initial position errors (s = 1 is the
   scenario as written), 0-4, 0.05;
-* ``coupling``: the coupling gain a of Eq. 11, 0-10, 0.05.
+* ``coupling``: the coupling gain a of Eq. 11, 0-10, 0.05;
+* ``loss``: the Bernoulli loss probability per link and message (1 s timeout), 0-1, 0.02;
+* ``broadcast``: the broadcast period of the followers' messages, 0-5 s, 0.1 s;
+* ``count``: the number of followers of a chained vee (``formation.shape``), 1-64, 1.
 """
 
 from __future__ import annotations
@@ -34,14 +37,25 @@ from validation.loop.scenario import Scenario, ScenarioError, load_aircraft, loa
 from validation.studies.workers import runner
 
 GUST_DIRECTIONS = ("head", "tail", "left", "right", "up", "down")
-AXES = ("delay", "gust", "turbulence", "initial-error", "coupling")
+AXES = ("delay", "gust", "turbulence", "initial-error", "coupling", "loss", "broadcast", "count")
 DEFAULT_RANGE = {
     "gust": (0.0, 30.0),
     "turbulence": (1.0, 7.0),
     "initial-error": (0.0, 4.0),
     "coupling": (0.0, 10.0),
+    "loss": (0.0, 1.0),
+    "broadcast": (0.0, 5.0),
+    "count": (1.0, 64.0),
 }
-DEFAULT_TOLERANCE = {"gust": 0.5, "turbulence": 1.0, "initial-error": 0.05, "coupling": 0.05}
+DEFAULT_TOLERANCE = {
+    "gust": 0.5,
+    "turbulence": 1.0,
+    "initial-error": 0.05,
+    "coupling": 0.05,
+    "loss": 0.02,
+    "broadcast": 0.1,
+    "count": 1.0,
+}
 DELAY_SEARCH_FACTOR = 1.5  # the delay search goes up to this x the exact margin
 DELAY_TOLERANCE_STEPS = 2
 STOCHASTIC = ("turbulence",)
@@ -64,8 +78,8 @@ class Axis:
 
     @property
     def integer(self) -> bool:
-        """Whether the axis takes integer values (turbulence severity)."""
-        return self.name == "turbulence"
+        """Whether the axis takes integer values (turbulence severity, formation size)."""
+        return self.name in ("turbulence", "count")
 
 
 def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> list[Axis]:
@@ -113,8 +127,12 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
             )
         if name == "turbulence" and not (1 <= lo and hi <= 7):
             raise ScenarioError(f"--axis {text}: turbulence severity lies in [1, 7]")
-        if name in ("delay", "gust", "initial-error", "coupling") and lo < 0:
+        if name in ("delay", "gust", "initial-error", "coupling", "broadcast") and lo < 0:
             raise ScenarioError(f"--axis {text}: the range must start at or above 0")
+        if name == "loss" and not (0 <= lo and hi <= 1):
+            raise ScenarioError(f"--axis {text}: a loss probability lies in [0, 1]")
+        if name == "count" and not (1 <= lo and hi <= 256):
+            raise ScenarioError(f"--axis {text}: a formation has 1 to 256 followers")
         for d in GUST_DIRECTIONS if name == "gust" and not direction else (direction or None,):
             out.append(Axis(name, d, lo, hi, tol))
     return out
@@ -154,6 +172,21 @@ def axis_overrides(axis: Axis, value: float, scenario: Scenario) -> dict[str, An
         return {"turbulence.kind": "milspec", "turbulence.severity": round(value)}
     if axis.name == "coupling":
         return {"controller.coupling_gain": value}
+    if axis.name == "loss":  # Bernoulli per link, neighbours dropped after 1 s of silence
+        return {
+            "network.loss": "bernoulli",
+            "network.loss_probability": value,
+            "network.timeout_s": 1.0,
+        }
+    if axis.name == "broadcast":  # on the control grid
+        rate = scenario.simulation.rate_hz
+        return {"network.broadcast_period_s": round(value * rate) / rate}
+    if axis.name == "count":  # a vee of that many followers, chained
+        return {
+            "formation.shape": "vee",
+            "formation.count": round(value),
+            "topology.graph": "chain",
+        }
     desired = scenario.leader_initial()[:3] + scenario.offsets()[:, :3]
     start = np.array(scenario.formation.initial_position_m)
     return {"formation.initial_position_m": (desired + value * (start - desired)).tolist()}
@@ -260,6 +293,15 @@ class Search:
         }
 
 
+@dataclass(frozen=True)
+class Job:
+    """One search: an axis on a plant, under base overrides (a validity map's row has some)."""
+
+    axis: Axis
+    plant: str
+    overrides: tuple = ()  # sorted (key, value) pairs set under every point
+
+
 def search_all(
     scenario_name: str,
     scenario: Scenario,
@@ -275,12 +317,29 @@ def search_all(
 
     ``overrides`` are scenario keys set under every point (``--set``).
     """
+    base = tuple(sorted((overrides or {}).items()))
+    jobs = [Job(a, p, base) for a in axes for p in plants if applies(a, p)]
+    return run_jobs(scenario_name, scenario, jobs, workers, scheduler, seeds, progress)
+
+
+def run_jobs(
+    scenario_name: str,
+    scenario: Scenario,
+    jobs: list[Job],
+    workers: int | None,
+    scheduler: str | None,
+    seeds: int = 5,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Advance every search of ``jobs`` together on one pool or cluster; one row per job."""
     rate = scenario.simulation.rate_hz
     searches = [
-        Search(a, p, 1.0 / rate if a.name == "delay" else (1.0 if a.integer else None))
-        for a in axes
-        for p in plants
-        if applies(a, p)
+        Search(
+            j.axis,
+            j.plant,
+            1.0 / rate if j.axis.name == "delay" else (1.0 if j.axis.integer else None),
+        )
+        for j in jobs
     ]
     started = time.perf_counter()
     total = 0
@@ -289,9 +348,9 @@ def search_all(
         partial: dict[tuple[int, float], list[dict]] = {}
 
         def feed() -> None:
-            for search in searches:
+            for job, search in zip(jobs, searches, strict=True):
                 for x in search.ask():
-                    ov = {**(overrides or {}), **axis_overrides(search.axis, x, scenario)}
+                    ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
                     stochastic = search.axis.name in STOCHASTIC
                     for k in range(seeds if stochastic else 1):
                         seed = scenario.simulation.seed + k if stochastic else None
@@ -316,7 +375,11 @@ def search_all(
                             file=sys.stderr,
                         )
             feed()
-    return [s.result() for s in searches]
+    rows = [s.result() for s in searches]
+    for job, row in zip(jobs, rows, strict=True):
+        if job.overrides:
+            row["at"] = dict(job.overrides)
+    return rows
 
 
 def axis_margin(
@@ -332,9 +395,9 @@ def axis_margin(
     s = load_scenario(name, overrides)
     exact_s, _, _ = exact_delay_margin(closed_loop(s))
     axis = parse_axes([axis_text], s, exact_s)[0]
-    return search_all(
-        name, s, [axis], [plant], workers, None, progress=False, overrides=overrides
-    )[0]
+    return search_all(name, s, [axis], [plant], workers, None, progress=False, overrides=overrides)[
+        0
+    ]
 
 
 def margins_result(

@@ -1,12 +1,17 @@
 """``wingman validate``: run the validation set, judge the paper's claims, build the report.
 
-Every run is independent, so the set is a list of tasks run on a pool of processes (one per
-core); each task returns its metrics and a decimated copy of the time series the figures need.
-The verdicts follow the rules in :data:`RULES`, computed from the numbers, never typed in.
+The set is a list of independent tasks run on a pool of processes (one per core): single runs
+(the ideal model, each JSBSim aircraft, with the ideal twin alongside), the fidelity ladder of a
+scenario on an airframe, paired ensembles for the coupling control, seeded batches for the
+stochastic claims, the inner-loop bandwidth sweep; then the margins of every axis and plant and
+the validity maps (:mod:`validation.studies.margins`) on the same pool. Each task returns its
+metrics and a decimated copy of the series the figures need. The verdicts are computed by
+:mod:`validation.studies.audit` from the numbers, by the rules it prints, never typed in.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import sys
@@ -19,39 +24,34 @@ from typing import Any
 import numpy as np
 
 from validation.loop import metrics
+from validation.loop.criterion import describe
 from validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario, paper_table4
 from validation.loop.simulate import Run, simulate
 from validation.output import dumps, strict, write_text_atomic
-from validation.studies.certify import (
-    DIVERGED_FRACTION,
-    MARGIN_SEARCH_FACTOR,
-    observed_delay_margin,
-    stability_result,
-)
+from validation.studies import audit
+from validation.studies.certify import closed_loop, stability_result
 from validation.studies.workers import process_pool
 
 SERIES_HZ = 10  # sample rate of the series kept for the figures
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
-CONVERGED_M = {"ideal": 1.0, "jsbsim": 5.0}  # final error that counts as converged
-ERODED_M = 20.0  # final error up to which a claim holds "with margin eroded"
-RULES = {
-    "observer": "holds if every observer error stays below 1 % of its start within 3 s; "
-    "eroded within 6 s; fails otherwise",
-    "convergence": "holds if the run stays in the envelope and the final error is below "
-    "1 m (ideal) / 5 m (JSBSim); eroded below 20 m; fails otherwise",
-    "coupling": "holds if the summed IAE decreases at every step a = 0, 0.1, 0.2, 0.3 and by "
-    "at least 5 % from a = 0 to 0.3; eroded if it decreases from a = 0 to 0.3 at "
-    "all; fails otherwise",
-    "delay_aware": "holds if the delay-aware law converges (as for convergence) at tau = 0.2 s "
-    "and the delay-unaware one ends at least 5x further and above 1 m; "
-    "fails otherwise",
-    "gust": "as for convergence, on the gust scenario",
-    "random_delay": "as for convergence, on the random-delay scenario",
-    "lmi": "holds if the LMI certifies tau = 0.2 s and the observed margin is at least the "
-    "LMI's; eroded if the observed margin is below the LMI's but at least 0.2 s; fails "
-    "if it is below 0.2 s",
-    "norm_bound": "holds if Eq. 26-27 with the Q, R of an LMI certificate admits tau = 0.2 s; "
-    "fails otherwise (a property of the gains: not testable on a plant)",
+LADDER = ("ideal", "limits", "lag", "pointmass", "jsbsim_calm", "jsbsim")
+LADDER_LABELS = {
+    "ideal": "ideal",
+    "limits": "+ acceleration limits",
+    "lag": "+ inner-loop lag",
+    "pointmass": "point mass (energy, drag, thrust)",
+    "jsbsim_calm": "JSBSim 6-DoF, calm air",
+    "jsbsim": "JSBSim with the scenario's gust or turbulence",
+}
+PERTURB_M = 5.0  # initial positions of the paired ensembles: normal, this standard deviation
+BEYOND = ("lossy", "bursty", "broadcast", "switching", "mixed-fleet", "scale")
+BEYOND_AXIS = {
+    "lossy": "loss",
+    "bursty": None,
+    "broadcast": "broadcast",
+    "switching": None,
+    "mixed-fleet": None,
+    "scale": "count",
 }
 
 
@@ -61,9 +61,16 @@ class ValidationSet:
 
     scenarios: tuple[str, ...]
     aircraft: tuple[str, ...]
-    sweep_scenario: str = "paper"
+    ladder: tuple[str, ...] = ("paper", "small-signal")
+    seeds: int = 10
+    ensemble: int = 6
+    margin_axes: tuple[str, ...] = ("delay", "gust", "initial-error", "coupling", "turbulence")
     margin_scenario: str = "small-signal"
-    margin_tol_steps: int = 3
+    margin_seeds: int = 3
+    beyond: tuple[str, ...] = BEYOND
+    maps: bool = True
+    bandwidth: tuple[float, ...] = (0.5, 1.0, 2.0)
+    sweep: bool = True  # the coupling sweep of Figs 12-13
 
 
 def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> ValidationSet:
@@ -77,9 +84,36 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
         "random-delay",
         "small-signal",
     )
-    chosen = tuple(scenarios) or (base if quick else (*base, "no-delay", "turbulence"))
+    chosen = tuple(scenarios) or (
+        base if quick else (*base, "no-delay", "gust-x", "gust-formed", "turbulence")
+    )
     fleet = tuple(aircraft) or (("c172p",) if quick else tuple(builtin_aircraft()))
-    return ValidationSet(chosen, fleet, margin_tol_steps=6 if quick else 3)
+    if scenarios:  # the user's scenarios: their runs, without the set's studies
+        return ValidationSet(
+            chosen,
+            fleet,
+            ladder=(),
+            seeds=3,
+            ensemble=0,
+            margin_axes=(),
+            beyond=(),
+            maps=False,
+            bandwidth=(),
+            sweep=False,
+        )
+    if quick:
+        return ValidationSet(
+            chosen,
+            fleet,
+            ladder=("paper",),
+            seeds=3,
+            ensemble=3,
+            margin_axes=("delay", "gust:tail", "gust:head"),
+            beyond=(),
+            maps=False,
+            bandwidth=(),
+        )
+    return ValidationSet(chosen, fleet)
 
 
 def _decimate(run: Run, rate_hz: int) -> dict[str, Any]:
@@ -95,9 +129,10 @@ def _decimate(run: Run, rate_hz: int) -> dict[str, Any]:
         "abs_error": metrics.absolute_error(run)[::step],
         "obs_err": metrics.observer_error(run)[::step],
         "tau_s": run.tau_s[::step],
+        "horizon_s": np.array(run.horizon_s),
     }
     ex = run.extras
-    if ex:
+    if ex and "u_mps2" in ex:
         k = len(ex["u_mps2"])
         out.update(
             {
@@ -113,200 +148,209 @@ def _decimate(run: Run, rate_hz: int) -> dict[str, Any]:
     return out
 
 
-def _summary(run: Run, scenario) -> dict[str, Any]:
+def _summary(run: Run, scenario, span_m: float | None = None) -> dict[str, Any]:
     m = metrics.summary(run, scenario.metrics.settling_fraction, scenario.metrics.observer_fraction)
     m["name"] = scenario.name
     m["description"] = scenario.description
     m["status"] = "failed" if run.failure else "ok"
     m["failure"] = run.failure
     m["initial_error_m"] = float(metrics.position_error_norm(run)[0].max())
+    m["safety"] = metrics.safety(run, scenario.build_topology().hops(), scenario.safety, span_m)
     return m
 
 
-def task_ideal(name: str, overrides: dict) -> dict[str, Any]:
-    """One ideal-model run."""
+def _plant(plant: str) -> tuple[str, str | None]:
+    from validation.loop.flight import parse_plant
+
+    return parse_plant(plant)
+
+
+def task_run(name: str, plant: str, overrides: dict) -> dict[str, Any]:
+    """One run on a plant (``ideal``, an aircraft on JSBSim, ``pointmass:NAME``).
+
+    On an aircraft plant, the ideal model flies alongside (the scenario adapted to the
+    aircraft), with the fidelity metrics between the two.
+    """
     s = load_scenario(name, overrides)
-    run = simulate(s)[0]
-    return {"summary": _summary(run, s), "series": _decimate(run, s.simulation.rate_hz)}
+    kind, aircraft = _plant(plant)
+    if kind == "ideal":
+        run = simulate(s)[0]
+        return {"summary": _summary(run, s), "series": _decimate(run, s.simulation.rate_hz)}
+    from validation.loop.flight import adapt_to_aircraft, fidelity, fly
 
-
-def task_fly(name: str, aircraft: str, overrides: dict) -> dict[str, Any]:
-    """One JSBSim run with its ideal twin, the fidelity metrics and the gap decomposition."""
-    from validation.loop.flight import adapt_to_aircraft, fidelity, fly, gap_runs
-
-    s, config = load_scenario(name, overrides), load_aircraft(aircraft)
-    jsb, ideal = fly(s, config)
+    config = load_aircraft(aircraft)
+    flown, ideal = fly(s, config, plant=kind)
     adapted = adapt_to_aircraft(s, config)
-    jsb_summary, ideal_summary = _summary(jsb, adapted), _summary(ideal, adapted)
-    gap = {k: metrics.summary(r)["iae"] for k, r in gap_runs(adapted, config).items()}
-    gap.update(ideal=ideal_summary["iae"], jsbsim=jsb_summary["iae"])
     return {
-        "summary": {**jsb_summary, "fidelity": fidelity(jsb, ideal), "gap_iae": gap},
-        "ideal_summary": ideal_summary,
-        "series": _decimate(jsb, s.simulation.rate_hz),
+        "summary": {**_summary(flown, adapted, config.span_m), "fidelity": fidelity(flown, ideal)},
+        "ideal_summary": _summary(ideal, adapted),
+        "series": _decimate(flown, s.simulation.rate_hz),
         "ideal_series": _decimate(ideal, s.simulation.rate_hz),
     }
 
 
-def task_margin(name: str, aircraft: str | None, hi_s: float, tol_steps: int) -> dict[str, Any]:
-    """Observed delay margin of a built-in scenario (:func:`certify.observed_delay_margin`)."""
-    config = load_aircraft(aircraft) if aircraft else None
-    return observed_delay_margin(load_scenario(name), config, hi_s, tol_steps)
+def _brief(run: Run) -> dict[str, Any]:
+    m = metrics.summary(run)
+    return {
+        "iae": float(sum(m["iae"].values())),
+        "status": "failed" if run.failure else "ok",
+        "failure": run.failure,
+        "criterion": m.get("criterion"),
+        "final_error_m": m["final_error_m"],
+    }
 
 
-def _verdict_convergence(summary: dict | None, plant: str) -> str:
-    if summary is None:
-        return "not testable"
-    if summary["status"] == "failed":
-        return "fails"
-    final = summary["final_error_m"]
-    if final <= CONVERGED_M[plant]:
-        return "holds"
-    return "holds with margin eroded" if final <= ERODED_M else "fails"
+def task_ladder(name: str, aircraft: str) -> dict[str, Any]:
+    """The calm rungs of the fidelity ladder for a scenario on an airframe.
 
+    ideal -> + the airframe's acceleration limits -> + its inner-loop lag -> its point mass ->
+    JSBSim in calm air (the scenario's gust and turbulence removed); the last rung, JSBSim
+    with them, is the scenario's own run (``task_run``).
+    """
+    from validation.loop.flight import adapt_to_aircraft, fly_alone
+    from validation.loop.plants import LimitedIdealPlant
 
-def _verdict_observer(summary: dict | None) -> str:
-    if summary is None or summary["status"] == "failed":
-        return "not testable" if summary is None else "fails"
-    t = summary["observer_convergence_s"]
-    if t is not None and t <= 3.0:
-        return "holds"
-    return "holds with margin eroded" if t is not None and t <= 6.0 else "fails"
-
-
-def _verdict_coupling(iae_by_gain: list[float] | None) -> str:
-    if not iae_by_gain:
-        return "not testable"
-    steps = np.diff(iae_by_gain)
-    if np.all(steps < 0) and iae_by_gain[-1] <= 0.95 * iae_by_gain[0]:
-        return "holds"
-    return "holds with margin eroded" if iae_by_gain[-1] < iae_by_gain[0] else "fails"
-
-
-def _verdict_delay_aware(aware: dict | None, unaware: dict | None, plant: str) -> str:
-    if aware is None or unaware is None:
-        return "not testable"
-    if _verdict_convergence(aware, plant) == "fails":
-        return "fails"
-    a, u = aware["final_error_m"], unaware["final_error_m"]
-    return "holds" if u >= max(5 * a, 1.0) else "fails"
-
-
-def _verdict_lmi(lmi_s: float, certifies: bool, observed: dict | None) -> str:
-    if observed is None:
-        return "not testable"
-    margin = observed.get("observed_margin_s") or observed.get("at_least_s")
-    if margin < 0.2:
-        return "fails"
-    return "holds" if certifies and margin >= lmi_s else "holds with margin eroded"
-
-
-def judge(results: dict, vset: ValidationSet, stability: dict) -> list[dict[str, Any]]:
-    """The claims audit: one row per claim, one verdict per plant, by the rules in RULES."""
-    plants = ["ideal", *vset.aircraft]
-
-    def get(scenario: str, plant: str) -> dict | None:
-        key = ("ideal", scenario) if plant == "ideal" else ("fly", scenario, plant)
-        return results[key]["summary"] if key in results else None
-
-    def final(scenario: str, plant: str) -> float | None:
-        return (get(scenario, plant) or {}).get("final_error_m")
-
-    def sweep(plant: str) -> list[float] | None:
-        keys = [("sweep", a, plant) for a in COUPLING_GAINS]
-        if not all(k in results for k in keys):
-            return None
-        return [sum(results[k]["summary"]["iae"].values()) for k in keys]
-
-    def kind(plant: str) -> str:
-        return "ideal" if plant == "ideal" else "jsbsim"
-
-    def converges(claim: str, text: str, scenario: str) -> tuple:
-        return (
-            claim,
-            text,
-            lambda p: _verdict_convergence(get(scenario, p), kind(p)),
-            lambda p: final(scenario, p),
-        )
-
-    st = stability
-    rows = [
-        (
-            "observer",
-            "Observer converges within 3 s (Fig. 11)",
-            lambda p: _verdict_observer(get("observer-zero", p)),
-            lambda p: (get("observer-zero", p) or {}).get("observer_convergence_s"),
-        ),
-        converges("convergence", "The formation converges (Figs 8-10)", "paper"),
-        (
-            "coupling",
-            "Coupling accelerates convergence, more with larger a (Figs 12-13, Table 4)",
-            lambda p: _verdict_coupling(sweep(p)),
-            sweep,
-        ),
-        (
-            "delay_aware",
-            "Delay-aware law holds the formation at tau = 0.2 s; delay-unaware fails (Fig. 14)",
-            lambda p: _verdict_delay_aware(get("paper", p), get("delay-unaware", p), kind(p)),
-            lambda p: [final("paper", p), final("delay-unaware", p)],
-        ),
-        converges("gust", "Smooth convergence under the 1-cosine gust (Figs 16-17)", "gust"),
-        converges(
-            "random_delay",
-            "Smooth convergence under random delay 0.15-0.25 s (Figs 18-19)",
-            "random-delay",
-        ),
-        (
-            "lmi",
-            "The LMI (Eq. 25) guarantees stability at the delay",
-            lambda p: _verdict_lmi(
-                st["lmi_max_tau_s"], st["lmi_certifies_tau"], results.get(("margin", p))
-            ),
-            lambda p: results.get(("margin", p)),
-        ),
-    ]
-    audit = [
-        {
-            "claim": claim,
-            "statement": text,
-            "rule": RULES[claim],
-            "verdicts": {p: verdict(p) for p in plants},
-            "values": {p: value(p) for p in plants},
-        }
-        for claim, text, verdict, value in rows
-    ]
-    norm_ok = st["norm_bound_max_tau_s"] >= 0.2
-    audit.append(
-        {
-            "claim": "norm_bound",
-            "statement": "Eq. 26-27 bounds the admissible delay",
-            "rule": RULES["norm_bound"],
-            "verdicts": {
-                p: ("holds" if norm_ok else "fails") if p == "ideal" else "not testable"
-                for p in plants
-            },
-            "values": {p: st["norm_bound_max_tau_s"] if p == "ideal" else None for p in plants},
-        }
+    config = load_aircraft(aircraft)
+    s = load_scenario(name)
+    calm = dataclasses.replace(
+        s,
+        gust=dataclasses.replace(s.gust, amplitude_mps=0.0, vector_mps=()),
+        turbulence=dataclasses.replace(s.turbulence, kind="none"),
     )
-    return audit
+    adapted = adapt_to_aircraft(calm, config)
+    auth, lag = config.authority, config.gains.lag_s
+    rungs = {
+        "ideal": simulate(adapted)[0],
+        "limits": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, auth, 0.0))[0],
+        "lag": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, auth, lag))[0],
+        "pointmass": fly_alone(calm, config, "pointmass"),
+    }
+    disturbed = np.any(s.gust.peak_vector_mps()) or s.turbulence.kind != "none"
+    if disturbed:
+        rungs["jsbsim_calm"] = fly_alone(calm, config, "jsbsim")
+    return {"rungs": {k: _brief(r) for k, r in rungs.items()}, "disturbed": bool(disturbed)}
 
 
-def tasks_for(vset: ValidationSet, exact_margin_s: float) -> list[tuple]:
+def task_ensemble(variant: str, plant: str, n: int) -> dict[str, Any]:
+    """Paired starts for the coupling control: ``coupled`` (a = 0.3) or ``matched``.
+
+    ``matched`` is a = 0 with each K_i raised to the diagonal of Pi = Theta + a L, which on the
+    paper's graph (no cycle among the followers) gives Pi's modes exactly; start k perturbs
+    every follower's initial position by a normal draw of ``PERTURB_M`` (seed k), the same for
+    both variants.
+    """
+    base = load_scenario("paper")
+    pi = closed_loop(base).pi
+    rows = []
+    for k in range(n):
+        rng = np.random.default_rng(np.random.SeedSequence(1000 + k))
+        start = np.array(base.formation.initial_position_m) + rng.normal(0, PERTURB_M, (4, 3))
+        ov: dict[str, Any] = {"formation.initial_position_m": start.tolist()}
+        if variant == "matched":
+            ov.update(
+                {"controller.coupling_gain": 0.0, "controller.feedback_gains": np.diag(pi).tolist()}
+            )
+        s = load_scenario("paper", ov)
+        kind, aircraft = _plant(plant)
+        if kind == "ideal":
+            run = simulate(s)[0]
+        else:
+            from validation.loop.flight import fly_alone
+
+            run = fly_alone(s, load_aircraft(aircraft), kind)
+        rows.append(_brief(run))
+    return {"rows": rows}
+
+
+def task_seeds(name: str, plant: str, n: int) -> dict[str, Any]:
+    """A stochastic scenario over seeds 0..n-1 on one plant: each seed's summary."""
+    rows = []
+    for seed in range(n):
+        rows.append(task_run(name, plant, {"simulation.seed": seed})["summary"])
+    return {"rows": rows}
+
+
+def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
+    """The inner loops' bandwidth scaled by ``scale`` (the identification rules): lag and margin.
+
+    The gains of every loop are multiplied by ``scale`` (each loop's bandwidth with it), the
+    lag re-measured by the identification's acceleration steps, and the JSBSim delay margin
+    found by the margins search; the theory's margin is the double integrator's with that lag.
+    """
+    import tempfile
+
+    from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2, toml_table
+    from controllers.stability import ClosedLoop, exact_delay_margin
+    from validation.loop.scenario import aircraft_path
+    from validation.studies.margins import axis_margin
+
+    config = load_aircraft(aircraft)
+    g = config.gains
+    scaled = dataclasses.replace(
+        g,
+        **{
+            f.name: getattr(g, f.name) * scale
+            for f in dataclasses.fields(g)
+            if f.name not in ("lag_s", "sideslip_p", "lift_i")
+        },
+    )
+    rises = []
+    for axis in range(3):
+        step = step_size_mps2(config, axis)
+        t, a = acceleration_step(dataclasses.replace(config, gains=scaled), axis, step)
+        rises.append(rise_time_s(t, a, step))
+    lag = float(max(rises))
+    scaled = dataclasses.replace(scaled, lag_s=round(lag, 3))
+    text = aircraft_path(aircraft).read_text()
+    head = text[: text.index("[gains]")]
+    tail = text[text.index("[gains]") :]
+    tail = tail[tail.index("\n[", 1) + 1 :] if "\n[" in tail[1:] else ""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{aircraft}.toml"
+        path.write_text(head + toml_table("gains", scaled) + "\n" + tail)
+        row = axis_margin("small-signal", {}, str(path), "delay", workers=0)
+    base = closed_loop(load_scenario("small-signal"))
+    theory = exact_delay_margin(
+        ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
+    )[0]
+    return {"scale": scale, "lag_s": lag, "observed": row, "theory_s": theory}
+
+
+def tasks_for(vset: ValidationSet) -> list[tuple]:
     """Every independent task of the set, as ``(key, function, args)``, longest first."""
-    hi, tol = MARGIN_SEARCH_FACTOR * exact_margin_s, vset.margin_tol_steps
-    tasks = [
-        (("margin", ac), task_margin, (vset.margin_scenario, ac, hi, tol)) for ac in vset.aircraft
-    ]
-    tasks.append((("margin", "ideal"), task_margin, (vset.margin_scenario, None, hi, tol)))
-    for name in vset.scenarios:
-        tasks.append((("ideal", name), task_ideal, (name, {})))
-        tasks += [(("fly", name, ac), task_fly, (name, ac, {})) for ac in vset.aircraft]
-    for a in COUPLING_GAINS:
-        ov = {"controller.coupling_gain": a}
-        tasks.append((("sweep", a, "ideal"), task_ideal, (vset.sweep_scenario, ov)))
+    plants = ["ideal", *vset.aircraft]
+    tasks: list[tuple] = []
+    for ac in vset.aircraft:
         tasks += [
-            (("sweep", a, ac), task_fly, (vset.sweep_scenario, ac, ov)) for ac in vset.aircraft
+            (("bandwidth", ac, b), task_bandwidth, (ac, b))
+            for b in vset.bandwidth
+            if ac == vset.aircraft[0]
         ]
+        tasks += [(("ladder", name, ac), task_ladder, (name, ac)) for name in vset.ladder]
+    for p in plants:
+        for variant in ("coupled", "matched") if vset.ensemble else ():
+            tasks.append((("ensemble", variant, p), task_ensemble, (variant, p, vset.ensemble)))
+        for name in ("random-delay", "turbulence"):
+            if name in vset.scenarios and not (name == "turbulence" and p == "ideal"):
+                tasks.append((("seeds", name, p), task_seeds, (name, p, vset.seeds)))
+        for name in vset.scenarios:
+            tasks.append((("run", name, p), task_run, (name, p, {})))
+        for a in COUPLING_GAINS if vset.sweep else ():
+            ov = {"controller.coupling_gain": a}
+            tasks.append((("sweep", a, p), task_run, ("paper", p, ov)))
+        for name in vset.beyond:
+            if name == "mixed-fleet" and p == "ideal":
+                continue
+            for obs in ("instant", "delayed"):
+                ov = {"network.observer_messages": obs} if name != "mixed-fleet" else {}
+                if name == "mixed-fleet" and obs == "delayed":
+                    continue
+                tasks.append((("beyond", name, p, obs), task_run, (name, p, ov)))
+    for ac in vset.aircraft[:1]:
+        for name in vset.ladder:
+            tasks.append(
+                (("run", name, f"pointmass:{ac}"), task_run, (name, f"pointmass:{ac}", {}))
+            )
     return tasks
 
 
@@ -341,6 +385,284 @@ def scenario_hash(name: str) -> str:
     return hashlib.sha256(repr(load_scenario(name)).encode()).hexdigest()[:12]
 
 
+def margins_and_maps(vset: ValidationSet, workers: int, exact_s: float) -> dict[str, Any]:
+    """Every axis on every plant, and the validity maps, on one pool (``wingman margins``)."""
+    from validation.studies.margins import Job, parse_axes, run_jobs
+
+    s = load_scenario(vset.margin_scenario)
+    plants = ["ideal", *vset.aircraft]
+    axes = parse_axes(list(vset.margin_axes), s, exact_s)
+    jobs = [
+        Job(a, p) for a in axes for p in plants if not (a.name == "turbulence" and p == "ideal")
+    ]
+    map_rows: list[tuple[str, str, float]] = []
+    if vset.maps:
+        rate = s.simulation.rate_hz
+        for p in ["ideal", vset.aircraft[0]]:
+            for f in (0.0, 0.25, 0.5, 0.75, 1.0, 1.2):
+                tau = round(f * exact_s * rate) / rate
+                base = (("delay.kind", "fixed"), ("delay.tau_s", tau))
+                for text in ("gust:tail=0:30:1", "initial-error=0:4:0.1"):
+                    jobs.append(Job(parse_axes([text], s, exact_s)[0], p, base))
+                    map_rows.append((p, text.split("=")[0], tau))
+    for name in vset.beyond:
+        axis = BEYOND_AXIS.get(name)
+        if axis:
+            for p in ("ideal", *vset.aircraft[:1]):
+                jobs.append(Job(parse_axes([axis], s, exact_s)[0], p))
+    rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds)
+    margins = [r for r in rows if "at" not in r]
+    maps = [r for r in rows if "at" in r]
+    return {"rows": margins, "maps": maps}
+
+
+def lag_theory(aircraft: tuple[str, ...]) -> dict[str, Any]:
+    """The double integrator with each airframe's identified lag: exact margin and LMI."""
+    from controllers.stability import (
+        ClosedLoop,
+        discrete_delay_margin,
+        exact_delay_margin,
+        lmi_wirtinger_max_tau,
+    )
+
+    base = closed_loop(load_scenario("small-signal"))
+    out = {}
+    for ac in aircraft:
+        lag = load_aircraft(ac).gains.lag_s
+        loop = ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
+        exact, omega, _ = exact_delay_margin(loop)
+        lmi, _, _ = lmi_wirtinger_max_tau(loop, exact)
+        discrete = discrete_delay_margin(loop, 1 / 60)
+        out[ac] = {
+            "lag_s": lag,
+            "exact_s": exact,
+            "crossing_rad_s": omega,
+            "lmi_wirtinger_s": lmi,
+            "discrete_s": discrete.margin_s,
+        }
+    return out
+
+
+def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[str, Any]]:
+    """Predicted against measured: decay rates, and the gust's peak error (formed up)."""
+    from controllers.response import decay_rate_per_s
+    from controllers.stability import ClosedLoop
+
+    rows = []
+    base = closed_loop(load_scenario("paper"))
+    for name in ("paper", "small-signal"):
+        for p in ("ideal", *vset.aircraft):
+            res = results.get(("run", name, p))
+            if res is None:
+                continue
+            lag = 0.0 if p == "ideal" else theory[p]["lag_s"]
+            loop = ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
+            crit = res["summary"].get("criterion") or {}
+            rows.append(
+                {
+                    "quantity": "decay rate (1/s)",
+                    "scenario": name,
+                    "plant": p,
+                    "predicted": decay_rate_per_s(loop, 0.2),
+                    "measured": measured_decay_rate(res["series"]),
+                    "late_window_rate": crit.get("growth_rate_per_s"),
+                }
+            )
+    from controllers.response import disturbance_response, one_minus_cosine_rate_mps2
+
+    s = load_scenario("gust-formed")
+    g, peak = s.gust, s.gust.peak_vector_mps()
+    t = np.arange(round(s.simulation.horizon_s * 240) + 1) / 240
+    w_dot = one_minus_cosine_rate_mps2(t, float(np.linalg.norm(peak)), g.start_s, g.duration_s)
+    accel = w_dot[:, None] * peak / np.linalg.norm(peak)
+    for p in ("ideal", *vset.aircraft):
+        res = results.get(("run", "gust-formed", p))
+        if res is None:
+            continue
+        lag = 0.0 if p == "ideal" else theory[p]["lag_s"]
+        loop = ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
+        # the zero-order hold of the 60 Hz loop acts as half a sample of extra delay
+        pred = disturbance_response(loop, s.nominal_tau_s() + 0.5 * s.dt_s, t, accel)
+        sm = res["summary"]
+        rows.append(
+            {
+                "quantity": "gust peak error (m)",
+                "scenario": "gust-formed",
+                "plant": p,
+                "predicted": pred.peak_position_error_m,
+                "measured": None if sm["status"] == "failed" else sm["max_error_m"],
+                "status": sm["status"],
+            }
+        )
+    return rows
+
+
+def measured_decay_rate(series: dict) -> float | None:
+    """The decay rate of a run's largest position error, fitted where it is exponential.
+
+    A least-squares fit of ``ln e(t)`` (``e = max_i |sigma_i,p|``) over the stretch from the
+    first time ``e`` falls below 50 % of its start to the first time it falls below 5 % (or the
+    end of the run): past the start's saturated transient, before the floor an aircraft's
+    loops leave (about 1 % of the small-signal errors).
+    """
+    t, e = series["t_s"], np.asarray(series["err_m"]).max(axis=1)
+    if len(t) < 3 or e[0] <= 0:
+        return None
+    half = np.flatnonzero(e < 0.5 * e[0])
+    if not half.size:
+        return None
+    low = np.flatnonzero(e < 0.05 * e[0])
+    end = low[0] if low.size and low[0] > half[0] + 2 else len(e)
+    sel = slice(half[0], end)
+    if end - half[0] < 3:
+        return None
+    return float(np.polyfit(t[sel], np.log(np.maximum(e[sel], 1e-12)), 1)[0])
+
+
+def judge(
+    results: dict, vset: ValidationSet, stability: dict, margins: dict, theory: dict
+) -> list[dict[str, Any]]:
+    """The claims audit: one row per plant-dependent claim, one cell per plant."""
+    plants = ["ideal", *vset.aircraft]
+
+    def run(name: str, p: str) -> dict | None:
+        res = results.get(("run", name, p))
+        return None if res is None else res["summary"]
+
+    def ideal_twin(name: str, p: str) -> dict | None:
+        res = results.get(("run", name, p))
+        return None if res is None else res.get("ideal_summary", res["summary"])
+
+    def join(p: str) -> dict | None:
+        if p == "ideal" or run("paper", p) is None:
+            return None
+        s = load_scenario("paper")
+        err = np.array(s.formation.initial_position_m) - s.leader_initial()[:3] - s.offsets()[:, :3]
+        config = load_aircraft(p)
+        v = np.array(s.leader.velocity_mps) / np.linalg.norm(s.leader.velocity_mps)
+        return audit.min_join_time(err, v * config.trim.speed_mps, audit.join_limits(config))
+
+    def ens(variant: str, p: str) -> list | None:
+        res = results.get(("ensemble", variant, p))
+        return None if res is None else res["rows"]
+
+    def seeded(name: str, p: str) -> list | None:
+        res = results.get(("seeds", name, p))
+        return None if res is None else res["rows"]
+
+    def margin_rows(axis: str, p: str) -> list[dict]:
+        return [r for r in margins["rows"] if r["axis"] == axis and (r["aircraft"] or "ideal") == p]
+
+    def span(p: str) -> float:
+        return load_scenario("paper").safety.span_m if p == "ideal" else load_aircraft(p).span_m
+
+    rows = [
+        (
+            "observer",
+            "Observer converges within 3 s (Fig. 11)",
+            lambda p: audit.observer(run("observer-zero", p)),
+        ),
+        (
+            "convergence",
+            "The formation converges (Figs 8-10)",
+            lambda p: audit.convergence(run("paper", p), ideal_twin("paper", p), join(p)),
+        ),
+        (
+            "coupling",
+            "Coupling accelerates convergence (Figs 12-13, Table 4), against the "
+            "gain-matched baseline",
+            lambda p: audit.coupling(ens("coupled", p), ens("matched", p)),
+        ),
+        (
+            "delay_aware",
+            "Delay-aware law holds the formation at tau = 0.2 s; delay-unaware fails (Fig. 14)",
+            lambda p: audit.delay_aware(run("paper", p), run("delay-unaware", p)),
+        ),
+        (
+            "gust",
+            "Smooth convergence under the 1-cosine gust (Figs 16-17)",
+            lambda p: audit.gust(run("gust", p), margin_rows("gust", p)),
+        ),
+        (
+            "random_delay",
+            "Smooth convergence under random delay 0.15-0.25 s (Figs 18-19)",
+            lambda p: audit.seeded(seeded("random-delay", p), span(p)),
+        ),
+        (
+            "delay_margin",
+            "The guarantee holds up to the certified delay (Eq. 25)",
+            lambda p: audit.delay_margin(
+                next(iter(margin_rows("delay", p)), None),
+                stability["lmi_wirtinger_max_tau_s"],
+                theory.get(p),
+            ),
+        ),
+    ]
+    return [
+        {
+            "claim": claim,
+            "statement": text,
+            "rule": audit.RULES[claim],
+            "cells": {p: cell(p) for p in plants},
+        }
+        for claim, text, cell in rows
+    ]
+
+
+def theory_table(stability: dict) -> list[dict[str, Any]]:
+    """The plant-independent claims, once: the certificates and bounds of the ideal loop."""
+    s = stability
+    return [
+        {
+            "claim": "LMI certifies tau = 0.2 s (Eq. 25, Jensen)",
+            "value_s": s["lmi_max_tau_s"],
+            "verdict": "holds" if s["lmi_certifies_tau"] else "fails",
+        },
+        {
+            "claim": "Wirtinger LMI (Seuret and Gouaisbaut 2013)",
+            "value_s": s["lmi_wirtinger_max_tau_s"],
+            "verdict": "holds",
+        },
+        {
+            "claim": "Random delay 0.15-0.25 s certified (interval LMI, no rate bound)",
+            "value_s": s["lmi_interval_max_tau_s"],
+            "verdict": "holds" if s["lmi_interval_certifies_range"] else "fails",
+        },
+        {
+            "claim": "Eq. 26-27 admits tau = 0.2 s with the certificate's Q, R",
+            "value_s": s["norm_bound_max_tau_s"],
+            "verdict": "holds" if s["norm_bound_max_tau_s"] >= 0.2 else "fails",
+        },
+    ]
+
+
+def ladder_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
+    """The fidelity ladder per scenario and airframe (rungs of :data:`LADDER`)."""
+    rows = []
+    for name in vset.ladder:
+        for ac in vset.aircraft:
+            lad, full = results.get(("ladder", name, ac)), results.get(("run", name, ac))
+            if lad is None or full is None:
+                continue
+            s = full["summary"]
+            rungs = dict(lad["rungs"])
+            top = {
+                "iae": float(sum(s["iae"].values())),
+                "status": s["status"],
+                "failure": s["failure"],
+                "criterion": s.get("criterion"),
+            }
+            if lad["disturbed"]:
+                rungs["jsbsim"] = top
+                names = LADDER
+            else:
+                rungs["jsbsim_calm"] = top
+                names = LADDER[:-1]
+            row = audit.ladder_row(rungs, names)
+            rows.append({"scenario": name, "aircraft": ac, "rungs": list(names), **row})
+    return rows
+
+
 def validate(
     out: Path,
     quick: bool = False,
@@ -358,38 +680,34 @@ def validate(
     for name in aircraft or []:
         load_aircraft(name)
     vset = validation_set(quick, scenarios or [], aircraft or [])
+    started = time.perf_counter()
     print("stability of the paper scenario", file=sys.stderr)
     stability = stability_result(load_scenario("paper"), simulate_checks=not quick)
-    tasks = tasks_for(vset, stability["exact_delay_margin_s"])
+    theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
-    results = run_tasks(tasks, workers)
-    audit = judge(results, vset, stability)
+    results = run_tasks(tasks_for(vset), workers)
+    print("margins of every axis and plant", file=sys.stderr)
+    exact_s = stability["exact_delay_margin_s"]
+    margins = (
+        margins_and_maps(vset, workers, exact_s) if vset.margin_axes else {"rows": [], "maps": []}
+    )
     table4 = {"paper": paper_table4()}
     for plant in ("ideal", *vset.aircraft):
         rows = {}
         for method, name in (("traditional", "traditional"), ("proposed", "paper")):
-            key = ("ideal", name) if plant == "ideal" else ("fly", name, plant)
-            if key in results:
-                s = results[key]["summary"]
-                rows[method] = {"iae": s["iae"], "itae": s["itae"], "status": s["status"]}
+            res = results.get(("run", name, plant))
+            if res is not None:
+                s = res["summary"]
+                rows[method] = {
+                    "iae": s["iae"],
+                    "itae": s["itae"],
+                    "status": s["status"],
+                    "failure": s["failure"],
+                }
         table4[plant] = rows
-    margins = {
-        "lmi_max_tau_s": stability["lmi_max_tau_s"],
-        "exact_delay_margin_s": stability["exact_delay_margin_s"],
-        "norm_bound_max_tau_s": stability["norm_bound_max_tau_s"],
-        "criterion": f"run fails or final error >= {DIVERGED_FRACTION} x initial, "
-        f"scenario {vset.margin_scenario}, fixed delay on the control grid",
-        "observed": {p: results.get(("margin", p)) for p in ("ideal", *vset.aircraft)},
-    }
-    runs = {
-        "/".join(str(k) for k in key): res["summary"]
-        for key, res in results.items()
-        if key[0] in ("ideal", "fly", "sweep")
-    }
-    from importlib.metadata import version
-
+    crit = load_scenario("paper").criterion
     summary = {
-        "wingman_version": version("wingman"),
+        "wingman_version": version_of("wingman"),
         "jsbsim_version": jsbsim_version(),
         "command": command,
         "quick": quick,
@@ -397,11 +715,40 @@ def validate(
         "aircraft": list(vset.aircraft),
         "scenario_hashes": {n: scenario_hash(n) for n in vset.scenarios},
         "seeds": {n: load_scenario(n).simulation.seed for n in vset.scenarios},
-        "audit": audit,
+        "criterion": describe(crit),
+        "tolerance": {
+            "m": crit.tolerance_m,
+            "spans": {ac: crit.tolerance_m / load_aircraft(ac).span_m for ac in vset.aircraft},
+        },
+        "audit": judge(results, vset, stability, margins, theory),
+        "theory": theory_table(stability),
         "table4": table4,
-        "delay_margins": margins,
+        "delay_margins": {
+            "exact_delay_margin_s": exact_s,
+            "discrete_delay_margin_s": stability["discrete_delay_margin_s"],
+            "lmi_max_tau_s": stability["lmi_max_tau_s"],
+            "lmi_wirtinger_max_tau_s": stability["lmi_wirtinger_max_tau_s"],
+            "norm_bound_max_tau_s": stability["norm_bound_max_tau_s"],
+            "lag_theory": theory,
+            "observed": {
+                (r["aircraft"] or "ideal"): r for r in margins["rows"] if r["axis"] == "delay"
+            },
+        },
+        "margins": margins["rows"],
+        "margins_scenario": vset.margin_scenario,
+        "validity_maps": margins["maps"],
+        "gap_decomposition": ladder_rows(results, vset),
+        "ladder_labels": LADDER_LABELS,
+        "predicted_vs_measured": predictions(results, vset, theory),
+        "bandwidth_sweep": [results[k] for k in sorted(results, key=str) if k[0] == "bandwidth"],
+        "beyond_the_paper": beyond_rows(results, vset, margins["rows"]),
         "stability": stability,
-        "runs": runs,
+        "runs": {
+            "/".join(str(k) for k in key): res["summary"]
+            for key, res in results.items()
+            if key[0] in ("run", "sweep", "beyond")
+        },
+        "elapsed_s": time.perf_counter() - started,
     }
     out.mkdir(parents=True, exist_ok=True)
     summary = strict(summary)
@@ -410,6 +757,64 @@ def validate(
     with process_pool(workers) as pool:
         build_report(out, summary, results, vset, pool)
     return summary
+
+
+def beyond_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) -> list[dict]:
+    """Beyond the paper: each scenario per plant, with the paper's and delayed observers."""
+    from controllers.network import spanning_tree_over_dwells
+
+    rows = []
+    for name in vset.beyond:
+        s = load_scenario(name)
+        dwells = (
+            spanning_tree_over_dwells(
+                [(t, topo.adjacency, topo.pinning) for t, topo in s.graphs()],
+                s.simulation.horizon_s,
+            )
+            if s.topology.schedule
+            else None
+        )
+        for p in ("ideal", *vset.aircraft):
+            cells = {}
+            for obs in ("instant", "delayed"):
+                res = results.get(("beyond", name, p, obs))
+                if res is not None:
+                    sm = res["summary"]
+                    cells[obs] = {
+                        "criterion": sm.get("criterion"),
+                        "status": sm["status"],
+                        "failure": sm["failure"],
+                        "final_error_m": sm["final_error_m"],
+                    }
+            if not cells:
+                continue
+            axis = BEYOND_AXIS.get(name)
+            margin = next(
+                (
+                    r
+                    for r in margin_rows
+                    if axis and r["axis"] == axis and (r["aircraft"] or "ideal") == p
+                ),
+                None,
+            )
+            rows.append(
+                {
+                    "scenario": name,
+                    "plant": p,
+                    "observers": cells,
+                    "axis": axis,
+                    "margin": margin,
+                    "spanning_tree": dwells,
+                }
+            )
+    return rows
+
+
+def version_of(package: str) -> str:
+    """The installed version of a package."""
+    from importlib.metadata import version
+
+    return version(package)
 
 
 def save_series(folder: Path, results: dict) -> None:
