@@ -112,7 +112,7 @@ def test_a_changed_aircraft_mass_fails(tmp_path):
     path.write_text(C172P.replace("[trim]\n", "[trim]\npayload_kg = 250.0\n"))
     result = check(scenarios=["paper"], aircraft_files=[str(path)], out=tmp_path / "e")
     assert ("paper/jsbsim/c172p", "final_error_m") in failing(result)
-    # 250 kg more: the coupling gain that still holds falls from 5.5 to 4.3
+    # 250 kg more: the coupling gain that still holds falls from 6.25 to 3.83
     assert ("paper/jsbsim/c172p", "margin.coupling") in failing(result)
     assert result["baseline_diffs"]
 
