@@ -1,9 +1,12 @@
 """Stability guarantees of a scenario, side by side and checked against simulation.
 
-Three numbers for the delay (``wingman stability``): the largest delay the Lyapunov-Krasovskii
-LMI certifies, the delay the Eq. 26-27 norm bound allows, and the exact delay margin of the
-linear loop (Eq. 13); the margin is confirmed by the spectral abscissa and by simulated growth
-rates just below and just above it. See :mod:`controllers.stability` for the derivations.
+The numbers for the delay (``wingman stability``): the largest delay the Lyapunov-Krasovskii
+LMIs certify (Jensen, Wirtinger, Bessel-Legendre; an interval LMI for the random delay), the
+delay the Eq. 26-27 norm bound allows, the exact delay margin of the continuous loop (Eq. 13)
+and of the loop as simulated (sampled, zero-order hold); the margin is confirmed by the
+spectral abscissa and by simulated growth rates just below and above it. The observed margins
+of the plants come from :mod:`validation.studies.margins` (one mechanism, the held criterion).
+See :mod:`controllers.stability` for the derivations.
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ from typing import Any
 
 import numpy as np
 
-from aircraft.config import AircraftConfig
 from controllers.observer import lqr_correction, scalar_correction
 from controllers.stability import (
     ClosedLoop,
@@ -31,12 +33,9 @@ from controllers.stability import (
     observer_spectral_radius,
     spectral_abscissa,
 )
-from validation.loop import metrics
 from validation.loop.scenario import DelaySpec, Scenario
-from validation.loop.simulate import Run, simulate
+from validation.loop.simulate import simulate
 
-DIVERGED_FRACTION = 0.5  # observed margin: a run diverged if final error >= this x initial
-MARGIN_SEARCH_FACTOR = 1.5  # the observed-margin bisection starts at this x the exact margin
 CHECK_FACTORS = (0.95, 1.05)  # delays, relative to the exact margin, at which it is confirmed
 GROWTH_PERIODS = 24  # simulated horizon, in periods of the crossing frequency
 
@@ -60,7 +59,7 @@ def simulated_growth_rate(scenario: Scenario, tau_s: float, horizon_s: float) ->
     variant = dataclasses.replace(
         scenario,
         delay=dataclasses.replace(scenario.delay, kind="fixed", tau_s=tau_s),
-        gust=dataclasses.replace(scenario.gust, amplitude_mps=0.0),
+        gust=dataclasses.replace(scenario.gust, amplitude_mps=0.0, vector_mps=()),
         simulation=dataclasses.replace(scenario.simulation, horizon_s=horizon_s),
     )
     run = simulate(variant)[0]
@@ -248,51 +247,4 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         "checks": checks,
         "timing_s": timing,
         "notes": notes,
-    }
-
-
-def _diverged(run: Run) -> bool:
-    err = metrics.position_error_norm(run)
-    return run.failure is not None or err[-1].max() >= DIVERGED_FRACTION * err[0].max()
-
-
-def observed_delay_margin(
-    scenario: Scenario, config: AircraftConfig | None, hi_s: float, tol_steps: int = 3
-) -> dict[str, Any]:
-    """Observed delay margin: bisect a fixed tau (on the control grid) until the formation diverges.
-
-    Diverged means: the run left the envelope, or its final error is at least
-    ``DIVERGED_FRACTION`` of the initial one. ``config=None`` observes the ideal model;
-    otherwise the scenario is flown on that aircraft (:func:`validation.loop.flight.fly`).
-
-    Returns
-    -------
-    dict
-        ``observed_margin_s`` (middle of the final bracket, or None if ``hi_s`` did not
-        diverge, then ``at_least_s``), ``bracket_s`` and the delays ``tried``.
-    """
-    from validation.loop.flight import fly
-
-    rate = scenario.simulation.rate_hz
-
-    def diverged(steps: int) -> bool:
-        delay = dataclasses.replace(scenario.delay, kind="fixed", tau_s=steps / rate)
-        s = dataclasses.replace(scenario, delay=delay)
-        return _diverged(fly(s, config)[0] if config else simulate(s)[0])
-
-    lo, hi = 0, math.ceil(hi_s * rate)
-    tried = []
-    if not diverged(hi):
-        return {"observed_margin_s": None, "at_least_s": hi / rate, "tried": [hi / rate]}
-    while hi - lo > tol_steps:
-        mid = (lo + hi) // 2
-        tried.append(mid / rate)
-        if diverged(mid):
-            hi = mid
-        else:
-            lo = mid
-    return {
-        "observed_margin_s": 0.5 * (lo + hi) / rate,
-        "bracket_s": [lo / rate, hi / rate],
-        "tried": tried,
     }
