@@ -116,3 +116,49 @@ def test_same_seed_same_losses():
     assert np.array_equal(a.x, b.x) and a.extras["messages_lost"] > 0
     c = simulate(load_scenario("lossy", {"simulation.seed": 1}))[0]
     assert not np.array_equal(a.x, c.x)
+
+
+RING = {
+    "formation.shape": "vee",
+    "formation.count": 4,
+    "topology.graph": "ring",
+    "controller.gain": 5.5,
+    "controller.coupling_form": "minus_laplacian",
+    "criterion.tolerance_m": 1e-9,
+    "criterion.window_s": 30.0,
+}
+
+
+@pytest.mark.parametrize(
+    "coupling, key, value",
+    [
+        (2.0, "extra", 1.0),
+        (4.0, "extra", 1.0),
+        (2.0, "network.broadcast_period_s", 1.0),
+        (4.0, "network.broadcast_period_s", 1.0),
+    ],
+)
+def test_the_exact_network_stability_predicts_the_simulated_growth(coupling, key, value):
+    # a ring whose own gains the coupling lowers (Pi = Theta - a L): stable at a = 2, unstable
+    # at a = 4, with every link 1 s late, or every message broadcast once a second
+    from validation.studies.certify import closed_loop, network_stability
+
+    ov = {**RING, "controller.coupling_gain": coupling}
+    if key == "extra":
+        extra = np.full((4, 4), value)
+        np.fill_diagonal(extra, 0.0)
+        ov["delay.link_extra_s"] = extra.tolist()
+    else:
+        ov[key] = value
+    stable = coupling == 2.0
+    end = 300.0 if stable else 60.0  # a growth of 0.4 1/s overflows in a few minutes
+    ov.update({"simulation.horizon_s": end, "criterion.cap_s": end})
+    s = load_scenario("small-signal", ov)
+    predicted = network_stability(s, closed_loop(s))
+    run = simulate(s)[0]
+    # the envelope's slope over the last two thirds (several modes beat: a long fit)
+    err = np.linalg.norm(run.sigma[..., :3], axis=-1).max(axis=1)
+    late = run.t_s >= end / 3
+    measured = np.polyfit(run.t_s[late], np.log(err[late]), 1)[0]
+    assert predicted["stable"] == stable == (measured < 0)
+    assert measured == pytest.approx(predicted["growth_rate_per_s"], rel=0.15)

@@ -221,3 +221,17 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
         assert pixels[1] - pixels[0] > 100  # not a blank page
     finally:
         browser.quit()
+
+
+def test_summary_json_follows_its_shipped_schema(report):
+    from importlib import resources
+
+    import jsonschema
+
+    schema = json.loads((resources.files("validation") / "summary.schema.json").read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    summary = json.loads((report / "summary.json").read_text())
+    jsonschema.validate(summary, schema)
+    broken = {**summary, "audit": [{"claim": "made up"}]}
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(broken, schema)

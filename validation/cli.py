@@ -35,7 +35,7 @@ from validation.loop.scenario import (
     parse_override,
 )
 from validation.loop.simulate import simulate
-from validation.output import dumps, safe_name, writable_dir
+from validation.output import FORMATS, dumps, format_table, safe_name, writable_dir
 from validation.studies.certify import stability_result
 from validation.studies.workers import parse_scheduler
 
@@ -247,11 +247,41 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     build_summary(
         out, spec, df, mc.wilson_interval, lambda k: mc.sample_overrides(spec, k), footer, text
     )
-    for (plant, ac), group in df.groupby(["plant", "aircraft"]) if len(df) else []:
-        held = group["held"].astype(bool)
-        print(f"{plant} {ac}: formation held in {100 * held.mean():.1f} % of {len(group)} runs")
+    frame = mc.held_table(df)
+    if args.format:
+        print(format_table(frame, args.format))
+    else:
+        for r in frame.to_dict("records"):
+            print(
+                f"{r['plant']} {r['aircraft']}: formation held in "
+                f"{100 * (1 - r['p_not_held']):.1f} % of {r['runs']} runs"
+            )
     print(f"results: {out} (parquet parts), {out / 'summary.html'}", file=sys.stderr)
     return 0
+
+
+def margins_frame(result: dict[str, Any]):
+    """The rows of ``wingman margins`` as a DataFrame (one row per axis and plant)."""
+    import pandas as pd
+
+    rows = []
+    for r in result["rows"]:
+        lo, hi = r["bracket"] or (None, None)
+        rows.append(
+            {
+                "axis": r["axis"],
+                "direction": r["direction"],
+                "plant": r["plant"],
+                "aircraft": r["aircraft"],
+                "critical": r["critical"],
+                "held_up_to": r["held_up_to"],
+                "bracket_lo": lo,
+                "bracket_hi": hi,
+                "tolerance": r["tolerance"],
+                "runs": r["runs"],
+            }
+        )
+    return pd.DataFrame(rows)
 
 
 def _cmd_margins(args: argparse.Namespace) -> int:
@@ -277,6 +307,9 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     if args.json:
         print(dumps(result))
         return 0
+    if args.format:
+        print(format_table(margins_frame(result), args.format))
+        return 0
     print(f"criterion: {result['criterion']}")
     print(f"{'axis':16s} {'plant':14s} {'critical':>10s} {'bracket':>22s} {'runs':>5s}")
     for r in result["rows"]:
@@ -293,10 +326,30 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     return 0
 
 
+def table4_frame(result: dict[str, Any]):
+    """Table 4 as a DataFrame: one row per source and method, IAE and ITAE per axis."""
+    import pandas as pd
+
+    rows = []
+    for source, methods in (("paper", result["paper"]), ("ideal", result["ideal"])):
+        for method, r in methods.items():
+            rows.append(
+                {
+                    "source": source,
+                    "method": method,
+                    **{f"{k.upper()} {a}": r[k][a] for k in ("iae", "itae") for a in "xyz"},
+                }
+            )
+    return pd.DataFrame(rows)
+
+
 def _cmd_table4(args: argparse.Namespace) -> int:
     result = table4(_overrides(args.set))
     if args.json:
         print(dumps(result))
+        return 0
+    if args.format:
+        print(format_table(table4_frame(result), args.format))
         return 0
     print(
         f"{'metric':8s} {'method':12s} {'axis':4s} {'paper':>10s} {'ideal':>10s} "
@@ -315,16 +368,21 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from validation.studies.validate import validate
 
     _check_workers(args.workers)
+    for law in args.law:  # a law that does not exist or cannot be built: exit 2 now
+        load_scenario("paper", {"controller.law": law})
     out = writable_dir(Path(args.out), "--out")
     command = "wingman validate " + " ".join(
         [
             *args.scenarios,
             *(f"--aircraft {a}" for a in args.aircraft),
+            *(f"--law {law}" for law in args.law),
             f"--out {args.out}",
             *(["--quick"] if args.quick else []),
         ]
     )
-    summary = validate(out, args.quick, args.scenarios, args.aircraft, args.workers, command)
+    summary = validate(
+        out, args.quick, args.scenarios, args.aircraft, args.workers, command, tuple(args.law)
+    )
     plants = ["ideal", *summary["aircraft"]]
     print(f"{'claim':14s} " + " ".join(f"{p:>26s}" for p in plants))
     for row in summary["audit"]:
@@ -406,6 +464,7 @@ def build_parser() -> argparse.ArgumentParser:
     mcp.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
     mcp.add_argument("--out", help="results folder (default out/montecarlo/NAME)")
     mcp.add_argument("--resume", action="store_true", help="skip the runs already stored")
+    mcp.add_argument("--format", choices=FORMATS, help="print the summary as table|json|csv|...")
     mcp.set_defaults(func=_cmd_montecarlo)
     mar = sub.add_parser("margins", help="how far the formation holds along each axis")
     mar.add_argument("scenario", help="built-in scenario name or path to a .toml file")
@@ -431,9 +490,11 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument("--workers", type=int, help="local processes (default: one per core)")
     mar.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
     mar.add_argument("--out", help="also write margins.json here")
+    mar.add_argument("--format", choices=FORMATS, help="print the rows as table|json|csv|...")
     mar.set_defaults(func=_cmd_margins)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
+    t4.add_argument("--format", choices=FORMATS, help="print the table as table|json|csv|...")
     add_set(t4, "override a scenario key (repeatable)")
     t4.set_defaults(func=_cmd_table4)
     val = sub.add_parser("validate", help="run the built-in scenarios and write summary.json")
@@ -442,6 +503,13 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--quick", action="store_true", help="the CI-sized set")
     val.add_argument("--aircraft", action="append", default=[], help="aircraft (repeatable)")
     val.add_argument("--workers", type=int, help="processes (default: one per core)")
+    val.add_argument(
+        "--law",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="also fly this law (built-in, registered, or module:factory) beside the paper's",
+    )
     val.set_defaults(func=_cmd_validate)
     return parser
 

@@ -74,3 +74,23 @@ def write_text_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(text)
     tmp.replace(path)
+
+
+FORMATS = ("table", "json", "csv", "markdown", "latex")
+
+
+def format_table(frame, fmt: str) -> str:
+    """A pandas DataFrame as text through pandas' own writers.
+
+    ``table`` (aligned text), ``json`` (records, strict: no NaN tokens), ``csv``, ``markdown``
+    (GitHub pipes) or ``latex`` (a ``tabular`` to paste into a paper).
+    """
+    if fmt == "json":
+        return dumps(frame.to_dict(orient="records"))
+    if fmt == "csv":
+        return frame.to_csv(index=False)
+    if fmt == "markdown":
+        return frame.to_markdown(index=False, floatfmt=".6g")
+    if fmt == "latex":
+        return frame.to_latex(index=False, float_format=lambda v: f"{v:.6g}", na_rep="--")
+    return frame.to_string(index=False, float_format=lambda v: f"{v:.6g}")

@@ -227,18 +227,25 @@ def fidelity(jsb: Run, ideal: Run) -> dict[str, float]:
     """How far the JSBSim (or point-mass) run is from the ideal one, over the horizon.
 
     ``accel_tracking_rms_mps2``: RMS over followers and time of achieved minus commanded
-    acceleration (the achieved value one control period after the command);
-    ``max_deviation_m``: max over time and followers of ``|p_jsbsim - p_ideal|``;
-    ``saturation_fraction``: share of follower samples whose command the envelope clipped.
+    acceleration (the achieved value one control period after the command), split into
+    ``clipping_rms_mps2`` (command minus clipped command: what the envelope protection took
+    off, every sample) and ``inner_loop_tracking_rms_mps2`` (achieved minus command over the
+    samples the protection left alone, where the clipped command is the command: what the
+    inner loops did not follow); ``max_deviation_m``: max over time and followers of
+    ``|p_jsbsim - p_ideal|``; ``saturation_fraction``: share of follower samples whose command
+    the envelope clipped.
     """
     horizon = int(np.searchsorted(jsb.t_s, jsb.horizon_s + 1e-9, side="right"))
     ex = {k: v[:horizon] for k, v in jsb.extras.items() if isinstance(v, np.ndarray)}
     u, ach = ex["u_mps2"][:, 1:], ex["achieved_mps2"][:, 1:]
-    err = ach[1:] - u[:-1]
+    err2 = np.sum((ach[1:] - u[:-1]) ** 2, axis=-1)
+    free = ~ex["clipped"][:-1, 1:]
     k = min(len(jsb.t_s), len(ideal.t_s), horizon)
     dev = np.linalg.norm(jsb.x[:k, :, :3] - ideal.x[:k, :, :3], axis=-1)
     return {
-        "accel_tracking_rms_mps2": float(np.sqrt(np.mean(np.sum(err**2, axis=-1)))),
+        "accel_tracking_rms_mps2": float(np.sqrt(np.mean(err2))),
+        "clipping_rms_mps2": float(np.sqrt(np.mean(ex["clip_mps2"][:, 1:] ** 2))),
+        "inner_loop_tracking_rms_mps2": float(np.sqrt(np.mean(err2[free]))) if free.any() else None,
         "max_deviation_m": float(dev.max()),
         "saturation_fraction": float(np.mean(ex["clipped"][:, 1:])),
     }

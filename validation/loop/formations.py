@@ -114,6 +114,7 @@ def expand(table: dict[str, Any], fail) -> dict[str, Any]:
     topo.pop("schedule", None)
     ctrl["feedback_gains"] = [float(gain)] * count
     delay = table.get("delay", {})
-    if isinstance(delay, dict):
-        delay.pop("link_extra_s", None)
+    extra = delay.get("link_extra_s") if isinstance(delay, dict) else None
+    if extra is not None and len(extra) != count:  # a base's per-link delays of another size
+        delay.pop("link_extra_s")
     return table

@@ -345,3 +345,43 @@ def _safety(run: Run, hops: np.ndarray, spec, span_m: float | None) -> dict:
         "final_error_spans": float(err[-1].max() / span) if len(err) else None,
         "max_error_spans": float(err.max() / span) if len(err) else None,
     }
+
+
+def figure_series(run: Run, rate_hz: int | None = None, series_hz: float = 10.0) -> dict:
+    """The decimated series the report's figures take (:mod:`reports.figures`), as arrays.
+
+    Positions, velocities, errors (Figs 12-13), observer errors, the delay, and for an
+    aircraft plant its commanded and achieved acceleration and inner-loop envelope, about
+    ``series_hz`` samples per second.
+    """
+    dt = float(run.t_s[1] - run.t_s[0]) if len(run.t_s) > 1 else 1.0
+    rate_hz = rate_hz or round(1.0 / dt)
+    step = max(1, round(rate_hz / series_hz))
+    out = {
+        "t_s": run.t_s[::step],
+        "p_m": run.x[::step, :, :3],
+        "p0_m": run.x0[::step, :3],
+        "v_mps": run.x[::step, :, 3:],
+        "v0_mps": run.x0[::step, 3:],
+        "err_m": position_error_norm(run)[::step],
+        "max_error": max_error(run)[::step],
+        "abs_error": absolute_error(run)[::step],
+        "obs_err": observer_error(run)[::step],
+        "tau_s": run.tau_s[::step],
+        "horizon_s": np.array(run.horizon_s),
+    }
+    ex = run.extras
+    if ex and "u_mps2" in ex:
+        k = len(ex["u_mps2"])
+        out.update(
+            {
+                "u_mps2": ex["u_mps2"][:k:step, 1],
+                "achieved_mps2": ex["achieved_mps2"][1:k:step, 1],
+                "clipped": ex["clipped"][:k:step, 1:].any(axis=1),
+                **{
+                    key: ex[key][:k:step, 1:]
+                    for key in ("bank_rad", "alpha_rad", "load_factor", "throttle")
+                },
+            }
+        )
+    return out

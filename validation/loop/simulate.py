@@ -92,6 +92,28 @@ class Run:
         """``(K+1, N, 6)`` errors against the true leader ``sigma_i = x_i - x_0 - f_i`` (Eq. 10)."""
         return self.x - self.x0[:, None, :] - self.offsets
 
+    def to_frame(self):
+        """The run as a pandas DataFrame, one row per sample (for notebooks).
+
+        Columns: ``t_s``, ``tau_s``, the leader's ``p0_x``.. ``v0_z``, and per follower i
+        ``p{i}_x``.. ``v{i}_z`` (state), ``sigma{i}_x``.. (error, Eq. 10), ``u{i}_x``.. (command).
+        """
+        import pandas as pd
+
+        cols: dict[str, np.ndarray] = {"t_s": self.t_s, "tau_s": self.tau_s}
+        names = [f"{q}_{a}" for q in ("p", "v") for a in "xyz"]
+        for j, name in enumerate(names):
+            cols[name.replace("_", "0_", 1)] = self.x0[:, j]
+        sigma = self.sigma
+        for i in range(self.x.shape[1]):
+            for j, name in enumerate(names):
+                q, a = name.split("_")
+                cols[f"{q}{i + 1}_{a}"] = self.x[:, i, j]
+                cols[f"sigma{i + 1}_{q}{a}"] = sigma[:, i, j]
+            for j, a in enumerate("xyz"):
+                cols[f"u{i + 1}_{a}"] = self.u_mps2[:, i, j]
+        return pd.DataFrame(cols)
+
 
 def _delay_table(scenario: Scenario, n_runs: int, seeds: list[int]) -> np.ndarray:
     """``(K+1, R)`` delay in control steps at every step of every run."""

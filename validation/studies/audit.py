@@ -53,6 +53,11 @@ RULES = {
 }
 
 
+def _g(value: float | None, fmt: str = ".3g") -> str:
+    """A number for a cause, or a dash when there is none."""
+    return "-" if value is None else format(value, fmt)
+
+
 def verdict_text(kind: str, cause: str = "") -> dict[str, str]:
     """A cell: the verdict, its CSS class and its cause."""
     return {"verdict": kind, "class": VERDICT_CLASS[kind], "cause": cause}
@@ -60,7 +65,7 @@ def verdict_text(kind: str, cause: str = "") -> dict[str, str]:
 
 def _failed(summary: dict) -> str:
     f = summary.get("failure") or {}
-    return f"failed at {f.get('time_s', 0):.1f} s ({f.get('reason')}, {f.get('aircraft')})"
+    return f"failed at {_g(f.get('time_s'), '.1f')} s ({f.get('reason')}, {f.get('aircraft')})"
 
 
 def min_join_time(
@@ -235,9 +240,11 @@ def delay_margin(observed: dict | None, lmi_s: float, theory: dict | None) -> di
     if observed is None:
         return verdict_text("not testable")
     m = observed["critical"] if observed["critical"] is not None else observed["held_up_to"]
-    cause = f"held up to {observed['held_up_to']:.3g} s (critical {m:.3g} s)"
+    if observed["held_up_to"] is None:
+        return verdict_text("fails", f"not held even at {_g(observed['critical'])} s")
+    cause = f"held up to {_g(observed['held_up_to'])} s (critical {_g(m)} s)"
     if theory:
-        cause += f"; theory with the airframe's lag: {theory['exact_s']:.3g} s"
+        cause += f"; theory with the airframe's lag: {_g(theory['exact_s'])} s"
         if abs(m - theory["exact_s"]) <= LAG_EXPLAINS * theory["exact_s"]:
             cause += " (the lag explains it)"
     if m < 0.2:
@@ -252,10 +259,9 @@ def gust(summary: dict | None, margin_rows: list[dict]) -> dict:
     parts = []
     if margin_rows:
         per = [
-            f"{r['direction']} {'>' if r['critical'] is None else ''}"
-            f"{(r['held_up_to'] if r['critical'] is None else r['critical']):.3g}"
+            f"{r['direction']} "
+            + (f">{_g(r['held_up_to'])}" if r["critical"] is None else _g(r["critical"]))
             for r in sorted(margin_rows, key=lambda r: r["direction"])
-            if r["held_up_to"] is not None or r["critical"] is not None
         ]
         parts.append("held up to (m/s): " + ", ".join(per))
     if summary is not None:

@@ -29,6 +29,7 @@ from controllers.stability import (
     lmi_interval_max_tau,
     lmi_max_tau,
     lmi_wirtinger_max_tau,
+    network_spectral_radius,
     norm_bound_max_tau,
     observer_spectral_radius,
     spectral_abscissa,
@@ -109,6 +110,41 @@ def _discrete_checks(scenario: Scenario, loop: ClosedLoop, tau_s: float) -> dict
         "discrete_spectral_radius_at_tau": radius,
         "observer_spectral_radius": observer,
         "sampled_loop_stable_at_tau": bool(radius < 1 and observer < 1),
+    }
+
+
+def network_stability(scenario: Scenario, loop: ClosedLoop) -> dict[str, Any]:
+    """Exact stability of the sampled loop with per-link delays and the broadcast period.
+
+    For constant per-link delays (``delay.kind = "fixed"`` plus ``delay.link_extra_s``) and a
+    broadcast period (``network.broadcast_period_s``) on the linear ideal model, the augmented
+    discrete-time system decides stability exactly (:func:`network_spectral_radius`). No
+    certificate of the paper, and no exact statement here, covers message loss, jitter,
+    timeouts, random delays or switching graphs: for those only the simulated result counts.
+    """
+    net, d, rate = scenario.network, scenario.delay, scenario.simulation.rate_hz
+    lossy = net.loss != "none" or net.jitter_s > 0 or net.timeout_s > 0 or net.link_failure
+    if lossy or scenario.topology.schedule or d.kind == "random":
+        return {
+            "applies": False,
+            "why": "no certificate of the paper applies to message loss, jitter, timeouts, "
+            "random delays or switching graphs: the simulated result is the only one",
+        }
+    if not d.link_extra_s and net.broadcast_period_s == 0:
+        return {"applies": True, "same_as": "discrete_spectral_radius_at_tau"}
+    n = scenario.n_followers
+    base = round((d.tau_s if d.kind == "fixed" else 0.0) * rate)
+    extra = np.array(d.link_extra_s) if d.link_extra_s else np.zeros((n, n))
+    steps = base + np.rint(extra * rate).astype(int)
+    np.fill_diagonal(steps, base)
+    broadcast = max(1, round(net.broadcast_period_s * rate))
+    radius = network_spectral_radius(loop, scenario.dt_s, steps, broadcast)
+    return {
+        "applies": True,
+        "spectral_radius_per_step": radius,
+        "growth_rate_per_s": math.log(radius) * rate,
+        "stable": bool(radius < 1),
+        "broadcast_steps": broadcast,
     }
 
 
@@ -202,6 +238,9 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         timing["simulation_check"] = time.perf_counter() - start
 
     abscissa = checks["spectral_abscissa_at_tau"]
+    network = network_stability(scenario, loop)
+    if network.get("applies") is False:
+        notes.append(network["why"])
     if discrete["discrete_delay_margin_s"] is not None and margin > 0:
         side = "below" if discrete["discrete_delay_margin_s"] < margin else "at or above"
         notes.append(
@@ -229,6 +268,7 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         "stable_at_tau": bool(margin > 0 and tau < margin and abscissa < 0),
         "lmi_certifies_tau": bool(at_tau.feasible if at_tau is not None else lmi_tau > 0),
         **discrete,
+        "network": network,
         "modes": [
             {
                 "eigenvalue": {"re": m.eigenvalue.real, "im": m.eigenvalue.imag},

@@ -68,7 +68,14 @@ RUN_METRICS = (
 )
 PLANT_METRICS = {
     "ideal": (*RUN_METRICS, *CERTIFIED),
-    "jsbsim": (*RUN_METRICS, "accel_tracking_rms_mps2", "max_deviation_m", "saturation_fraction"),
+    "jsbsim": (
+        *RUN_METRICS,
+        "accel_tracking_rms_mps2",
+        "clipping_rms_mps2",
+        "inner_loop_tracking_rms_mps2",
+        "max_deviation_m",
+        "saturation_fraction",
+    ),
 }
 PLANT_METRICS["pointmass"] = PLANT_METRICS["jsbsim"]
 BOUND_KEYS = {"scenario", "plant", "aircraft", "metric", "why", "max", "min"}

@@ -619,3 +619,43 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return min(max(0.0, centre - half), p), max(min(1.0, centre + half), p)
+
+
+def held_table(df):
+    """How often the formation holds, per plant, as a pandas DataFrame.
+
+    Runs, runs not held, P(not held) with its Wilson 95 % interval, and the runs that left the
+    envelope or raised.
+    """
+    import pandas as pd
+
+    rows = []
+    if len(df):
+        for (plant, ac), g in df.groupby(["plant", "aircraft"]):
+            fails = int((~g["held"].astype(bool)).sum())
+            lo, hi = wilson_interval(fails, len(g))
+            rows.append(
+                {
+                    "plant": plant,
+                    "aircraft": ac,
+                    "runs": len(g),
+                    "not_held": fails,
+                    "p_not_held": fails / len(g),
+                    "wilson_lo": lo,
+                    "wilson_hi": hi,
+                    "failed": int((g["status"] != "ok").sum()),
+                }
+            )
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "plant",
+            "aircraft",
+            "runs",
+            "not_held",
+            "p_not_held",
+            "wilson_lo",
+            "wilson_hi",
+            "failed",
+        ],
+    )

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+import pickle
 import sys
 import time
 from concurrent.futures import as_completed
@@ -32,7 +33,6 @@ from validation.studies import audit
 from validation.studies.certify import closed_loop, stability_result
 from validation.studies.workers import process_pool
 
-SERIES_HZ = 10  # sample rate of the series kept for the figures
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
 LADDER = ("ideal", "limits", "lag", "pointmass", "jsbsim_calm", "jsbsim")
 LADDER_LABELS = {
@@ -44,6 +44,7 @@ LADDER_LABELS = {
     "jsbsim": "JSBSim with the scenario's gust or turbulence",
 }
 PERTURB_M = 5.0  # initial positions of the paired ensembles: normal, this standard deviation
+LAW_SCENARIOS = ("paper", "traditional", "gust", "random-delay", "small-signal")
 BEYOND = ("lossy", "bursty", "broadcast", "switching", "mixed-fleet", "scale")
 BEYOND_AXIS = {
     "lossy": "loss",
@@ -71,6 +72,7 @@ class ValidationSet:
     maps: bool = True
     bandwidth: tuple[float, ...] = (0.5, 1.0, 2.0)
     sweep: bool = True  # the coupling sweep of Figs 12-13
+    laws: tuple[str, ...] = ()  # laws flown beside the paper's (``--law``)
 
 
 def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> ValidationSet:
@@ -116,38 +118,6 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
     return ValidationSet(chosen, fleet)
 
 
-def _decimate(run: Run, rate_hz: int) -> dict[str, Any]:
-    step = max(1, round(rate_hz / SERIES_HZ))
-    out = {
-        "t_s": run.t_s[::step],
-        "p_m": run.x[::step, :, :3],
-        "p0_m": run.x0[::step, :3],
-        "v_mps": run.x[::step, :, 3:],
-        "v0_mps": run.x0[::step, 3:],
-        "err_m": metrics.position_error_norm(run)[::step],
-        "max_error": metrics.max_error(run)[::step],
-        "abs_error": metrics.absolute_error(run)[::step],
-        "obs_err": metrics.observer_error(run)[::step],
-        "tau_s": run.tau_s[::step],
-        "horizon_s": np.array(run.horizon_s),
-    }
-    ex = run.extras
-    if ex and "u_mps2" in ex:
-        k = len(ex["u_mps2"])
-        out.update(
-            {
-                "u_mps2": ex["u_mps2"][:k:step, 1],
-                "achieved_mps2": ex["achieved_mps2"][1:k:step, 1],
-                "clipped": ex["clipped"][:k:step, 1:].any(axis=1),
-                **{
-                    key: ex[key][:k:step, 1:]
-                    for key in ("bank_rad", "alpha_rad", "load_factor", "throttle")
-                },
-            }
-        )
-    return out
-
-
 def _summary(run: Run, scenario, span_m: float | None = None) -> dict[str, Any]:
     m = metrics.summary(run, scenario.metrics.settling_fraction, scenario.metrics.observer_fraction)
     m["name"] = scenario.name
@@ -175,7 +145,10 @@ def task_run(name: str, plant: str, overrides: dict) -> dict[str, Any]:
     kind, aircraft = _plant(plant)
     if kind == "ideal":
         run = simulate(s)[0]
-        return {"summary": _summary(run, s), "series": _decimate(run, s.simulation.rate_hz)}
+        return {
+            "summary": _summary(run, s),
+            "series": metrics.figure_series(run, s.simulation.rate_hz),
+        }
     from validation.loop.flight import adapt_to_aircraft, fidelity, fly
 
     config = load_aircraft(aircraft)
@@ -184,8 +157,8 @@ def task_run(name: str, plant: str, overrides: dict) -> dict[str, Any]:
     return {
         "summary": {**_summary(flown, adapted, config.span_m), "fidelity": fidelity(flown, ideal)},
         "ideal_summary": _summary(ideal, adapted),
-        "series": _decimate(flown, s.simulation.rate_hz),
-        "ideal_series": _decimate(ideal, s.simulation.rate_hz),
+        "series": metrics.figure_series(flown, s.simulation.rate_hz),
+        "ideal_series": metrics.figure_series(ideal, s.simulation.rate_hz),
     }
 
 
@@ -277,9 +250,10 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
     lag re-measured by the identification's acceleration steps, and the JSBSim delay margin
     found by the margins search; the theory's margin is the double integrator's with that lag.
     """
+    import shutil
     import tempfile
 
-    from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2, toml_table
+    from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2, write_tables
     from controllers.stability import ClosedLoop, exact_delay_margin
     from validation.loop.scenario import aircraft_path
     from validation.studies.margins import axis_margin
@@ -301,14 +275,14 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
         rises.append(rise_time_s(t, a, step))
     lag = float(max(rises))
     scaled = dataclasses.replace(scaled, lag_s=round(lag, 3))
-    text = aircraft_path(aircraft).read_text()
-    head = text[: text.index("[gains]")]
-    tail = text[text.index("[gains]") :]
-    tail = tail[tail.index("\n[", 1) + 1 :] if "\n[" in tail[1:] else ""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"{aircraft}.toml"
-        path.write_text(head + toml_table("gains", scaled) + "\n" + tail)
-        row = axis_margin("small-signal", {}, str(path), "delay", workers=0)
+        shutil.copyfile(aircraft_path(aircraft), path)
+        write_tables(path, dataclasses.replace(config, gains=scaled), ("gains",))
+        row = {
+            **axis_margin("small-signal", {}, str(path), "delay", workers=0),
+            "aircraft": aircraft,
+        }
     base = closed_loop(load_scenario("small-signal"))
     theory = exact_delay_margin(
         ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
@@ -316,16 +290,19 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
     return {"scale": scale, "lag_s": lag, "observed": row, "theory_s": theory}
 
 
+def primary(vset: ValidationSet) -> str:
+    """The aircraft the one-airframe studies fly: the c172p when it is in the set."""
+    return "c172p" if "c172p" in vset.aircraft else vset.aircraft[0]
+
+
 def tasks_for(vset: ValidationSet) -> list[tuple]:
     """Every independent task of the set, as ``(key, function, args)``, longest first."""
     plants = ["ideal", *vset.aircraft]
-    tasks: list[tuple] = []
+    first = primary(vset)
+    tasks: list[tuple] = [
+        (("bandwidth", first, b), task_bandwidth, (first, b)) for b in vset.bandwidth
+    ]
     for ac in vset.aircraft:
-        tasks += [
-            (("bandwidth", ac, b), task_bandwidth, (ac, b))
-            for b in vset.bandwidth
-            if ac == vset.aircraft[0]
-        ]
         tasks += [(("ladder", name, ac), task_ladder, (name, ac)) for name in vset.ladder]
     for p in plants:
         for variant in ("coupled", "matched") if vset.ensemble else ():
@@ -339,18 +316,29 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
             ov = {"controller.coupling_gain": a}
             tasks.append((("sweep", a, p), task_run, ("paper", p, ov)))
         for name in vset.beyond:
-            if name == "mixed-fleet" and p == "ideal":
-                continue
+            if p not in ("ideal", first) or (name == "mixed-fleet" and p != first):
+                continue  # the ideal model and one airframe (a mixed fleet is its own)
             for obs in ("instant", "delayed"):
                 ov = {"network.observer_messages": obs} if name != "mixed-fleet" else {}
                 if name == "mixed-fleet" and obs == "delayed":
                     continue
                 tasks.append((("beyond", name, p, obs), task_run, (name, p, ov)))
-    for ac in vset.aircraft[:1]:
-        for name in vset.ladder:
-            tasks.append(
-                (("run", name, f"pointmass:{ac}"), task_run, (name, f"pointmass:{ac}", {}))
-            )
+    pm = f"pointmass:{first}"
+    for name in vset.beyond:  # the point mass of the same airframe, where it applies
+        if name != "mixed-fleet":
+            for obs in ("instant", "delayed"):
+                ov = {"network.observer_messages": obs}
+                tasks.append((("beyond", name, pm, obs), task_run, (name, pm, ov)))
+    for ac in vset.aircraft:  # how close the point mass comes to JSBSim (issue 14)
+        for name in ("paper", "small-signal", "random-delay", "gust"):
+            if name in vset.scenarios:
+                pm = f"pointmass:{ac}"
+                tasks.append((("run", name, pm), task_run, (name, pm, {})))
+    for law in vset.laws:  # the user's laws beside the paper's: ideal and the first aircraft
+        for p in ("ideal", first):
+            for name in LAW_SCENARIOS:
+                ov = {"controller.law": law}
+                tasks.append((("law", law, name, p), task_run, (name, p, ov)))
     return tasks
 
 
@@ -398,18 +386,20 @@ def margins_and_maps(vset: ValidationSet, workers: int, exact_s: float) -> dict[
     map_rows: list[tuple[str, str, float]] = []
     if vset.maps:
         rate = s.simulation.rate_hz
-        for p in ["ideal", vset.aircraft[0]]:
-            for f in (0.0, 0.25, 0.5, 0.75, 1.0, 1.2):
+        for p in ["ideal", primary(vset)]:
+            for f in (0.0, 0.3, 0.6, 0.9, 1.2):
                 tau = round(f * exact_s * rate) / rate
                 base = (("delay.kind", "fixed"), ("delay.tau_s", tau))
-                for text in ("gust:tail=0:30:1", "initial-error=0:4:0.1"):
+                for text in ("gust:tail=0:30:2", "initial-error=0:4:0.25"):
                     jobs.append(Job(parse_axes([text], s, exact_s)[0], p, base))
                     map_rows.append((p, text.split("=")[0], tau))
     for name in vset.beyond:
         axis = BEYOND_AXIS.get(name)
         if axis:
-            for p in ("ideal", *vset.aircraft[:1]):
-                jobs.append(Job(parse_axes([axis], s, exact_s)[0], p))
+            for p in ("ideal", primary(vset)):
+                # formations up to 64 followers on the ideal model, 16 on JSBSim (17 FDMs)
+                text = "count=1:16" if axis == "count" and p != "ideal" else axis
+                jobs.append(Job(parse_axes([text], s, exact_s)[0], p))
     rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds)
     margins = [r for r in rows if "at" not in r]
     maps = [r for r in rows if "at" in r]
@@ -593,7 +583,7 @@ def judge(
             "The guarantee holds up to the certified delay (Eq. 25)",
             lambda p: audit.delay_margin(
                 next(iter(margin_rows("delay", p)), None),
-                stability["lmi_wirtinger_max_tau_s"],
+                stability["lmi_max_tau_s"],
                 theory.get(p),
             ),
         ),
@@ -607,6 +597,53 @@ def judge(
         }
         for claim, text, cell in rows
     ]
+
+
+def law_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
+    """The claims audit rows of the user's laws (``--law``), judged by the same rules."""
+    rows = []
+    plants = ["ideal", *vset.aircraft]
+
+    def run(law: str, name: str, p: str) -> dict | None:
+        res = results.get(("law", law, name, p))
+        return None if res is None else res["summary"]
+
+    def twin(law: str, name: str, p: str) -> dict | None:
+        res = results.get(("law", law, name, p))
+        return None if res is None else res.get("ideal_summary", res["summary"])
+
+    for law in vset.laws:
+        for claim, text, cell in (
+            (
+                "convergence",
+                "The formation converges (Figs 8-10)",
+                lambda p, law=law: audit.convergence(
+                    run(law, "paper", p), twin(law, "paper", p), None
+                ),
+            ),
+            (
+                "gust",
+                "Smooth convergence under the 1-cosine gust (Figs 16-17)",
+                lambda p, law=law: audit.gust(run(law, "gust", p), []),
+            ),
+            (
+                "random_delay",
+                "Smooth convergence under random delay (Figs 18-19, seed 0)",
+                lambda p, law=law: audit.seeded(
+                    [r] if (r := run(law, "random-delay", p)) else None, 11.0
+                ),
+            ),
+        ):
+            rows.append(
+                {
+                    "claim": claim,
+                    "law": law,
+                    "statement": f"[{law}] {text}",
+                    "rule": audit.RULES[claim],
+                    "cells": {p: cell(p) for p in plants},
+                }
+            )
+    return rows
 
 
 def theory_table(stability: dict) -> list[dict[str, Any]]:
@@ -670,8 +707,13 @@ def validate(
     aircraft: list[str] | None = None,
     workers: int | None = None,
     command: str = "wingman validate",
+    laws: tuple[str, ...] = (),
 ) -> dict[str, Any]:
-    """Run the validation set and write ``summary.json`` and the HTML report under ``out``."""
+    """Run the validation set and write ``summary.json`` and the HTML report under ``out``.
+
+    ``laws`` are flown beside the paper's (on the ideal model and the first aircraft), with
+    their rows in the claims audit and Table 4.
+    """
     from aircraft.adapter import jsbsim_version
     from reports.build import build_report
 
@@ -679,13 +721,19 @@ def validate(
         load_scenario(name)  # bad names fail before any work starts
     for name in aircraft or []:
         load_aircraft(name)
-    vset = validation_set(quick, scenarios or [], aircraft or [])
+    vset = dataclasses.replace(validation_set(quick, scenarios or [], aircraft or []), laws=laws)
     started = time.perf_counter()
+    tasks = tasks_for(vset)
+    for name in {args[0] for _, fn, args in tasks if fn in (task_run, task_seeds, task_ladder)}:
+        load_scenario(name)  # every scenario of the set loads before any work starts
     print("stability of the paper scenario", file=sys.stderr)
     stability = stability_result(load_scenario("paper"), simulate_checks=not quick)
     theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
-    results = run_tasks(tasks_for(vset), workers)
+    results = run_tasks(tasks, workers)
+    (out / "data").mkdir(parents=True, exist_ok=True)
+    with open(out / "data" / "results.pickle", "wb") as f:  # the runs survive a later failure
+        pickle.dump(results, f)
     print("margins of every axis and plant", file=sys.stderr)
     exact_s = stability["exact_delay_margin_s"]
     margins = (
@@ -705,6 +753,17 @@ def validate(
                     "failure": s["failure"],
                 }
         table4[plant] = rows
+        for law in vset.laws:
+            for method, name in (("traditional", "traditional"), ("proposed", "paper")):
+                res = results.get(("law", law, name, plant))
+                if res is not None:
+                    s = res["summary"]
+                    rows[f"{method} ({law})"] = {
+                        "iae": s["iae"],
+                        "itae": s["itae"],
+                        "status": s["status"],
+                        "failure": s["failure"],
+                    }
     crit = load_scenario("paper").criterion
     summary = {
         "wingman_version": version_of("wingman"),
@@ -720,7 +779,7 @@ def validate(
             "m": crit.tolerance_m,
             "spans": {ac: crit.tolerance_m / load_aircraft(ac).span_m for ac in vset.aircraft},
         },
-        "audit": judge(results, vset, stability, margins, theory),
+        "audit": judge(results, vset, stability, margins, theory) + law_rows(results, vset),
         "theory": theory_table(stability),
         "table4": table4,
         "delay_margins": {
@@ -774,7 +833,7 @@ def beyond_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) -> 
             if s.topology.schedule
             else None
         )
-        for p in ("ideal", *vset.aircraft):
+        for p in ("ideal", f"pointmass:{primary(vset)}", *vset.aircraft):
             cells = {}
             for obs in ("instant", "delayed"):
                 res = results.get(("beyond", name, p, obs))
