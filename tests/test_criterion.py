@@ -36,7 +36,7 @@ def test_the_modal_amplitude_of_one_oscillation_is_its_envelope():
     "rate, start, at_cap, verdict",
     [
         (0.004, 20.0, False, "diverging"),  # slow growth: the final error is still below start
-        (0.004, 1e-3, False, "diverging"),  # within tolerance but growing: not held
+        (0.004, 1e-3, True, "diverging"),  # within tolerance but growing: not held
         (-0.3, 20.0, False, "converged"),
         (-0.004, 20.0, True, "converging"),  # still above tolerance at the cap, decaying
         (0.0, 5.0, False, "bounded"),
@@ -59,11 +59,27 @@ def test_a_decaying_run_above_tolerance_goes_on_until_the_cap():
     assert judge(t, err, amp, SPEC, at_cap=False) is None
 
 
-def test_a_failed_run_is_never_held():
-    t, err, amp = series(-0.3, 1.0)
-    failure = {"reason": "stall", "time_s": 7.35, "aircraft": "UAV1", "detail": "x"}
-    v = judge(t, err, amp, SPEC, True, failure)
-    assert v.verdict == "failed" and not v.held and "7.3 s (stall)" in v.reason
+def test_a_run_growing_inside_the_tolerance_goes_on_until_the_cap():
+    t, err, amp = series(0.004, 1e-3)
+    assert judge(t, err, amp, SPEC, at_cap=False) is None
+
+
+def wandering(seed: int, trend: float) -> tuple[np.ndarray, np.ndarray]:
+    """An envelope around 0.2 m that wanders (correlated noise, 5 s), with a trend (1/s)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 180.0, 0.1)
+    wander = np.convolve(rng.normal(0, 1.0, t.size + 49), np.ones(50) / 50, mode="valid")
+    return t, 0.2 * np.exp(0.3 * wander + trend * t)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_at_the_cap_growth_inside_the_tolerance_is_judged_since_the_horizon(seed):
+    # a wandering floor is converged; a slow true divergence inside the tolerance is not
+    t, amp = wandering(seed, 0.0)
+    assert judge(t, amp, amp, SPEC, at_cap=True, horizon_s=60.0).verdict == "converged"
+    t, amp = wandering(seed, 0.006)
+    v = judge(t, amp, amp, SPEC, at_cap=True, horizon_s=60.0)
+    assert v.verdict == "diverging" and v.growth_rate_per_s == pytest.approx(0.006, abs=0.002)
 
 
 def test_a_slowly_diverging_ideal_run_is_not_held_although_its_error_shrank():

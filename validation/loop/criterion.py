@@ -20,7 +20,9 @@ Verdicts (``held`` for the first two):
 * ``converging``: above the tolerance at the cap but decaying faster than
   ``criterion.growth_tol_per_s`` (the time it would reach the tolerance is predicted);
 * ``bounded``: above the tolerance, neither growing nor decaying beyond the threshold;
-* ``diverging``: growing faster than the threshold, significantly (slope > 3 standard errors);
+* ``diverging``: growing faster than the threshold, significantly (slope > 3 standard errors of
+  the fit to block means); a run still inside the tolerance goes on to the cap before it is
+  called diverging (an aircraft's error floor wanders);
 * ``failed``: the run left the envelope (or its state stopped being finite).
 """
 
@@ -36,6 +38,7 @@ from validation.loop.scenario import CriterionSpec
 HELD = ("converged", "converging")
 VERDICTS = ("converged", "converging", "bounded", "diverging", "failed")
 SIGNIFICANCE = 3.0  # growth counts only when the slope exceeds this many standard errors
+BLOCKS = 8  # block means of the late window, for the slope's standard error
 FLOOR_M = 1e-6  # errors below this are numerical round-off: converged whatever their slope
 TRACK_HZ = 10.0  # rate at which the envelope is kept for the verdict
 
@@ -100,14 +103,26 @@ class Verdict:
 
 
 def growth_rate(t_s: np.ndarray, amplitude: np.ndarray) -> tuple[float, float]:
-    """Least-squares slope of ``ln a(t)`` (1/s) and its standard error."""
+    """Least-squares slope of ``ln a(t)`` (1/s) and its standard error.
+
+    The samples of an envelope are strongly correlated (turbulence, a limit cycle), so the
+    standard error is not that of the samples: it is the one of the same fit to the means of
+    :data:`BLOCKS` consecutive blocks, nearly independent, which a clean exponential leaves on
+    the line (a tiny error) and a wandering envelope does not.
+    """
     y = np.log(np.maximum(amplitude, 1e-300))
     x = t_s - t_s.mean()
     sxx = float(x @ x)
     slope = float(x @ (y - y.mean())) / sxx
-    resid = y - y.mean() - slope * x
-    dof = max(1, len(x) - 2)
-    return slope, math.sqrt(float(resid @ resid) / dof / sxx)
+    blocks = min(BLOCKS, len(x))
+    if blocks < 3:
+        return slope, math.inf
+    xb = np.array([b.mean() for b in np.array_split(x, blocks)])
+    yb = np.array([b.mean() for b in np.array_split(y, blocks)])
+    xb -= xb.mean()
+    fit = float(xb @ (yb - yb.mean())) / float(xb @ xb)
+    resid = yb - yb.mean() - fit * xb
+    return slope, math.sqrt(float(resid @ resid) / (blocks - 2) / float(xb @ xb))
 
 
 def judge(
@@ -117,6 +132,7 @@ def judge(
     spec: CriterionSpec,
     at_cap: bool,
     failure: dict | None = None,
+    horizon_s: float | None = None,
 ) -> Verdict | None:
     """The verdict on one run's envelope, or None when it is not yet clear (go on).
 
@@ -133,6 +149,10 @@ def judge(
         The run cannot go on: an open question is answered as it stands.
     failure : dict, optional
         The run's failure (it left the envelope): the verdict is ``failed``.
+    horizon_s : float, optional
+        The scenario's horizon. A run that grows inside the tolerance goes on to the cap; there
+        its growth is refitted over everything since the horizon (a longer baseline, which a
+        wandering floor averages out and a slow divergence does not).
     """
     tolerance_m, window_s, growth_tol_per_s = spec.tolerance_m, spec.window_s, spec.growth_tol_per_s
     end = float(t_s[-1]) if len(t_s) else 0.0
@@ -172,6 +192,15 @@ def judge(
         )
     rate, se = growth_rate(tw, aw) if len(tw) >= 3 else (0.0, math.inf)
     numbers = (rate, se, window, end, last_error, worst)
+    growing = rate > growth_tol_per_s and rate > SIGNIFICANCE * se
+    if growing and worst <= tolerance_m and not at_cap:
+        return None  # growing inside the tolerance: a floor's wander, or divergence; go on
+    since = t_s >= (horizon_s if horizon_s is not None else t_s[0])
+    if at_cap and worst <= tolerance_m and np.count_nonzero(since) >= 3 * len(tw):
+        # inside the tolerance at the cap: judge the growth over everything since the horizon
+        rate, se = growth_rate(t_s[since], amplitude[since])
+        window = (float(t_s[since][0]), float(t_s[since][-1]))
+        numbers = (rate, se, window, end, last_error, worst)
     if rate > growth_tol_per_s and rate > SIGNIFICANCE * se:
         reason = f"envelope grows at {rate:+.4f} 1/s"
         return Verdict("diverging", False, reason, *numbers, within_from, None)

@@ -435,7 +435,7 @@ class _Ended:
         t, err, amp = np.array(self._t), np.array(self._err), np.array(self._amp)
         c = self._crit
         for r in np.flatnonzero(self.alive):
-            v = judge(t, err[:, r], amp[:, r], c, last)
+            v = judge(t, err[:, r], amp[:, r], c, last, None, self._horizon * self._dt)
             if v is not None:
                 self.verdicts[r] = v
                 self.alive[r] = False
