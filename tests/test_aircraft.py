@@ -291,6 +291,8 @@ def test_fly_cli_json(capsys, tmp_path):
     assert res["status"] == "ok" and res["aircraft"] == "J3Cub"
     assert set(res["fidelity"]) == {
         "accel_tracking_rms_mps2",
+        "clipping_rms_mps2",
+        "inner_loop_tracking_rms_mps2",
         "max_deviation_m",
         "saturation_fraction",
     }

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from validation.cli import main
+from validation.loop.scenario import builtin_specs
 from validation.studies import montecarlo as mc
 
 VOLATILE = ["traceback", "wingman_version", "jsbsim_version", "run_time_s"]
@@ -193,3 +194,11 @@ def test_a_worker_lost_twice_gives_failed_rows_and_the_batch_ends(tmp_path, monk
     df = mc.read_results(tmp_path / "o")
     assert len(df) == 2 and set(df.status) == {"error"}
     assert df.failure_reason.str.contains("worker lost").all()
+
+
+@pytest.mark.parametrize("name", builtin_specs())
+def test_builtin_specs_pass_the_door(name):
+    """Every built-in spec loads, and each distribution's extremes make a valid scenario."""
+    spec = mc.load_spec(name)
+    assert spec.n >= 1 and spec.vary
+    assert mc.sample_overrides(spec, 0)

@@ -46,6 +46,8 @@ RULES = {
     "largest held 1-cosine gust per direction from `wingman margins`",
     "random_delay": "over the seeds: holds if every seed is held; the median and 90th "
     "percentile of the final error are given",
+    "turbulence": "over the seeds (each aircraft's Dryden turbulence seeded from the scenario "
+    "seed; the ideal model has none): holds if every seed is held",
     "delay_margin": "the observed delay margin (largest held fixed delay) against the paper's "
     "LMI (Eq. 25, Jensen): holds if at least the delay it certifies; eroded if below it but at "
     "least the paper's 0.2 s; fails below 0.2 s. The lag theory is the double integrator with "
@@ -228,8 +230,14 @@ def seeded(rows: list[dict] | None, span_m: float) -> dict:
     finals = np.array([r.get("final_error_m") or math.inf for r in rows])
     held = sum(bool((r.get("criterion") or {}).get("held")) for r in rows)
     med, p90 = float(np.median(finals)), float(np.percentile(finals, 90))
+    joins = [
+        t
+        for r in rows
+        if (t := (r.get("criterion") or {}).get("within_tolerance_from_s")) is not None
+    ]
+    joined = f", within the tolerance from {np.median(joins):.0f} s (median)" if joins else ""
     cause = (
-        f"held in {held} of {len(rows)} seeds; final error median {med:.3g} m "
+        f"held in {held} of {len(rows)} seeds{joined}; error at the horizon median {med:.3g} m "
         f"({med / span_m:.2g} spans), 90th percentile {p90:.3g} m ({p90 / span_m:.2g} spans)"
     )
     return verdict_text("holds" if held == len(rows) else "fails", cause)

@@ -38,6 +38,7 @@ from validation.output import dumps
 from validation.studies.workers import connect
 
 CHUNK = 4  # runs per task: keeps scheduling overhead small against a run's own time
+GRID_KEYS = ("delay.tau_s", "network.broadcast_period_s", "network.jitter_s", "network.timeout_s")
 DISTRIBUTIONS = ("uniform", "choice", "normal_perturbation", "horizontal_direction")
 TURBULENCE_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
 
@@ -242,7 +243,7 @@ def _extremes(v: Vary, base) -> list[Any]:
         if v.key == "delay.link_extra_s":
             n = base.n_followers
             return [[[round(x * rate) / rate] * n for _ in range(n)] for x in (v.low, v.high)]
-        if v.key == "delay.tau_s":
+        if v.key in GRID_KEYS:
             return [round(x * rate) / rate for x in (v.low, v.high)]
         return [v.low, v.high]
     return []
@@ -290,7 +291,7 @@ def sample_overrides(spec: Spec, k: int) -> dict[str, Any]:
             value = draws.tolist()
         elif v.dist == "uniform":
             value = float(rng.uniform(v.low, v.high))
-            if v.key == "delay.tau_s":  # a fixed delay must lie on the control grid
+            if v.key in GRID_KEYS:  # delays and message periods lie on the control grid
                 value = round(value * rate) / rate
         elif v.dist == "choice":
             value = v.values[int(rng.integers(len(v.values)))]

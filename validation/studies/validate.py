@@ -579,6 +579,11 @@ def judge(
             lambda p: audit.seeded(seeded("random-delay", p), span(p)),
         ),
         (
+            "turbulence",
+            "Beyond the paper: the formation held in MIL-spec turbulence (scenario turbulence)",
+            lambda p: audit.seeded(seeded("turbulence", p), span(p)),
+        ),
+        (
             "delay_margin",
             "The guarantee holds up to the certified delay (Eq. 25)",
             lambda p: audit.delay_margin(
