@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from aircraft.envelope import EnvelopeExceeded
 from aircraft.frames import EnuFrame
 from aircraft.gust import GustFront
 from aircraft.inner_loops import InnerLoops, leader_command, system_parameters
+
+if TYPE_CHECKING:
+    from controllers.model import LeaderReference
 
 ORIGIN_LAT_RAD = math.radians(47.0)  # ENU origin of every run (over flat terrain at sea level)
 ORIGIN_LON_RAD = math.radians(8.0)
@@ -66,7 +70,8 @@ class JSBSimPlant:
     config : AircraftConfig or list of AircraftConfig
         The aircraft type flown by every UAV, or one per UAV, the leader first (a mixed fleet).
     leader_x0 : numpy.ndarray
-        ``(6,)`` leader initial state (ENU); its reference is ``x_0(t) = x_0 + t [v_0; 0]``.
+        ``(6,)`` leader initial state (ENU); its reference is ``x_0(t) = x_0 + t [v_0; 0]``,
+        or ``reference``.
     followers_x : numpy.ndarray
         ``(N, 6)`` follower initial states.
     dt_s : float
@@ -82,6 +87,9 @@ class JSBSimPlant:
         ``aircraft/inner_loops.xml``, and Python only writes each acceleration command;
         ``python``: the reference :class:`InnerLoops`, which computes the same controls
         (checked to 1e-12 in the tests) at about twice the cost (``benchmarks/bench_flight.py``).
+    reference : LeaderReference, optional
+        A manoeuvring leader's reference (:func:`controllers.model.leader_reference`): its
+        autopilot tracks those states with the reference acceleration as feed-forward.
     """
 
     name = "jsbsim"
@@ -97,6 +105,7 @@ class JSBSimPlant:
         gust: GustSetup | None = None,
         turbulence: TurbulenceSetup | None = None,
         inner_loops: str = "system",
+        reference: LeaderReference | None = None,
     ) -> None:
         ratio = dt_s / fdm_dt_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -120,6 +129,7 @@ class JSBSimPlant:
             for key in dataclasses.asdict(configs[0].authority)
         }
         self._ref0 = tuple(float(c) for c in leader_x0)
+        self._reference = reference
         # ENU z = 0 sits so that the leader starts at its aircraft's trim altitude.
         alt0 = configs[0].trim.altitude_m
         self.frame = EnuFrame(ORIGIN_LAT_RAD, ORIGIN_LON_RAD, alt0 - leader_x0[2])
@@ -140,7 +150,9 @@ class JSBSimPlant:
                 np.array(gust.vector_enu_mps),
                 gust.start_s,
                 gust.front_speed_mps,
-                leader_x0[:3] + gust.start_s * leader_x0[3:],
+                leader_x0[:3] + gust.start_s * leader_x0[3:]
+                if reference is None
+                else reference.at(gust.start_s)[:3],
                 gusted,
             )
         self._k = 0
@@ -227,13 +239,20 @@ class JSBSimPlant:
         if u_mps2.shape[0] != 1:
             raise ValueError("the JSBSim plant flies one run at a time")
         t = self._k * self._dt
-        p0, v0 = self._ref0[:3], self._ref0[3:]
-        ref = (p0[0] + t * v0[0], p0[1] + t * v0[1], p0[2] + t * v0[2])
         lead, x0 = self.config.leader, self._rows[0]
-        commands = [
-            leader_command(x0[:3], x0[3:], ref, v0, lead.position_gain, lead.velocity_gain),
-            *u_mps2[0].tolist(),
-        ]
+        if self._reference is None:
+            p0, v0 = self._ref0[:3], self._ref0[3:]
+            ref = (p0[0] + t * v0[0], p0[1] + t * v0[1], p0[2] + t * v0[2])
+            leader_u = leader_command(
+                x0[:3], x0[3:], ref, v0, lead.position_gain, lead.velocity_gain
+            )
+        else:
+            state, accel = self._reference.state(self._k), self._reference.accel(self._k)
+            pd = leader_command(
+                x0[:3], x0[3:], state[:3], state[3:], lead.position_gain, lead.velocity_gain
+            )
+            leader_u = tuple(float(c) for c in np.add(pd, accel))
+        commands = [leader_u, *u_mps2[0].tolist()]
         if self._front is not None:
             for i in np.flatnonzero(self._front.update(t, self._x[:, :3])):
                 self.aircraft[i].start_gust()

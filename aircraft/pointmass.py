@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -68,6 +69,9 @@ LOG_FIELDS = (
     "u_mps2", "achieved_mps2", "clipped", "clip_mps2", "bank_rad", "alpha_rad", "load_factor",
     "throttle", "airspeed_mps",
 )  # fmt: skip
+
+if TYPE_CHECKING:
+    from controllers.model import LeaderReference
 
 
 class PointMassModel:
@@ -471,6 +475,7 @@ class PointMassPlant:
         seed: int = 0,
         substeps: int = DEFAULT_SUBSTEPS,
         log: bool = True,
+        reference: LeaderReference | None = None,
     ) -> None:
         if substeps < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps}")
@@ -489,6 +494,7 @@ class PointMassPlant:
         self._dt, self._h, self._substeps = dt_s, dt_s / substeps, substeps
         self._k = 0
         self._ref0 = leader_x0.copy()
+        self._reference = reference
         self._h0 = config.trim.altitude_m - float(leader_x0[2])
         # State, component first: position and velocity (3, R, M); channels (R, M).
         self.p = np.ascontiguousarray(np.moveaxis(x[..., :3], -1, 0))
@@ -534,7 +540,9 @@ class PointMassPlant:
                 vec,
                 gust.start_s,
                 gust.front_speed_mps,
-                leader_x0[:3] + gust.start_s * leader_x0[3:],
+                leader_x0[:3] + gust.start_s * leader_x0[3:]
+                if reference is None
+                else reference.at(gust.start_s)[:3],
                 gusted.ravel(),
             )
             self._gust = (front, vec[:, None, None], gust.duration_s, gusted)
@@ -591,11 +599,17 @@ class PointMassPlant:
             )
         t = self._k * self._dt
         lead = self.config.leader
-        ref = self._ref0[:3] + t * self._ref0[3:]
+        if self._reference is None:
+            ref, v_ref, a_ref = self._ref0[:3] + t * self._ref0[3:], self._ref0[3:], 0.0
+        else:
+            state = self._reference.state(self._k)
+            ref, v_ref, a_ref = state[:3], state[3:], self._reference.accel(self._k)[:, None]
         u = np.empty((3, self._n_runs, self._m))
         u[:, :, 1:] = np.moveaxis(u_mps2, -1, 0)
-        u[:, :, 0] = -lead.position_gain * (self.p[:, :, 0] - ref[:, None]) - (
-            lead.velocity_gain * (self.v[:, :, 0] - self._ref0[3:, None])
+        u[:, :, 0] = (
+            -lead.position_gain * (self.p[:, :, 0] - ref[:, None])
+            - (lead.velocity_gain * (self.v[:, :, 0] - v_ref[:, None]))
+            + a_ref
         )
         before = [getattr(self, name) for name in self._STATE]  # updates make new arrays
         if self._gust is not None:

@@ -459,7 +459,7 @@ def resolve_law(name: str) -> Callable[[LawSetup], Law]:
         if ep.name == name:
             try:
                 return ep.load()
-            except Exception as exc:
+            except (Exception, SystemExit) as exc:
                 raise LawError(f"law {name!r}: entry point cannot be loaded ({exc})") from None
     module, sep, attr = name.partition(":")
     if not sep or not module or not attr:
@@ -468,11 +468,14 @@ def resolve_law(name: str) -> Callable[[LawSetup], Law]:
             f"in the {ENTRY_POINT_GROUP} entry-point group, or package.module:factory"
         )
     try:
-        factory = getattr(import_module(module), attr)
-    except ImportError as exc:
-        raise LawError(f"law {name!r}: cannot import {module} ({exc})") from None
-    except AttributeError:
-        raise LawError(f"law {name!r}: {module} has no {attr}") from None
+        loaded = import_module(module)
+    except (Exception, SystemExit) as exc:  # not found, or its code fails on import
+        raise LawError(
+            f"law {name!r}: cannot import {module} ({type(exc).__name__}: {exc})"
+        ) from None
+    factory = getattr(loaded, attr, None)
+    if factory is None:
+        raise LawError(f"law {name!r}: {module} has no {attr}")
     if not callable(factory):
         raise LawError(f"law {name!r}: {attr} is not callable")
     return factory
@@ -485,7 +488,7 @@ def build_law(name: str, setup: LawSetup) -> Law:
         law = factory(setup)
     except LawError:
         raise
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         raise LawError(f"law {name!r}: its factory failed: {type(exc).__name__}: {exc}") from None
     if not callable(law):
         raise LawError(f"law {name!r}: the factory must return a callable law(step)")

@@ -86,10 +86,20 @@ class DiscreteObserver:
         Refuse a graph without a spanning tree rooted at the leader (Lemma A1). A switching
         schedule may pass through such a graph; the followers it cuts off then keep predicting
         the leader with their last estimate.
+    known_input : bool, optional
+        The manoeuvre model: each observer adds the leader's planned acceleration ``a_0`` to
+        its model, ``xhat_0i' = A xhat_0i + B a_0 + ...``; otherwise it keeps ``x_0' = A x_0``
+        (the paper's constant velocity). Either way a given ``a_0`` moves the leader within
+        the step, which makes the step exact for a manoeuvring ideal leader.
     """
 
     def __init__(
-        self, topology: Topology, correction: np.ndarray, dt_s: float, require_tree: bool = True
+        self,
+        topology: Topology,
+        correction: np.ndarray,
+        dt_s: float,
+        require_tree: bool = True,
+        known_input: bool = False,
     ) -> None:
         if require_tree:
             topology.require_spanning_tree()
@@ -103,11 +113,19 @@ class DiscreteObserver:
         a_z[2 * n :, 2 * n :] = a2
         # kron(., I3) maps the per-axis (agent, p|v) ordering onto [p(3), v(3)] per agent.
         phi = np.kron(expm(a_z * dt_s), np.eye(3))
+        # the response to an acceleration a_0 held over the step: leader, and observers if known
+        aug = np.zeros((2 * n + 3, 2 * n + 3))
+        aug[: 2 * n + 2, : 2 * n + 2] = a_z
+        aug[2 * n + 1, -1] = 1.0
+        if known_input:
+            aug[1 : 2 * n : 2, -1] = 1.0
+        gamma = expm(aug * dt_s)[: 2 * n, -1:]
+        self._gamma_t = np.ascontiguousarray(np.kron(gamma, np.eye(3)).T)
         self._n = n
         self._phi_hat_t = np.ascontiguousarray(phi[: 6 * n, : 6 * n].T)
         self._phi_leader_t = np.ascontiguousarray(phi[: 6 * n, 6 * n :].T)
 
-    def step(self, xhat: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    def step(self, xhat: np.ndarray, x0: np.ndarray, a0: np.ndarray | None = None) -> np.ndarray:
         """Advance every observer one control period (Eq. 5 with Eq. 7).
 
         Parameters
@@ -116,6 +134,8 @@ class DiscreteObserver:
             ``(R, N, 6)`` current estimates of the leader state, one per follower and run.
         x0 : numpy.ndarray
             ``(R, 6)`` leader state at the start of the step.
+        a0 : numpy.ndarray, optional
+            ``(R, 3)`` the leader's planned acceleration over the step (m/s^2).
 
         Returns
         -------
@@ -127,6 +147,8 @@ class DiscreteObserver:
         # (a single (R x 6N) product switches BLAS kernels between R = 1 and R > 1).
         nxt = xhat.reshape(runs, 1, 6 * self._n) @ self._phi_hat_t
         nxt += x0[:, None, :] @ self._phi_leader_t
+        if a0 is not None:
+            nxt += a0[:, None, :] @ self._gamma_t
         return nxt.reshape(runs, self._n, 6)
 
 
@@ -151,24 +173,36 @@ class DelayedObserver:
         2x2 per-axis correction gain ``K_c``.
     dt_s : float
         Control period in s.
+    known_input : bool, optional
+        The manoeuvre model, as in :class:`DiscreteObserver`.
     """
 
-    def __init__(self, topology: Topology, correction: np.ndarray, dt_s: float) -> None:
+    def __init__(
+        self, topology: Topology, correction: np.ndarray, dt_s: float, known_input: bool = False
+    ) -> None:
         topology.require_spanning_tree()
+        self._known = known_input
         self._a = topology.follower_adjacency
         self._g = topology.pinning + topology.leader_links
         self._k, self._dt = correction, dt_s
         self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
-    def _matrices(self, degree: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(Phi, Gamma)`` per axis for a degree, as 6x6 maps on ``[p(3), v(3)]``."""
+    def _matrices(self, degree: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Phi, Gamma, Gamma_a)`` for a degree, as maps on ``[p(3), v(3)]`` (and ``a(3)``)."""
         if degree not in self._cache:
             a2, _ = axis_matrices()
             m = np.zeros((4, 4))
             m[:2, :2] = a2 - degree * self._k
             m[:2, 2:] = self._k
             e = expm(m * self._dt)  # [[Phi, Gamma], [0, I]] for an input held over the step
-            self._cache[degree] = (np.kron(e[:2, :2], np.eye(3)), np.kron(e[:2, 2:], np.eye(3)))
+            m_a = np.zeros((3, 3))  # and for the known leader acceleration (manoeuvre model)
+            m_a[:2, :2], m_a[1, 2] = m[:2, :2], 1.0
+            e_a = expm(m_a * self._dt)
+            self._cache[degree] = (
+                np.kron(e[:2, :2], np.eye(3)),
+                np.kron(e[:2, 2:], np.eye(3)),
+                np.kron(e_a[:2, 2:], np.eye(3)),
+            )
         return self._cache[degree]
 
     def step(
@@ -178,6 +212,7 @@ class DelayedObserver:
         heard: np.ndarray,
         leader: np.ndarray,
         leader_heard: np.ndarray,
+        a0: np.ndarray | None = None,
     ) -> np.ndarray:
         """Advance every observer one control period.
 
@@ -205,7 +240,9 @@ class DelayedObserver:
         degree = w.sum(axis=-1) + g
         out = np.empty_like(xhat)
         for d in np.unique(degree):
-            phi, gamma = self._matrices(float(d))
+            phi, gamma, gamma_a = self._matrices(float(d))
             sel = degree == d
             out[sel] = xhat[sel] @ phi.T + drive[sel] @ gamma.T
+            if self._known and a0 is not None:
+                out[sel] += np.broadcast_to(a0[:, None, :], xhat.shape)[sel] @ gamma_a.T
         return out

@@ -154,7 +154,7 @@ from typing import Any, Literal
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import expm
+from scipy.linalg import expm, schur
 from scipy.optimize import brentq
 from scipy.sparse.linalg import eigs
 
@@ -164,6 +164,10 @@ from controllers.topology import Topology
 STRICTNESS = 1e-7  # smallest margin t (trace-normalised) counted as strictly feasible
 SOLVERS = ("CLARABEL", "SCS")
 MODAL_COND_MAX = 1e6  # largest eigenvector condition number for the modal decomposition
+# Largest state dimension solved as one dense LMI (the Jensen LMI of a defective Pi): one Clarabel
+# solve took 37 s at 32 states (16 followers) on this project's 2-core machine, and its KKT system
+# needs 44 GB at 128; above it the loop is split into the diagonal blocks of Pi's real Schur form.
+MAX_WHOLE_LMI_STATES = 16
 PROBE_FRACTIONS = (0.01, 0.05, 0.2, 0.5)  # first feasible probes below tau_hi (bracket fractions)
 # Solver outcomes the block LMIs accept without trying the next solver: an inaccurate optimum is
 # checked like any other certificate, an inaccurate infeasibility counts as "not certified".
@@ -361,8 +365,15 @@ def spectral_abscissa(loop: ClosedLoop, tau_s: float, degree: int = 32) -> float
     """Rightmost real part of the characteristic roots of Eq. 13 at delay ``tau_s`` (1/s).
 
     Uses the loop's ``M`` and ``N``, so the inner-loop lag is included when ``loop.lag_s > 0``.
+    The roots are those of the blocks of :meth:`DelaySystem.from_loop` (per mode of Pi, or per
+    diagonal block of its Schur form): exact, where the roots of a defective Pi's whole system
+    are not (a Jordan chain of length ``N`` moves them by ``eps^(1/N)``: +0.004 1/s at the
+    certified delay of a 16-follower chain, whose true abscissa there is negative).
     """
-    return float(delay_system_roots(loop.m, -loop.n, tau_s, degree).real.max())
+    blocks = {(m.tobytes(), n.tobytes()): (m, n) for m, n in DelaySystem.from_loop(loop).blocks}
+    return max(
+        float(delay_system_roots(m, -n, tau_s, degree).real.max()) for m, n in blocks.values()
+    )
 
 
 @dataclass(frozen=True)
@@ -468,6 +479,10 @@ def lmi_max_tau(
 ) -> tuple[float, LmiResult | None, list[LmiResult]]:
     """Bisect the largest delay the LMI certifies, in ``[tau_lo_s, tau_hi_s]``.
 
+    Above :data:`MAX_WHOLE_LMI_STATES` states, or for a defective Pi, the same (Jensen)
+    inequality is solved block by block (:func:`lmi_legendre_max_tau` of order 0 on
+    :meth:`DelaySystem.from_loop`).
+
     Parameters
     ----------
     loop : ClosedLoop
@@ -488,6 +503,8 @@ def lmi_max_tau(
     solves : list of LmiResult
         Every solve, in order.
     """
+    if loop.m.shape[0] > MAX_WHOLE_LMI_STATES or DelaySystem.from_loop(loop).triangular:
+        return lmi_legendre_max_tau(loop, tau_hi_s, tol_s, order=0, tau_lo_s=tau_lo_s)
     lmi = DelayLmi(loop.m, loop.n)
     solves = [lmi.solve(tau_lo_s)]
     if not solves[0].feasible:
@@ -578,6 +595,37 @@ def real_modal_form(
     return t, blocks
 
 
+def real_schur_blocks(pi: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Diagonal blocks of the real Schur form ``Pi = Z T Z^T`` (``T`` quasi upper triangular).
+
+    Always exists and ``Z`` is orthogonal, unlike the modal form of a defective Pi (a chain).
+
+    Returns
+    -------
+    tuple
+        ``(Z, [T_11, T_22, ...])``: 1x1 blocks for real eigenvalues, 2x2 for complex pairs.
+    """
+    t, z = schur(pi, output="real")
+    blocks, k, size = [], 0, t.shape[0]
+    tol = 1e-12 * max(1.0, float(np.abs(t).max()))
+    while k < size:
+        width = 2 if k + 1 < size and abs(t[k + 1, k]) > tol else 1
+        blocks.append(t[k : k + width, k : k + width].copy())
+        k += width
+    return z, blocks
+
+
+def _block_diagonal(mats: Sequence[np.ndarray]) -> np.ndarray:
+    """Square matrices placed along the diagonal of a zero matrix."""
+    size = sum(x.shape[0] for x in mats)
+    out = np.zeros((size, size))
+    k = 0
+    for x in mats:
+        out[k : k + x.shape[0], k : k + x.shape[0]] = x
+        k += x.shape[0]
+    return out
+
+
 @dataclass(frozen=True)
 class DelaySystem:
     """``rho' = M rho - N rho(t - tau)`` with a block-diagonal form used to solve LMIs.
@@ -592,6 +640,13 @@ class DelaySystem:
         ``(D, D)`` change of coordinates ``rho = transform @ eta``.
     block_margins_s : tuple of float
         Exact delay margin of each block (empty when unknown); the smallest is bisected first.
+    triangular : bool
+        True when the blocks are the diagonal of Pi's real Schur form (Pi defective, as for a
+        chain, or with no well-conditioned modal form): ``m`` and ``n`` are then the
+        block-diagonal part in Schur coordinates and ``transform`` the identity. The
+        characteristic quasi-polynomial of a block-triangular system is the product of its
+        blocks', and a cascade of uniformly exponentially stable linear systems is one, so a
+        certificate of every block certifies the loop, for a constant and a time-varying delay.
     """
 
     m: np.ndarray
@@ -612,6 +667,8 @@ class DelaySystem:
         """One block: the system as given (no decomposition)."""
         return cls(m, n, ((m, n),), np.eye(m.shape[0]))
 
+    triangular: bool = False
+
     @classmethod
     def from_loop(cls, loop: ClosedLoop, modal: bool = True) -> DelaySystem:
         """The loop of Eq. 13, split per mode of Pi when Pi has a real modal form.
@@ -626,24 +683,28 @@ class DelaySystem:
         Returns
         -------
         DelaySystem
-            Blocks per real mode or complex pair of Pi, or the whole loop as one block when Pi
-            has no well-conditioned real modal form (:func:`real_modal_form`).
+            Blocks per real mode or complex pair of Pi, or, when Pi has no well-conditioned real
+            modal form (:func:`real_modal_form`), the diagonal blocks of its real Schur form.
         """
         dec = real_modal_form(loop.pi) if modal else None
-        if dec is None:
+        triangular = dec is None and modal
+        if dec is None and not triangular:
             return cls.plain(loop.m, loop.n)
-        t_pi, js = dec
+        t_pi, js = real_schur_blocks(loop.pi) if triangular else dec
         a, b, f = loop.axis_model()
         blocks = tuple((np.kron(np.eye(len(j)), a), np.kron(j, b @ f)) for j in js)
         margins = tuple(
             mode_margin(
-                complex(j[0, 0], j[0, 1] if len(j) == 2 else 0.0),
+                complex(max(np.linalg.eigvals(j), key=lambda z: z.imag)),
                 loop.position_gain,
                 loop.velocity_gain,
                 loop.lag_s,
             ).delay_margin_s
             for j in js
         )
+        if triangular:
+            m, n = (_block_diagonal([blk[k] for blk in blocks]) for k in (0, 1))
+            return cls(m, n, blocks, np.eye(m.shape[0]), margins, triangular=True)
         return cls(loop.m, loop.n, blocks, np.kron(t_pi, np.eye(a.shape[0])), margins)
 
 

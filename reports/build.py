@@ -204,7 +204,30 @@ def _front_figures(summary: dict[str, Any], results: dict, vset, out: Path) -> l
 def _analysis_figures(summary: dict[str, Any], out: Path, labels: dict[str, str]) -> dict:
     """The ladder, validity maps and bandwidth figures, by section."""
     folder = out / "figures"
-    figs: dict[str, list[str]] = {"ladder": [], "maps": [], "bandwidth": []}
+    figs: dict[str, list[str]] = {
+        "ladder": [],
+        "maps": [],
+        "bandwidth": [],
+        "beyond": [],
+        "manoeuvres": [],
+    }
+    for key, variants, title in (
+        (
+            "beyond_the_paper",
+            {"instant": "paper's observers", "delayed": "observers through the network"},
+            "Beyond the paper",
+        ),
+        (
+            "manoeuvres",
+            {"constant_velocity": "constant-velocity observers", "manoeuvre": "told the plan"},
+            "Leader manoeuvres",
+        ),
+    ):
+        if summary.get(key):
+            name = "beyond" if key == "beyond_the_paper" else key
+            tol = (summary.get("tolerance") or {}).get("m")
+            fig = figures.error_bars(summary[key], variants, title, tol)
+            figs[name].append(figures.embed(fig, name, folder))
     if summary["gap_decomposition"]:
         figs["ladder"].append(
             figures.embed(

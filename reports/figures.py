@@ -349,3 +349,40 @@ def bandwidth(rows: list[dict], title: str) -> Figure:
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     return fig
+
+
+def error_bars(
+    rows: list[dict], variants: dict[str, str], title: str, tolerance_m: float | None = None
+) -> Figure:
+    """Largest formation error over the criterion's window, per scenario and plant (log scale).
+
+    ``rows`` are the report's "beyond the paper" or "leader manoeuvres" rows; ``variants``
+    maps each observer variant (a key of ``row["observers"]``) to its legend label. A failed
+    run is marked with a cross; ``tolerance_m`` is drawn as the held criterion's line.
+    """
+    fig, ax = _new((9.6, 4.4))
+    names = [f"{r['scenario']}, {r['plant'].replace('pointmass:', 'point mass ')}" for r in rows]
+    width = 0.8 / max(1, len(variants))
+    x = np.arange(len(rows))
+    for j, (key, label) in enumerate(variants.items()):
+        vals, failed = [], []
+        for i, r in enumerate(rows):
+            cell = r["observers"].get(key)
+            crit = (cell or {}).get("criterion") or {}
+            value = crit.get("window_max_error_m")
+            if cell and cell.get("failure"):
+                failed.append(i)
+            vals.append(np.nan if value is None else max(value, 1e-6))
+        pos = x + (j - (len(variants) - 1) / 2) * width
+        ax.bar(pos, vals, width, color=COLORS[j % len(COLORS)], label=label)
+        for i in failed:
+            ax.plot(pos[i], 1.0, "kx")
+    if tolerance_m is not None:
+        ax.axhline(tolerance_m, color="k", ls="--", lw=0.8, label=f"tolerance {tolerance_m:g} m")
+    ax.set_xticks(x, names, fontsize=7, rotation=60, ha="right")
+    ax.set_yscale("log")
+    ax.set_ylabel("largest error over the late window (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.grid(alpha=0.3, axis="y")
+    return fig

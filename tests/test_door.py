@@ -558,3 +558,60 @@ def test_nan_metrics_in_summaries_are_null(tmp_path):
 
     text = dumps({"a": float("nan"), "b": [np.inf, 1.0], "c": np.float64("-inf")})
     assert strict_json(text) == {"a": None, "b": [None, 1.0], "c": None}
+
+
+def test_stability_caps_what_it_cannot_compute_and_says_so(capsys):
+    # a 600 s delay is 36000 steps (every mode's polynomial that degree), a 600 s broadcast
+    # period a 288096-state monodromy: both were a hang or a MemoryError (exit 3)
+    code, out, _, _ = run(
+        capsys, "stability", "paper", "--no-simulate", "--json", "--set", "delay.tau_s=600.0"
+    )
+    res = strict_json(out)
+    assert code == 0 and res["discrete_spectral_radius_at_tau"] is None
+    assert any(
+        "more than the 600 the sampled loop's exact check examines" in n for n in res["notes"]
+    )
+    assert res["discrete_delay_margin_steps"] == 110  # what is below the cap is still computed
+    code, out, _, _ = run(
+        capsys, "stability", "paper", "--no-simulate", "--json",
+        "--set", "network.broadcast_period_s=600.0",
+    )  # fmt: skip
+    res = strict_json(out)
+    assert code == 0 and res["network"]["computed"] is False
+    assert "more than the cap of 4000" in res["network"]["why"]
+
+
+@pytest.mark.parametrize(
+    "axis, needle",
+    [
+        ("delay=0:1e9", "delay range lies in [0, 600] s"),
+        ("turn=0:90", "turn range lies in [0, 30] deg/s"),
+        ("loss=0:2", "loss range lies in [0, 1]"),
+    ],
+)
+def test_a_margin_range_outside_the_physical_one_is_refused_at_parse(capsys, axis, needle):
+    code, out, err, took = run(capsys, "margins", "paper", "--plant", "ideal", "--axis", axis)
+    one_line_refusal(code, out, err, took)
+    assert needle in err
+
+
+def test_an_aircraft_file_that_no_case_flies_is_refused(tmp_path, capsys):
+    bounds = tmp_path / "bounds.toml"
+    bounds.write_text(
+        "[baseline]\nrate_hz = 2\ntolerance_m = { ideal = 1e-6, jsbsim = 0.5 }\n"
+        '[[bound]]\nscenario = "paper"\nplant = "ideal"\nmetric = "final_error_m"\n'
+        'max = 1e-3\nwhy = "test"\n'
+    )
+    code, out, err, took = run(
+        capsys, "check", "--bounds", str(bounds), "--aircraft-file",
+        str(ROOT / "aircraft" / "c172p.toml"), "--out", str(tmp_path / "o"),
+    )  # fmt: skip
+    one_line_refusal(code, out, err, took)
+    assert "no case of" in err and "flies c172p" in err
+
+
+def test_an_unknown_airframe_in_a_fleet_is_refused_on_the_ideal_model_too(capsys):
+    fleet = '["c172p","nonexistent","c172p","c172p","c172p"]'
+    code, out, err, took = run(capsys, "ideal", "paper", "--set", f"formation.aircraft={fleet}")
+    one_line_refusal(code, out, err, took)
+    assert "no aircraft 'nonexistent'" in err

@@ -154,6 +154,10 @@ def test_a_law_named_module_factory_flies_and_keeps_state(user_module, capsys):
         ("mybad:wrong_signature", "{}", "its factory failed"),
         ("delay_aware", "{gain = 2}", "unknown parameter(s) gain"),
         ("mybad:wrong_shape", "{}", "returned ndarray of shape (1, 4)"),
+        ("mybad:step_raises", "{}", "raised ZeroDivisionError at step 0"),
+        ("mybad:exits", "{}", "its factory failed: SystemExit"),
+        ("mybad:nan_at_once", "{}", "non-finite command at the first step"),
+        ("mybroken:factory", "{}", "cannot import mybroken (ModuleNotFoundError"),
     ],
 )
 def test_bad_laws_are_exit_2_naming_the_law(user_module, capsys, law, params, needle):
@@ -166,8 +170,15 @@ def test_bad_laws_are_exit_2_naming_the_law(user_module, capsys, law, params, ne
             return None
         def wrong_shape(setup):
             return lambda step: np.zeros((1, 4))
+        def step_raises(setup):
+            return lambda step: 1 / 0
+        def exits(setup):
+            raise SystemExit(0)
+        def nan_at_once(setup):
+            return lambda step: np.full(step.rho[..., :3].shape, np.nan)
         """,
     )
+    user_module("mybroken", "import a_dependency_that_is_not_installed\n")
     code = main(
         ["ideal", "paper", "--set", f"controller.law={law}", "--set", f"controller.params={params}"]
     )

@@ -235,3 +235,21 @@ def test_summary_json_follows_its_shipped_schema(report):
     broken = {**summary, "audit": [{"claim": "made up"}]}
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(broken, schema)
+
+
+def test_error_bars_draw_each_variant_the_tolerance_and_failures():
+    from reports import figures
+
+    ok = {"criterion": {"window_max_error_m": 0.5}, "failure": None}
+    failed = {"criterion": {"window_max_error_m": None}, "failure": {"reason": "stall"}}
+    rows = [
+        {"scenario": "turn", "plant": "ideal", "observers": {"a": ok, "b": ok}},
+        {"scenario": "turn", "plant": "pointmass:c172p", "observers": {"a": failed}},
+    ]
+    fig = figures.error_bars(rows, {"a": "A", "b": "B"}, "t", 1.1)
+    ax = fig.axes[0]
+    assert len(ax.containers) == 2  # one bar group per variant
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["tolerance 1.1 m", "A", "B"]
+    crosses = [line for line in ax.lines if line.get_marker() == "x"]
+    assert len(crosses) == 1  # the failed run

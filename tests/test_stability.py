@@ -743,3 +743,19 @@ def test_stability_json_for_an_unstable_loop_is_strict(capsys):
     assert res["discrete_spectral_radius_at_tau"] > 1
     assert res["sampled_loop_stable_at_tau"] is False
     assert res["lmi_wirtinger_max_tau_s"] == res["lmi_interval_max_tau_s"] == 0.0
+
+
+def test_a_chain_is_certified_through_the_diagonal_of_its_schur_form():
+    # a chain's Pi is triangular with one repeated eigenvalue: defective, no modal form. The
+    # whole 10-state LMI of 5 followers took over 10 minutes; block by block it takes seconds,
+    # and the blocks' roots give the spectral abscissa exactly at any size.
+    small, large = (closed_loop(load_scenario("scale", {"formation.count": n})) for n in (5, 16))
+    system = DelaySystem.from_loop(small)
+    assert system.triangular and all(m.shape == (2, 2) for m, _ in system.blocks)
+    exact = exact_delay_margin(small)[0]
+    assert exact == pytest.approx(exact_delay_margin(large)[0], rel=1e-12)  # the same modes
+    wirtinger = lmi_wirtinger_max_tau(small, exact)[0]
+    jensen = lmi_max_tau(small, exact)[0]
+    assert jensen < 0.95 * exact and 0.99 * exact <= wirtinger <= exact
+    for loop in (small, large):  # independent of the certificate: roots left of the axis
+        assert spectral_abscissa(loop, wirtinger) < 0 < spectral_abscissa(loop, 1.01 * exact)

@@ -33,6 +33,7 @@ from validation.loop.scenario import (
     load_scenario,
     paper_table4,
     parse_override,
+    require_jsbsim_model,
 )
 from validation.loop.simulate import simulate
 from validation.output import FORMATS, dumps, format_table, safe_name, writable_dir
@@ -43,6 +44,13 @@ EXIT_CODES = {0: "ok", 1: "a check failed", 2: "bad input", 3: "internal error"}
 BAD_INPUT = (ScenarioError, TrimFailureError)
 MAX_SWEEP_POINTS = 1000
 MAX_WORKERS = 256
+
+
+def folder(text: str) -> str:
+    """An output folder argument: a non-empty path (``--out ""`` is not the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder, got an empty path")
+    return text
 
 
 def ideal_result(scenario: Scenario) -> dict[str, Any]:
@@ -176,6 +184,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from aircraft.identify import identify, toml_table, write_all_tables
 
     config = load_aircraft(args.name)
+    require_jsbsim_model(config)
     target = Path(args.name) if is_path(args.name) else aircraft_path(args.name)
     if args.write and not os.access(target, os.W_OK):
         raise ScenarioError(f"{target}: cannot write the identified tables there")
@@ -425,7 +434,9 @@ def build_parser() -> argparse.ArgumentParser:
     stab.set_defaults(func=_cmd_stability)
     fly = scenario_cmd("fly", "JSBSim run of a scenario, with the ideal run alongside", False)
     fly.add_argument("--aircraft", default="c172p", help="aircraft name (aircraft/NAME.toml)")
-    fly.add_argument("--save", metavar="DIR", help="write both runs' time series (CSV) here")
+    fly.add_argument(
+        "--save", type=folder, metavar="DIR", help="write both runs' time series (CSV) here"
+    )
     fly.add_argument(
         "--plant",
         choices=["jsbsim", "pointmass"],
@@ -454,7 +465,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="rewrite the stored baselines from this run (review the diff)",
     )
     chk.add_argument("--json", action="store_true")
-    chk.add_argument("--out", default="out/check", help="where a failure leaves its evidence")
+    chk.add_argument(
+        "--out", type=folder, default="out/check", help="where a failure leaves its evidence"
+    )
     chk.set_defaults(func=_cmd_check)
     mcp = sub.add_parser("montecarlo", help="Monte Carlo batch over delays, gusts, turbulence")
     specs = ", ".join(builtin_specs())
@@ -462,7 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
     mcp.add_argument("--n", type=int, help="number of samples (default: the spec's)")
     mcp.add_argument("--workers", type=int, help="local processes (default: one per core)")
     mcp.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
-    mcp.add_argument("--out", help="results folder (default out/montecarlo/NAME)")
+    mcp.add_argument("--out", type=folder, help="results folder (default out/montecarlo/NAME)")
     mcp.add_argument("--resume", action="store_true", help="skip the runs already stored")
     mcp.add_argument("--format", choices=FORMATS, help="print the summary as table|json|csv|...")
     mcp.set_defaults(func=_cmd_montecarlo)
@@ -489,7 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument("--json", action="store_true", help="print one JSON object")
     mar.add_argument("--workers", type=int, help="local processes (default: one per core)")
     mar.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
-    mar.add_argument("--out", help="also write margins.json here")
+    mar.add_argument("--out", type=folder, help="also write margins.json here")
     mar.add_argument("--format", choices=FORMATS, help="print the rows as table|json|csv|...")
     mar.set_defaults(func=_cmd_margins)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
@@ -499,7 +512,7 @@ def build_parser() -> argparse.ArgumentParser:
     t4.set_defaults(func=_cmd_table4)
     val = sub.add_parser("validate", help="run the built-in scenarios and write summary.json")
     val.add_argument("scenarios", nargs="*", help="scenario names (default: all built-in)")
-    val.add_argument("--out", default="out/report", help="output directory")
+    val.add_argument("--out", type=folder, default="out/report", help="output directory")
     val.add_argument("--quick", action="store_true", help="the CI-sized set")
     val.add_argument("--aircraft", action="append", default=[], help="aircraft (repeatable)")
     val.add_argument("--workers", type=int, help="processes (default: one per core)")

@@ -62,6 +62,7 @@ def check_flyable(scenario: Scenario, config: AircraftConfig, plant: str = "jsbs
     """
     if plant not in PLANTS:
         raise ScenarioError(f"unknown plant {plant!r} (one of {', '.join(PLANTS)})")
+    check_manoeuvres(scenario, config)
     if plant == "pointmass":
         if not config.pointmass.identified:
             raise ScenarioError(
@@ -83,6 +84,49 @@ def check_flyable(scenario: Scenario, config: AircraftConfig, plant: str = "jsbs
         )
     for c in fleet(scenario, config):
         require_jsbsim_model(c)
+
+
+def check_manoeuvres(scenario: Scenario, config: AircraftConfig) -> None:
+    """Refuse a leader manoeuvre that an airframe of the formation cannot fly at trim speed.
+
+    Every UAV flies the leader's path (the offsets are fixed in ENU, Eq. 8): a turn needs the
+    bank ``atan(V omega / g)`` within ``bank_max_deg``; a climb or descent the path angle
+    within ``climb_max_deg`` / ``dive_max_deg`` and the rate within the sustained one,
+    ``V a_t / g`` with the along-track authority; the speed changes keep ``V`` inside the
+    protection speed band.
+    """
+    g = 9.80665
+    configs = fleet(scenario, config)
+    for i, m in enumerate(scenario.leader.manoeuvres):
+        key = f"{scenario.name}: leader.manoeuvres[{i}]"
+        for c in configs:
+            lim, auth = c.limits, c.authority
+            speed = configs[0].trim.speed_mps + sum(
+                p.speed_change_mps for p in scenario.leader.manoeuvres[: i + 1]
+            )
+            if m.kind == "turn":
+                bank = math.degrees(math.atan(speed * math.radians(abs(m.value())) / g))
+                if bank > lim.bank_max_deg:
+                    raise ScenarioError(
+                        f"{key}: a {m.value():g} deg/s turn at {speed:g} m/s needs {bank:.1f} deg "
+                        f"of bank, beyond the {c.name}'s bank_max_deg = {lim.bank_max_deg:g}"
+                    )
+            elif m.kind == "climb":
+                up = m.value() > 0
+                angle = math.degrees(math.atan2(abs(m.value()), speed))
+                limit = lim.climb_max_deg if up else lim.dive_max_deg
+                rate = speed * abs(auth.along_track_max_mps2 if up else auth.along_track_min_mps2)
+                if angle > limit or abs(m.value()) > rate / g:
+                    raise ScenarioError(
+                        f"{key}: a {m.value():g} m/s {'climb' if up else 'descent'} at {speed:g} "
+                        f"m/s is beyond the {c.name}'s ({limit:g} deg, {rate / g:.2f} m/s "
+                        "sustained)"
+                    )
+            elif not lim.speed_min_mps <= speed <= lim.speed_max_mps:
+                raise ScenarioError(
+                    f"{key}: the speed change takes the formation to {speed:g} m/s, outside the "
+                    f"{c.name}'s speed band [{lim.speed_min_mps:g}, {lim.speed_max_mps:g}] m/s"
+                )
 
 
 def adapt_to_aircraft(scenario: Scenario, config: AircraftConfig) -> Scenario:
@@ -162,6 +206,7 @@ def pointmass_factory(scenario: Scenario, config: AircraftConfig, log: bool = Tr
             turb,
             seed=s.simulation.seed,
             log=log,
+            reference=s.leader_reference() if s.leader.manoeuvres else None,
         )
 
     return factory
@@ -204,6 +249,7 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
             gust,
             turb,
             inner_loops,
+            s.leader_reference() if s.leader.manoeuvres else None,
         )
 
     return factory

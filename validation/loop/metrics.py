@@ -9,6 +9,7 @@ whole recorded :class:`~validation.loop.simulate.Run`, so both paths share one i
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -154,10 +155,17 @@ def summary(run: Run, settling_fraction: float = 0.02, observer_fraction: float 
     horizon = int(np.searchsorted(run.t_s, run.horizon_s + 1e-9, side="right"))
     acc = SummaryAccumulator(1, settling_fraction, observer_fraction, horizon)
     acc.update(run.t_s, run.sigma[:, None], observer_error(run)[:, None])
-    out = acc.results()[0]
+    out = diverged(acc.results()[0], run.failure)
     if run.verdict is not None:
         out["criterion"] = run.verdict.as_dict()
     return out
+
+
+def diverged(result: dict, failure: dict | None) -> dict:
+    """A numerically diverged run (failure reason ``nan``) has no final or largest error (NaN)."""
+    if failure and failure.get("reason") == "nan":
+        return {**result, "final_error_m": math.nan, "max_error_m": math.nan}
+    return result
 
 
 def iae(run: Run) -> dict[str, float]:

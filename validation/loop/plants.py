@@ -102,11 +102,16 @@ class IdealPlant:
         self._gust = g
         self._peak = g.peak_vector_mps()
         self._x0_initial = scenario.leader_initial()
+        self._reference = scenario.leader_reference() if scenario.leader.manoeuvres else None
         self._x_air = np.repeat(scenario.followers_initial()[None], n_runs, axis=0)
         self._n_runs = n_runs
         n = scenario.n_followers
         gusted = np.array([g.apply_to_leader] + [True] * n)
-        x0_at_start = leader_state(self._x0_initial, g.start_s)[:3]
+        x0_at_start = (
+            self._reference.at(g.start_s)[:3]
+            if self._reference is not None
+            else leader_state(self._x0_initial, g.start_s)[:3]
+        )
         self._front = (
             GustFront(self._peak, g.start_s, g.front_speed_mps, x0_at_start, gusted)
             if np.any(self._peak)
@@ -135,7 +140,10 @@ class IdealPlant:
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
         """Inertial follower and leader states at the current step."""
         t = self._k * self._dt
-        x0 = leader_state(self._x0_initial, t)
+        if self._reference is None:
+            x0 = leader_state(self._x0_initial, t)
+        else:
+            x0 = self._reference.state(self._k).copy()
         x = self._x_air
         if self._front is not None:
             positions = np.concatenate([x0[None, :3], x[0, :, :3]])  # the runs fly alike

@@ -9,6 +9,7 @@ delay grid, the spanning tree of Lemma A1) name the keys involved.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import os
 import re
@@ -24,6 +25,7 @@ import numpy as np
 from aircraft.config import AircraftConfig
 from controllers.delay import delay_steps
 from controllers.laws import LawError, LawSetup, build_law
+from controllers.model import LeaderReference, leader_reference
 from controllers.topology import CouplingForm, Topology, TopologyError
 from validation.loop import formations
 
@@ -35,6 +37,7 @@ MAX_SAMPLES = 1_000_000  # samples of one run: horizon x rate + 1
 MAX_FOLLOWER_SAMPLES = 4_000_000  # samples x followers of one recorded run (about 0.5 GB)
 MAX_FOLLOWERS = 256
 MAX_DELAY_STEPS = 100_000  # the delay line keeps this many messages per link
+MAX_BASE_DEPTH = 32  # scenarios a chain of ``base`` may pass through
 # Physical ranges (inclusive): numbers outside them are typos, not experiments.
 MAX_POSITION_M = 1.0e6
 MAX_SPEED_MPS = 400.0
@@ -57,11 +60,42 @@ class SimulationSpec:
 
 
 @dataclass(frozen=True)
+class ManoeuvreSpec:
+    """One leader manoeuvre (:func:`controllers.model.leader_reference`), from ``start_s``.
+
+    ``kind`` ``turn`` at ``turn_rate_deg_s`` (positive to the left), ``climb`` at
+    ``climb_rate_mps`` (negative: a descent) or ``speed``, a change of ``speed_change_mps``;
+    the rate rises and falls over ``ramp_s`` at each end of ``duration_s``.
+    """
+
+    kind: Literal["turn", "climb", "speed"]
+    start_s: float
+    duration_s: float
+    turn_rate_deg_s: float = 0.0
+    climb_rate_mps: float = 0.0
+    speed_change_mps: float = 0.0
+    ramp_s: float = 2.0
+
+    def value(self) -> float:
+        """The manoeuvre's rate: deg/s (turn), m/s (climb) or its speed change in m/s."""
+        return getattr(self, MANOEUVRE_KEYS[self.kind])
+
+
+MANOEUVRE_KEYS = {"turn": "turn_rate_deg_s", "climb": "climb_rate_mps", "speed": "speed_change_mps"}
+MANOEUVRE_RANGE = {"turn": 30.0, "climb": 30.0, "speed": 50.0}  # largest |value|
+
+
+@dataclass(frozen=True)
 class LeaderSpec:
-    """Leader UAV0 initial state (Table 3); it flies ``x_0' = A x_0`` (constant velocity)."""
+    """Leader UAV0 initial state (Table 3); it flies ``x_0' = A x_0`` (constant velocity).
+
+    ``manoeuvres`` (``[[leader.manoeuvres]]``) make it turn, climb or change speed: the plants
+    fly :func:`controllers.model.leader_reference` instead.
+    """
 
     position_m: Vec3
     velocity_mps: Vec3
+    manoeuvres: tuple[ManoeuvreSpec, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -137,6 +171,7 @@ class ObserverSpec:
     lqr_q_velocity: float = 1.0
     lqr_r: float = 1.0
     lqr_c_factor: float = 1.0
+    leader_model: Literal["constant_velocity", "manoeuvre"] = "constant_velocity"
 
 
 @dataclass(frozen=True)
@@ -336,6 +371,13 @@ class Scenario:
         """``(6,)`` leader initial state."""
         return np.array([*self.leader.position_m, *self.leader.velocity_mps], dtype=float)
 
+    def leader_reference(self) -> LeaderReference:
+        """The leader's reference on the control grid up to the cap, with its manoeuvres."""
+        plan = tuple(
+            (m.kind, m.start_s, m.duration_s, m.value(), m.ramp_s) for m in self.leader.manoeuvres
+        )
+        return leader_reference(self.leader_initial(), self.dt_s, self.max_steps, plan)
+
     def followers_initial(self) -> np.ndarray:
         """``(N, 6)`` follower initial states (velocity defaults to the leader's)."""
         x = np.zeros((self.n_followers, 6))
@@ -511,6 +553,9 @@ def _check(s: Scenario, where: str) -> None:
     fleet = s.formation.aircraft
     if fleet and len(fleet) != n + 1:
         fail(f"formation.aircraft needs {n + 1} airframes (the leader first), got {len(fleet)}")
+    for name in fleet:  # checked on every plant: a typo must not pass on the ideal model
+        if not (Path(name).is_file() if is_path(name) else aircraft_path(name).is_file()):
+            fail(f"formation.aircraft: no aircraft {name!r} (built-in names or .toml files)")
     each("formation.initial_position_m", s.formation.initial_position_m, MAX_POSITION_M, "m")
     each("formation.initial_velocity_mps", s.formation.initial_velocity_mps, MAX_SPEED_MPS, "m/s")
     c = s.controller
@@ -581,22 +626,24 @@ def _check(s: Scenario, where: str) -> None:
     within("turbulence.severity", t.severity, 1, 7)
     within("turbulence.wind_20ft_mps", t.wind_20ft_mps, 0, 50, "m/s")
     for key in ("settling_fraction", "observer_fraction"):
-        within(f"metrics.{key}", getattr(s.metrics, key), 0, 1, open_lo=True)
-        if getattr(s.metrics, key) >= 1:
-            fail(f"metrics.{key} must be in (0, 1)")
-    try:
-        s.build_topology().require_spanning_tree()
-    except TopologyError as exc:
-        fail(f"topology: {exc}")
+        value = getattr(s.metrics, key)
+        if not 0 < value < 1:
+            fail(f"metrics.{key} must be in (0, 1), got {value!r}")
     starts = [g.start_s for g in s.topology.schedule]
-    if starts != sorted(starts) or any(t < 0 for t in starts):
-        fail("topology.schedule: start_s must be non-negative and increasing")
+    if any(b <= a for a, b in itertools.pairwise(starts)) or any(t < 0 for t in starts):
+        fail("topology.schedule: start_s must be non-negative and strictly increasing")
     for i, g in enumerate(s.topology.schedule):
         where_g = f"topology.schedule[{i}]"
         if len(g.adjacency) != n + 1 or any(len(row) != n + 1 for row in g.adjacency):
             fail(f"{where_g}.adjacency must be {n + 1}x{n + 1}")
         if len(g.pinning) != n:
             fail(f"{where_g}.pinning has {len(g.pinning)} values, need {n}")
+    try:
+        s.build_topology().require_spanning_tree()
+    except TopologyError as exc:
+        fail(f"topology: {exc}")
+    for i, g in enumerate(s.topology.schedule):
+        where_g = f"topology.schedule[{i}]"
         try:
             Topology(np.array(g.adjacency), np.array(g.pinning))
         except TopologyError as exc:
@@ -606,6 +653,7 @@ def _check(s: Scenario, where: str) -> None:
                 f"{where_g}: the links from the leader (column 0) must stay those of "
                 "topology.adjacency"
             )
+    _check_manoeuvres(s, fail, within)
     net = s.network
     for key in ("broadcast_period_s", "jitter_s", "timeout_s"):
         within(f"network.{key}", getattr(net, key), 0, MAX_DELAY_S, "s")
@@ -625,12 +673,33 @@ def _check(s: Scenario, where: str) -> None:
         len(net.link_failure) != 2 or not all(0 <= p <= 1 for p in net.link_failure)
     ):
         fail("network.link_failure must be [P(up -> down), P(down -> up)], each in [0, 1]")
+    if net.loss != "bernoulli" and net.loss_probability != 0:
+        fail('network.loss_probability is for loss = "bernoulli"')
     if net.loss == "gilbert_elliott" and net.ge_bad_to_good == 0:
         fail("network.ge_bad_to_good must be > 0 (else a bad spell never ends)")
     try:
         build_law(c.law, s.law_setup(1))
     except LawError as exc:
         fail(f"controller.law: {exc}")
+
+
+def _check_manoeuvres(s: Scenario, fail, within) -> None:
+    """Each leader manoeuvre: its own rate only, in range, and a ramp that fits its duration."""
+    speed = math.hypot(*s.leader.velocity_mps[:2])
+    for i, m in enumerate(s.leader.manoeuvres):
+        key = f"leader.manoeuvres[{i}]"
+        within(f"{key}.start_s", m.start_s, 0, 86_400, "s")
+        within(f"{key}.ramp_s", m.ramp_s, 0, 600, "s", open_lo=True)
+        within(f"{key}.duration_s", m.duration_s, 2 * m.ramp_s, 86_400, "s (at least 2 ramp_s)")
+        bound = MANOEUVRE_RANGE[m.kind]
+        within(f"{key}.{MANOEUVRE_KEYS[m.kind]}", m.value(), -bound, bound)
+        for kind, other in MANOEUVRE_KEYS.items():
+            if kind != m.kind and getattr(m, other) != 0:
+                fail(f"{key}.{other} is for kind = {kind!r}, this one is {m.kind!r}")
+        if m.kind == "speed":
+            speed += m.speed_change_mps
+            if speed < 0:
+                fail(f"{key}: the speed changes take the leader's horizontal speed below zero")
 
 
 def _builtin(folder) -> list[str]:
@@ -663,7 +732,7 @@ def decode_toml(data: bytes, where: str, kind: str) -> dict[str, Any]:
         ) from None
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except (ValueError, RecursionError) as exc:  # TOMLDecodeError, a 5000-digit integer, ...
         raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
 
 
@@ -675,14 +744,17 @@ def is_path(name_or_path: str) -> bool:
 def read_file_bytes(path: Path, kind: str) -> bytes:
     """The bytes of a user's file, refusing folders, unreadable and oversized files."""
     try:
-        size = path.stat().st_size
         if path.is_dir():
             raise ScenarioError(f"{path}: is a folder, not a {kind} file")
-        if size > MAX_FILE_BYTES:
+        if path.exists() and not path.is_file():
+            raise ScenarioError(f"{path}: not a regular file (a {kind} file is TOML text)")
+        with path.open("rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
             raise ScenarioError(
-                f"{path}: {size} bytes, more than the cap of {MAX_FILE_BYTES} for a {kind} file"
+                f"{path}: more than the cap of {MAX_FILE_BYTES} bytes for a {kind} file"
             )
-        return path.read_bytes()
+        return data
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read {kind} file ({exc.strerror})") from None
 
@@ -778,6 +850,48 @@ def _check_aircraft(a: AircraftConfig, where: str) -> None:
     need(all(abs(v) <= MAX_GAIN for v in gains), f"gains must be within +-{MAX_GAIN:g}")
     need(0 <= g.lag_s <= 60, "gains.lag_s must be in [0, 60] s")
     need(0 <= a.span_m <= 100, "span_m must be in [0, 100] m")
+    _check_pointmass(a.pointmass, need)
+
+
+def _check_pointmass(pm, need) -> None:
+    """A ``[pointmass]`` table, when one is given: positive physics, consistent thrust table."""
+    if pm.mass_kg == 0 and not pm.thrust_n:
+        return  # not identified: the point mass refuses to fly it (wingman identify --write)
+    for key, lo, hi in (
+        ("mass_kg", 0, 1e6),
+        ("wing_area_m2", 0, 1e3),
+        ("air_density_kgpm3", 0, 2),
+        ("gravity_mps2", 0, 20),
+        ("cl_alpha_per_rad", 0, 20),
+        ("cl_alpha_max", 0, 5),
+    ):
+        value = getattr(pm, key)
+        need(lo < value <= hi, f"pointmass.{key} must be in ({lo:g}, {hi:g}], got {value!r}")
+    need(0 <= pm.cd0 <= 1 and 0 <= pm.k_induced <= 1, "pointmass.cd0 and k_induced: [0, 1]")
+    for key in ("tau_thrust_s", "tau_load_s", "tau_bank_s", "delay_thrust_s", "delay_load_s"):
+        need(0 <= getattr(pm, key) <= 60, f"pointmass.{key} must be in [0, 60] s")
+    need(0 <= pm.delay_bank_s <= 60, "pointmass.delay_bank_s must be in [0, 60] s")
+    speeds, throttles = pm.thrust_speeds_mps, pm.thrust_throttles
+    need(
+        len(speeds) >= 2 and speeds[0] > 0 and all(a < b for a, b in itertools.pairwise(speeds)),
+        "pointmass.thrust_speeds_mps must be at least 2 positive speeds, strictly increasing",
+    )
+    need(
+        len(throttles) >= 2
+        and 0 <= throttles[0]
+        and throttles[-1] <= 1
+        and all(a < b for a, b in itertools.pairwise(throttles)),
+        "pointmass.thrust_throttles must be at least 2 values in [0, 1], strictly increasing",
+    )
+    need(
+        len(pm.thrust_n) == len(speeds) and all(len(row) == len(throttles) for row in pm.thrust_n),
+        f"pointmass.thrust_n must be {len(speeds)} rows (one per speed) of {len(throttles)} "
+        "values (one per throttle)",
+    )
+    need(
+        all(abs(v) <= 1e6 for row in pm.thrust_n for v in row),
+        "pointmass.thrust_n must be within +-1e6 N",
+    )
 
 
 def require_jsbsim_model(config: AircraftConfig) -> None:
@@ -818,6 +932,8 @@ def _read_table(name_or_path: str, chain: tuple[str, ...] = ()) -> tuple[dict[st
         raise ScenarioError(
             f"{name_or_path}: base includes itself ({' -> '.join([*chain, identity])})"
         )
+    if len(chain) >= MAX_BASE_DEPTH:
+        raise ScenarioError(f"{name_or_path}: more than {MAX_BASE_DEPTH} bases in a chain")
     table, where = read_toml(name_or_path, folder, "scenario")
     own_name = table.pop("name", Path(name_or_path).stem)
     base = table.pop("base", None)
@@ -843,11 +959,15 @@ def parse_override(text: str) -> tuple[str, Any]:
     key = key.strip()
     if not sep or not key:
         raise ScenarioError(f"--set expects section.key=value, got {text!r}")
+    if "\n" in raw or "\r" in raw:
+        raise ScenarioError(f"--set {key}: the value must be on one line")
     try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        table = tomllib.loads(f"v = {raw.strip()}")
     except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return key, value
+        return key, raw.strip()
+    except (ValueError, RecursionError) as exc:
+        raise ScenarioError(f"--set {key}: {exc}") from None
+    return key, table["v"]
 
 
 def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:

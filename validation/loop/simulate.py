@@ -35,9 +35,11 @@ from validation.loop.criterion import (
     judge,
     stiffest_crossing_frequency_rad_s,
 )
-from validation.loop.metrics import SummaryAccumulator
+from validation.loop.metrics import SummaryAccumulator, diverged
 from validation.loop.plants import IdealPlant, Plant
 from validation.loop.scenario import Scenario, ScenarioError
+
+RUNAWAY = 1e100  # a state component beyond this is a numerical divergence (reason nan)
 
 
 @dataclass(frozen=True)
@@ -160,10 +162,15 @@ class _Comms:
         self.delays = _delay_table(scenario, n_runs, seeds)
         self._dt = scenario.dt_s
         k_c = _correction(scenario)
+        known = scenario.observer.leader_model == "manoeuvre"
         self._observers = [
-            (round(start * rate), DiscreteObserver(topo, k_c, scenario.dt_s, require_tree=i == 0))
+            (
+                round(start * rate),
+                DiscreteObserver(topo, k_c, scenario.dt_s, i == 0, known_input=known),
+            )
             for i, (start, topo) in enumerate(scenario.graphs())
         ]
+        self._reference = scenario.leader_reference() if scenario.leader.manoeuvres else None
         prehistory = scenario.delay.prehistory == "initial"
         self.network = None
         if net.is_ideal() and not scenario.topology.schedule:
@@ -214,7 +221,7 @@ class _Comms:
             )
         )
         self._delayed_observer = (
-            DelayedObserver(scenario.build_topology(), k_c, scenario.dt_s)
+            DelayedObserver(scenario.build_topology(), k_c, scenario.dt_s, known)
             if net.observer_messages == "delayed"
             else None
         )
@@ -252,17 +259,22 @@ class _Comms:
 
     def observe(self, k: int, xhat: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """Advance the observers one step (Eq. 5-7), as the messages allow."""
+        a0 = None
+        if self._reference is not None:  # the leader's planned acceleration over the step
+            a0 = np.broadcast_to(self._reference.accel(k), (xhat.shape[0], 3))
         if self._delayed_observer is not None:
             neighbours, heard, (leader, leader_ok) = self._held
             n = xhat.shape[1]
             leader_all = np.repeat(leader, n, axis=1)
             leader_heard = np.repeat(leader_ok[:, None], n, axis=1)
-            return self._delayed_observer.step(xhat, neighbours, heard, leader_all, leader_heard)
+            return self._delayed_observer.step(
+                xhat, neighbours, heard, leader_all, leader_heard, a0
+            )
         observer = self._observers[0][1]
         for start, obs in self._observers:
             if start <= k:
                 observer = obs
-        return observer.step(xhat, x0)
+        return observer.step(xhat, x0, a0)
 
 
 class _Recorder:
@@ -399,9 +411,11 @@ class _Ended:
 
     def non_finite(self, k: int, x: np.ndarray, x0: np.ndarray) -> None:
         """End the runs whose measured state at step ``k`` is not finite (reason ``nan``)."""
-        bad = ~(np.isfinite(x).all(axis=(1, 2)) & np.isfinite(x0).all(axis=1)) & self.alive
+        sane = np.isfinite(x).all(axis=(1, 2)) & np.isfinite(x0).all(axis=1)
+        sane &= (np.abs(x) < RUNAWAY).all(axis=(1, 2))  # beyond it, squares overflow
+        bad = ~sane & self.alive
         for r in np.flatnonzero(bad):
-            detail = "non-finite state (the loop diverged numerically)"
+            detail = "non-finite or runaway state (the loop diverged numerically)"
             failure = {"reason": "nan", "time_s": k * self._dt, "aircraft": None, "detail": detail}
             self.fail(int(r), k, failure)
 
@@ -413,7 +427,7 @@ class _Ended:
         """
         bad = ~np.isfinite(u).all(axis=(1, 2)) & self.alive
         for r in np.flatnonzero(bad):
-            runaway = np.abs(x[r]).max() > 1e100
+            runaway = np.abs(x[r]).max() > RUNAWAY
             reason, detail = (
                 ("nan", "non-finite command: the loop diverged numerically")
                 if runaway
@@ -459,6 +473,11 @@ def _check_command(scenario: Scenario, u: Any, n_runs: int, n: int) -> None:
             f"{scenario.name}: controller.law {scenario.controller.law!r} returned "
             f"{type(u).__name__} of shape {shape}, not a float array of shape ({n_runs}, {n}, 3)"
         )
+    if not np.isfinite(u).all():
+        raise ScenarioError(
+            f"{scenario.name}: controller.law {scenario.controller.law!r} returned a non-finite "
+            "command at the first step, from the scenario's initial state"
+        )
 
 
 def _steps(scenario, plant, law, offsets, comms, sink, ended: _Ended) -> None:
@@ -484,7 +503,13 @@ def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended)
             return
         rho = formation_errors(x, xhat, offsets)
         messages = comms.exchange(k, x, xhat, rho, x0)
-        u = law(LawInput(k, k * dt, x, xhat, rho, messages))
+        try:
+            u = law(LawInput(k, k * dt, x, xhat, rho, messages))
+        except (Exception, SystemExit) as exc:  # the user's law is broken: bad input
+            raise ScenarioError(
+                f"{scenario.name}: controller.law {scenario.controller.law!r} raised "
+                f"{type(exc).__name__} at step {k} ({exc})"
+            ) from None
         if k == 0:
             _check_command(scenario, u, x.shape[0], n)
         ended.bad_command(k, u, x)
@@ -573,6 +598,6 @@ def simulate_summaries(
     out = _loop(scenario, plant_factory, seeds, sink)
     sink.flush()
     return [
-        {**r, "failure": f, "criterion": v.as_dict()}
+        {**diverged(r, f), "failure": f, "criterion": v.as_dict()}
         for r, f, v in zip(sink.acc.results(), out.failures, out.verdicts, strict=True)
     ]

@@ -20,8 +20,11 @@ import numpy as np
 
 from controllers.observer import lqr_correction, scalar_correction
 from controllers.stability import (
+    MAX_WHOLE_LMI_STATES,
     ClosedLoop,
     DelayLmi,
+    DelaySystem,
+    LegendreDelayLmi,
     discrete_delay_margin,
     discrete_spectral_radius,
     exact_delay_margin,
@@ -34,11 +37,16 @@ from controllers.stability import (
     observer_spectral_radius,
     spectral_abscissa,
 )
-from validation.loop.scenario import DelaySpec, Scenario
+from validation.loop.scenario import MAX_SAMPLES, DelaySpec, Scenario
 from validation.loop.simulate import simulate
 
 CHECK_FACTORS = (0.95, 1.05)  # delays, relative to the exact margin, at which it is confirmed
 GROWTH_PERIODS = 24  # simulated horizon, in periods of the crossing frequency
+# Largest delay step of the sampled loop's exact checks: a step adds a root to every mode's
+# polynomial, and the margin scan solves one polynomial per step up to the first unstable one
+# (600 steps: 10 s at 60 Hz, about 30 s of roots; the paper's margin is 110 steps).
+MAX_DISCRETE_STEPS = 600
+MAX_NETWORK_STATES = 4000  # states of the network loop (latency + broadcast steps of history)
 
 
 def closed_loop(scenario: Scenario) -> ClosedLoop:
@@ -93,23 +101,32 @@ def _interval_range(scenario: Scenario) -> tuple[float, float]:
     return d.min_s, d.max_s
 
 
-def _discrete_checks(scenario: Scenario, loop: ClosedLoop, tau_s: float) -> dict[str, Any]:
-    """Sampled-loop margin, radius at the scenario's delay step, and the observer's radius."""
+def _discrete_checks(
+    scenario: Scenario, loop: ClosedLoop, tau_s: float, exact_margin_s: float
+) -> dict[str, Any]:
+    """Sampled-loop margin, radius at the scenario's delay step, and the observer's radius.
+
+    Steps above :data:`MAX_DISCRETE_STEPS` are not examined: the radius there and a margin
+    beyond the cap are reported as None (with a note from :func:`stability_result`).
+    """
     dt = scenario.dt_s
-    margin = discrete_delay_margin(loop, dt)
+    scan = min(math.ceil(2.0 * exact_margin_s / dt) + 10, MAX_DISCRETE_STEPS)
+    margin = discrete_delay_margin(loop, dt, max_steps=scan)
+    capped = margin.first_unstable_step is None and scan == MAX_DISCRETE_STEPS
     steps = round(tau_s / dt)
-    radius = discrete_spectral_radius(loop, dt, steps)
+    radius = discrete_spectral_radius(loop, dt, steps) if steps <= MAX_DISCRETE_STEPS else None
     observer = observer_spectral_radius(
         scenario.build_topology(), _observer_correction(scenario), dt
     )
     return {
-        "discrete_delay_margin_s": margin.margin_s,
-        "discrete_delay_margin_steps": margin.margin_steps,
+        "discrete_delay_margin_s": None if capped else margin.margin_s,
+        "discrete_delay_margin_steps": None if capped else margin.margin_steps,
         "discrete_first_unstable_step": margin.first_unstable_step,
         "discrete_tau_steps": steps,
         "discrete_spectral_radius_at_tau": radius,
         "observer_spectral_radius": observer,
-        "sampled_loop_stable_at_tau": bool(radius < 1 and observer < 1),
+        "sampled_loop_stable_at_tau": None if radius is None else bool(radius < 1 and observer < 1),
+        "discrete_steps_examined": MAX_DISCRETE_STEPS if capped else None,
     }
 
 
@@ -138,6 +155,14 @@ def network_stability(scenario: Scenario, loop: ClosedLoop) -> dict[str, Any]:
     steps = base + np.rint(extra * rate).astype(int)
     np.fill_diagonal(steps, base)
     broadcast = max(1, round(net.broadcast_period_s * rate))
+    states = loop.m.shape[0] * (int(steps.max()) + broadcast)
+    if states > MAX_NETWORK_STATES:
+        return {
+            "applies": True,
+            "computed": False,
+            "why": f"the network loop's exact check needs {states} states, more than the cap "
+            f"of {MAX_NETWORK_STATES}: not computed, the simulated result is the only one",
+        }
     radius = network_spectral_radius(loop, scenario.dt_s, steps, broadcast)
     return {
         "applies": True,
@@ -189,10 +214,21 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
     lmi_tau, cert, solves = (0.0, None, []) if margin == 0 else lmi_max_tau(loop, margin)
     if margin > 0 and cert is None:
         notes.append("the LMI is infeasible even as tau -> 0: it certifies no delay")
-    at_tau = DelayLmi(loop.m, loop.n).solve(tau) if tau > 0 and margin > 0 else None
+    triangular = DelaySystem.from_loop(loop).triangular
+    blockwise = loop.m.shape[0] > MAX_WHOLE_LMI_STATES or triangular
+    at_tau = None
+    if tau > 0 and margin > 0:
+        lmi = LegendreDelayLmi(DelaySystem.from_loop(loop), 0) if blockwise else None
+        at_tau = lmi.solve(tau) if lmi else DelayLmi(loop.m, loop.n).solve(tau)
     timing["lmi_bisection"] = time.perf_counter() - start
     source = at_tau if at_tau is not None and at_tau.feasible else cert
     norm_tau = norm_bound_max_tau(loop, source.q, source.r) if source is not None else 0.0
+    if triangular:
+        norm_tau = None
+        notes.append(
+            "Pi has no well-conditioned modal form (a chain's is defective): the LMIs certify "
+            "the diagonal blocks of its real Schur form, a cascade, and Eq. 26-27 is not computed"
+        )
     eye = np.eye(loop.m.shape[0])
     notes.append(
         "Eq. 26-27 is sufficient only for the block tau N^T R N - Q < 0 of the printed "
@@ -213,7 +249,7 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
     timing["lmi_interval"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    discrete = _discrete_checks(scenario, loop, tau)
+    discrete = _discrete_checks(scenario, loop, tau, margin)
     timing["discrete"] = time.perf_counter() - start
 
     start = time.perf_counter()
@@ -224,10 +260,16 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         checks[f"spectral_abscissa_{name}"] = spectral_abscissa(loop, t)
     timing["spectral_check"] = time.perf_counter() - start
 
+    rate = scenario.simulation.rate_hz
+    horizon = math.ceil(GROWTH_PERIODS * 2 * math.pi / omega) if omega > 0 else math.inf
+    if simulate_checks and margin > 0 and horizon * rate >= MAX_SAMPLES:
+        simulate_checks = False
+        notes.append(
+            f"the growth-rate check would simulate {horizon:.3g} s ({GROWTH_PERIODS} periods of "
+            f"the crossing frequency), more than the cap of {MAX_SAMPLES} samples: not run"
+        )
     if simulate_checks and margin > 0:
         start = time.perf_counter()
-        rate = scenario.simulation.rate_hz
-        horizon = math.ceil(GROWTH_PERIODS * 2 * math.pi / omega)
         for name, t, rnd in zip(("below", "above"), taus, (math.floor, math.ceil), strict=True):
             t_grid = rnd(t * rate) / rate  # delays must lie on the control grid
             checks[f"simulated_tau_{name}_s"] = t_grid
@@ -239,8 +281,18 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
 
     abscissa = checks["spectral_abscissa_at_tau"]
     network = network_stability(scenario, loop)
-    if network.get("applies") is False:
+    if "why" in network:
         notes.append(network["why"])
+    if discrete["discrete_steps_examined"]:
+        notes.append(
+            f"the sampled loop is stable at every delay step up to the cap of "
+            f"{MAX_DISCRETE_STEPS}; its margin beyond is not computed"
+        )
+    if discrete["discrete_spectral_radius_at_tau"] is None:
+        notes.append(
+            f"the scenario's delay is {discrete['discrete_tau_steps']} control steps, more than "
+            f"the {MAX_DISCRETE_STEPS} the sampled loop's exact check examines: not computed"
+        )
     if discrete["discrete_delay_margin_s"] is not None and margin > 0:
         side = "below" if discrete["discrete_delay_margin_s"] < margin else "at or above"
         notes.append(

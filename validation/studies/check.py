@@ -342,6 +342,13 @@ def check(
             )
         bounds = chosen
     configs = {load_aircraft(p).name: p for p in aircraft_files or []}
+    unused = set(configs) - {b.aircraft for b in bounds}
+    if unused:
+        flown = ", ".join(sorted({b.aircraft for b in bounds if b.aircraft})) or "none"
+        raise ScenarioError(
+            f"--aircraft-file: no case of {bounds_file} flies {', '.join(sorted(unused))} "
+            f"(its aircraft: {flown})"
+        )
     rows, diffs, runs = [], [], {}
     for case in dict.fromkeys(b.case for b in bounds):
         wanted = {b.metric for b in bounds if b.case == case}

@@ -19,7 +19,10 @@ Axes (value, search range, tolerance):
 * ``coupling``: the coupling gain a of Eq. 11, 0-10, 0.05;
 * ``loss``: the Bernoulli loss probability per link and message (1 s timeout), 0-1, 0.02;
 * ``broadcast``: the broadcast period of the followers' messages, 0-5 s, 0.1 s;
-* ``count``: the number of followers of a chained vee (``formation.shape``), 1-64, 1.
+* ``count``: the number of followers of a chained vee (``formation.shape``), 1-64, 1;
+* ``turn``: the rate of a sustained leader turn to the left from 10 s (deg/s), 0-10, 0.05; on an
+  aircraft up to the rate its bank limit allows at trim speed, ``g tan(phi_max) / V`` (a row
+  held up to there says ``limit: bank``).
 """
 
 from __future__ import annotations
@@ -33,11 +36,31 @@ from typing import Any
 import numpy as np
 
 from validation.loop.criterion import describe
-from validation.loop.scenario import Scenario, ScenarioError, load_aircraft, load_scenario
+from validation.loop.scenario import (
+    MANOEUVRE_RANGE,
+    MAX_DELAY_S,
+    MAX_FOLLOWERS,
+    MAX_GAIN,
+    MAX_GUST_MPS,
+    Scenario,
+    ScenarioError,
+    load_aircraft,
+    load_scenario,
+)
 from validation.studies.workers import runner
 
 GUST_DIRECTIONS = ("head", "tail", "left", "right", "up", "down")
-AXES = ("delay", "gust", "turbulence", "initial-error", "coupling", "loss", "broadcast", "count")
+AXES = (
+    "delay",
+    "gust",
+    "turbulence",
+    "initial-error",
+    "coupling",
+    "loss",
+    "broadcast",
+    "count",
+    "turn",
+)
 DEFAULT_RANGE = {
     "gust": (0.0, 30.0),
     "turbulence": (1.0, 7.0),
@@ -46,6 +69,7 @@ DEFAULT_RANGE = {
     "loss": (0.0, 1.0),
     "broadcast": (0.0, 5.0),
     "count": (1.0, 64.0),
+    "turn": (0.0, 10.0),
 }
 DEFAULT_TOLERANCE = {
     "gust": 0.5,
@@ -55,6 +79,18 @@ DEFAULT_TOLERANCE = {
     "loss": 0.02,
     "broadcast": 0.1,
     "count": 1.0,
+    "turn": 0.05,
+}
+LIMITS = {  # the physical range of each axis (units as in the scenario keys)
+    "delay": (0.0, MAX_DELAY_S, "s"),
+    "gust": (0.0, MAX_GUST_MPS, "m/s"),
+    "turbulence": (1.0, 7.0, "(MIL-spec severity)"),
+    "initial-error": (0.0, 100.0, "x Table 3"),
+    "coupling": (0.0, MAX_GAIN, ""),
+    "loss": (0.0, 1.0, "(probability)"),
+    "broadcast": (0.0, MAX_DELAY_S, "s"),
+    "count": (1.0, float(MAX_FOLLOWERS), "followers"),
+    "turn": (0.0, MANOEUVRE_RANGE["turn"], "deg/s"),
 }
 DELAY_SEARCH_FACTOR = 1.5  # the delay search goes up to this x the exact margin
 DELAY_TOLERANCE_STEPS = 2
@@ -70,6 +106,7 @@ class Axis:
     lo: float
     hi: float
     tolerance: float
+    limit: str | None = None  # what ends the range, when not the axis itself (``bank``)
 
     @property
     def label(self) -> str:
@@ -90,8 +127,8 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
     Raises
     ------
     ScenarioError
-        On an unknown axis or direction, a range with lo >= hi, a tolerance <= 0 or larger
-        than the range.
+        On an unknown axis or direction, a range with lo >= hi or outside :data:`LIMITS`, a
+        tolerance <= 0 or larger than the range.
     """
     out = []
     for text in texts or list(AXES):
@@ -125,14 +162,11 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
             raise ScenarioError(
                 f"--axis {text}: the tolerance must be in (0, {hi - lo:g}] (the range), got {tol}"
             )
-        if name == "turbulence" and not (1 <= lo and hi <= 7):
-            raise ScenarioError(f"--axis {text}: turbulence severity lies in [1, 7]")
-        if name in ("delay", "gust", "initial-error", "coupling", "broadcast") and lo < 0:
-            raise ScenarioError(f"--axis {text}: the range must start at or above 0")
-        if name == "loss" and not (0 <= lo and hi <= 1):
-            raise ScenarioError(f"--axis {text}: a loss probability lies in [0, 1]")
-        if name == "count" and not (1 <= lo and hi <= 256):
-            raise ScenarioError(f"--axis {text}: a formation has 1 to 256 followers")
+        low, high, unit = LIMITS[name]
+        if not (low <= lo and hi <= high):
+            raise ScenarioError(
+                f"--axis {text}: the {name} range lies in [{low:g}, {high:g}] {unit}"
+            )
         for d in GUST_DIRECTIONS if name == "gust" and not direction else (direction or None,):
             out.append(Axis(name, d, lo, hi, tol))
     return out
@@ -141,6 +175,24 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
 def applies(axis: Axis, plant: str) -> bool:
     """Whether an axis can be searched on a plant (turbulence needs an aircraft plant)."""
     return not (axis.name == "turbulence" and plant == "ideal")
+
+
+def within_airframe(axis: Axis, plant: str) -> Axis:
+    """The turn axis on an aircraft ends at the rate its bank limit allows at trim speed."""
+    if axis.name != "turn" or plant == "ideal":
+        return axis
+    from validation.loop.flight import parse_plant
+
+    config = load_aircraft(parse_plant(plant)[1])
+    g_mps2 = 9.80665
+    bank_rad = math.radians(config.limits.bank_max_deg)
+    limit = (
+        math.floor(math.degrees(g_mps2 * math.tan(bank_rad) / config.trim.speed_mps) * 100) / 100
+    )
+    if limit >= axis.hi:
+        return axis
+    tol = min(axis.tolerance, limit - axis.lo)
+    return Axis(axis.name, axis.direction, axis.lo, limit, tol, "bank")
 
 
 def gust_vector(scenario: Scenario, direction: str) -> list[float]:
@@ -181,6 +233,9 @@ def axis_overrides(axis: Axis, value: float, scenario: Scenario) -> dict[str, An
     if axis.name == "broadcast":  # on the control grid
         rate = scenario.simulation.rate_hz
         return {"network.broadcast_period_s": round(value * rate) / rate}
+    if axis.name == "turn":  # sustained from 10 s to the end of the run
+        turn = {"kind": "turn", "start_s": 10.0, "duration_s": 86_400.0, "turn_rate_deg_s": value}
+        return {"leader.manoeuvres": [turn]}
     if axis.name == "count":  # a vee of that many followers, chained
         return {
             "formation.shape": "vee",
@@ -276,6 +331,7 @@ class Search:
             "range": [a.lo, a.hi],
         }
         if held_hi:
+            row = {**row, "limit": a.limit} if a.limit else row
             return {**row, "critical": None, "held_up_to": self.hi, "bracket": None}
         if not held_lo:
             return {
@@ -332,6 +388,7 @@ def run_jobs(
     progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Advance every search of ``jobs`` together on one pool or cluster; one row per job."""
+    jobs = [Job(within_airframe(j.axis, j.plant), j.plant, j.overrides) for j in jobs]
     rate = scenario.simulation.rate_hz
     searches = [
         Search(

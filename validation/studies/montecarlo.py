@@ -176,6 +176,9 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
     if not isinstance(raw_vary, list):
         raise ScenarioError(f"{where}: vary must be an array of tables ([[vary]])")
     vary = [_vary(v, f"{where}: vary[{i}]") for i, v in enumerate(raw_vary)]
+    keys = [v.key for v in vary]
+    if len(set(keys)) != len(keys):
+        raise ScenarioError(f"{where}: vary names a key twice: {keys}")
     fixed = t.get("set", {})
     if not isinstance(fixed, dict):
         raise ScenarioError(f"{where}: set must be a table of scenario keys")
@@ -235,9 +238,11 @@ def _extremes(v: Vary, base) -> list[Any]:
     """Values a distribution can take at its ends (choice: every value)."""
     if v.dist == "choice":
         return list(v.values)
-    if v.dist == "normal_perturbation":
-        _numeric(base, v.key)
-        return []
+    if v.dist == "normal_perturbation":  # the base value and a 6-sigma draw either way
+        value = _numeric(base, v.key)
+        return [(value + sign * 6 * v.sigma).tolist() for sign in (-1, 1)]
+    if v.dist == "horizontal_direction":
+        return [[1.0, 0.0, 0.0]]
     if v.dist == "uniform":
         rate = base.simulation.rate_hz
         if v.key == "delay.link_extra_s":
@@ -395,12 +400,14 @@ def _readable_parts(out: Path) -> list[Path]:
     good = []
     for part in sorted(out.glob("part-*.parquet")):
         try:
-            pq.read_metadata(part)
+            names = set(pq.read_schema(part).names)
+            if not {"sample", "plant", "aircraft"} <= names:
+                raise ValueError("not a part of a Wingman batch (no sample, plant, aircraft)")
             good.append(part)
         except Exception as exc:  # any unreadable file: pyarrow raises several types
             part.replace(part.with_suffix(".corrupt"))
             print(
-                f"wingman: {part.name} is corrupt ({type(exc).__name__}): set aside as "
+                f"wingman: {part.name} is corrupt ({type(exc).__name__}: {exc}): set aside as "
                 f"{part.with_suffix('.corrupt').name}; its runs are recomputed",
                 file=sys.stderr,
             )
@@ -480,8 +487,10 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
             f"{out} holds runs but no {MANIFEST}: cannot tell which spec made them; "
             "use another --out"
         ) from None
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, UnicodeDecodeError):
         raise ScenarioError(f"{path}: corrupt (not JSON); use another --out") from None
+    if not isinstance(stored, dict):
+        raise ScenarioError(f"{path}: not a Wingman manifest (a JSON object); use another --out")
     now = manifest(spec)
     differs = [
         what

@@ -46,6 +46,8 @@ LADDER_LABELS = {
 PERTURB_M = 5.0  # initial positions of the paired ensembles: normal, this standard deviation
 LAW_SCENARIOS = ("paper", "traditional", "gust", "random-delay", "small-signal")
 BEYOND = ("lossy", "bursty", "broadcast", "switching", "mixed-fleet", "scale")
+MANOEUVRES = ("turn", "climb", "speed-change")
+LEADER_MODELS = ("constant_velocity", "manoeuvre")
 BEYOND_AXIS = {
     "lossy": "loss",
     "bursty": None,
@@ -65,10 +67,18 @@ class ValidationSet:
     ladder: tuple[str, ...] = ("paper", "small-signal")
     seeds: int = 10
     ensemble: int = 6
-    margin_axes: tuple[str, ...] = ("delay", "gust", "initial-error", "coupling", "turbulence")
+    margin_axes: tuple[str, ...] = (
+        "delay",
+        "gust",
+        "initial-error",
+        "coupling",
+        "turbulence",
+        "turn",
+    )
     margin_scenario: str = "small-signal"
     margin_seeds: int = 3
     beyond: tuple[str, ...] = BEYOND
+    manoeuvres: tuple[str, ...] = MANOEUVRES
     maps: bool = True
     bandwidth: tuple[float, ...] = (0.5, 1.0, 2.0)
     sweep: bool = True  # the coupling sweep of Figs 12-13
@@ -99,6 +109,7 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             ensemble=0,
             margin_axes=(),
             beyond=(),
+            manoeuvres=(),
             maps=False,
             bandwidth=(),
             sweep=False,
@@ -112,6 +123,7 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             ensemble=3,
             margin_axes=("delay", "gust:tail", "gust:head"),
             beyond=(),
+            manoeuvres=(),
             maps=False,
             bandwidth=(),
         )
@@ -329,6 +341,11 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
             for obs in ("instant", "delayed"):
                 ov = {"network.observer_messages": obs}
                 tasks.append((("beyond", name, pm, obs), task_run, (name, pm, ov)))
+    for name in vset.manoeuvres:  # each plant, with the paper's observers and told the plan
+        for p in ("ideal", f"pointmass:{first}", *vset.aircraft):
+            for model in LEADER_MODELS:
+                ov = {"observer.leader_model": model}
+                tasks.append((("manoeuvre", name, p, model), task_run, (name, p, ov)))
     for ac in vset.aircraft:  # how close the point mass comes to JSBSim (issue 14)
         for name in ("paper", "small-signal", "random-delay", "gust"):
             if name in vset.scenarios:
@@ -456,6 +473,23 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
                     "predicted": decay_rate_per_s(loop, 0.2),
                     "measured": measured_decay_rate(res["series"]),
                     "late_window_rate": crit.get("growth_rate_per_s"),
+                }
+            )
+    for a in COUPLING_GAINS if vset.sweep else ():  # the decay rate against the coupling gain
+        coupled = closed_loop(load_scenario("paper", {"controller.coupling_gain": a}))
+        for p in ("ideal", *vset.aircraft):
+            res = results.get(("sweep", a, p))
+            if res is None:
+                continue
+            lag = 0.0 if p == "ideal" else theory[p]["lag_s"]
+            loop = ClosedLoop(coupled.pi, coupled.position_gain, coupled.velocity_gain, lag_s=lag)
+            rows.append(
+                {
+                    "quantity": f"decay rate (1/s), a = {a:g}",
+                    "scenario": "paper",
+                    "plant": p,
+                    "predicted": decay_rate_per_s(loop, 0.2),
+                    "measured": measured_decay_rate(res["series"]),
                 }
             )
     from controllers.response import disturbance_response, one_minus_cosine_rate_mps2
@@ -806,6 +840,7 @@ def validate(
         "predicted_vs_measured": predictions(results, vset, theory),
         "bandwidth_sweep": [results[k] for k in sorted(results, key=str) if k[0] == "bandwidth"],
         "beyond_the_paper": beyond_rows(results, vset, margins["rows"]),
+        "manoeuvres": manoeuvre_rows(results, vset, margins["rows"]),
         "stability": stability,
         "runs": {
             "/".join(str(k) for k in key): res["summary"]
@@ -871,6 +906,42 @@ def beyond_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) -> 
                     "spanning_tree": dwells,
                 }
             )
+    return rows
+
+
+def manoeuvre_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) -> list[dict]:
+    """Leader manoeuvres per plant, with the constant-velocity and the manoeuvre observer.
+
+    Each cell: the verdict, the largest error over the criterion's window and the final
+    error; the turn's row carries the plant's turn-rate margin.
+    """
+    rows = []
+    for name in vset.manoeuvres:
+        for p in ("ideal", f"pointmass:{primary(vset)}", *vset.aircraft):
+            cells = {}
+            for model in LEADER_MODELS:
+                res = results.get(("manoeuvre", name, p, model))
+                if res is not None:
+                    sm = res["summary"]
+                    crit = sm.get("criterion") or {}
+                    cells[model] = {
+                        "criterion": crit,
+                        "status": sm["status"],
+                        "failure": sm["failure"],
+                        "window_max_error_m": crit.get("window_max_error_m"),
+                        "final_error_m": sm["final_error_m"],
+                    }
+            if not cells:
+                continue
+            margin = next(
+                (
+                    r
+                    for r in margin_rows
+                    if name == "turn" and r["axis"] == "turn" and (r["aircraft"] or "ideal") == p
+                ),
+                None,
+            )
+            rows.append({"scenario": name, "plant": p, "observers": cells, "margin": margin})
     return rows
 
 
