@@ -35,7 +35,8 @@ def test_the_modal_amplitude_of_one_oscillation_is_its_envelope():
 @pytest.mark.parametrize(
     "rate, start, at_cap, verdict",
     [
-        (0.004, 20.0, False, "diverging"),  # slow growth: the final error is still below start
+        (0.004, 20.0, True, "diverging"),  # slow growth: the final error is still below start
+        (0.05, 20.0, False, "diverging"),  # doubles in 14 s: settled within the window
         (0.004, 1e-3, True, "diverging"),  # within tolerance but growing: not held
         (-0.3, 20.0, False, "converged"),
         (-0.004, 20.0, True, "converging"),  # still above tolerance at the cap, decaying
@@ -59,9 +60,10 @@ def test_a_decaying_run_above_tolerance_goes_on_until_the_cap():
     assert judge(t, err, amp, SPEC, at_cap=False) is None
 
 
-def test_a_run_growing_inside_the_tolerance_goes_on_until_the_cap():
-    t, err, amp = series(0.004, 1e-3)
-    assert judge(t, err, amp, SPEC, at_cap=False) is None
+def test_a_run_growing_inside_the_tolerance_or_slowly_goes_on_until_the_cap():
+    for start in (1e-3, 20.0):  # inside, then above the tolerance: 8 % growth over the window
+        t, err, amp = series(0.004, start)
+        assert judge(t, err, amp, SPEC, at_cap=False) is None
 
 
 def wandering(seed: int, trend: float) -> tuple[np.ndarray, np.ndarray]:
@@ -82,11 +84,22 @@ def test_at_the_cap_growth_inside_the_tolerance_is_judged_since_the_horizon(seed
     assert v.verdict == "diverging" and v.growth_rate_per_s == pytest.approx(0.006, abs=0.002)
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_a_wander_above_the_tolerance_is_bounded_and_a_trend_is_diverging(seed):
+    # the same wander around 5 m (correlated over 5 s, a block is 2.5 s): one 20 s window can
+    # show a significant slope; everything since the horizon does not, unless there is a trend
+    t, amp = wandering(seed, 0.0)
+    assert judge(t, 25 * amp, 25 * amp, SPEC, at_cap=True, horizon_s=60.0).verdict == "bounded"
+    t, amp = wandering(seed, 0.006)
+    v = judge(t, 25 * amp, 25 * amp, SPEC, at_cap=True, horizon_s=60.0)
+    assert v.verdict == "diverging" and v.growth_rate_per_s == pytest.approx(0.006, abs=0.002)
+
+
 def test_a_slowly_diverging_ideal_run_is_not_held_although_its_error_shrank():
     # tau = 1.9 s is past the exact margin (1.853 s); in 60 s the error does not even reach
     # half its start, which the old final-error rule called "held".
     run = simulate(load_scenario("small-signal", {"delay.tau_s": 1.9}))[0]
-    err = metrics.position_error_norm(run)
+    err = metrics.position_error_norm(run)[run.t_s <= 60.0]
     assert err[-1].max() < 0.5 * err[0].max()
     assert run.verdict.verdict == "diverging" and not run.verdict.held
     assert 0.002 < run.verdict.growth_rate_per_s < 0.02

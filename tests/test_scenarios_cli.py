@@ -22,7 +22,8 @@ def run_cli(capsys, *argv):
 def test_every_builtin_scenario_loads_and_runs(name):
     s = load_scenario(name)
     run = simulate(s)[0]
-    assert run.x.shape == (s.n_steps + 1, s.n_followers, 6)
+    assert run.x.shape[1:] == (s.n_followers, 6)
+    assert s.n_steps + 1 <= run.x.shape[0] <= s.max_steps + 1  # on to the cap when unclear
     assert np.all(np.isfinite(run.x))
 
 

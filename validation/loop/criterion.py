@@ -21,8 +21,10 @@ Verdicts (``held`` for the first two):
   ``criterion.growth_tol_per_s`` (the time it would reach the tolerance is predicted);
 * ``bounded``: above the tolerance, neither growing nor decaying beyond the threshold;
 * ``diverging``: growing faster than the threshold, significantly (slope > 3 standard errors of
-  the fit to block means); a run still inside the tolerance goes on to the cap before it is
-  called diverging (an aircraft's error floor wanders);
+  the fit to block means); a run still inside the tolerance, or whose envelope less than
+  doubles over the window, goes on to the cap before it is called diverging, and there its
+  growth is refitted over everything since the horizon (an error floor wanders, and noise
+  correlated over longer than a block fools one window);
 * ``failed``: the run left the envelope (or its state stopped being finite).
 """
 
@@ -41,6 +43,10 @@ SIGNIFICANCE = 3.0  # growth counts only when the slope exceeds this many standa
 BLOCKS = 8  # block means of the late window, for the slope's standard error
 FLOOR_M = 1e-6  # errors below this are numerical round-off: converged whatever their slope
 TRACK_HZ = 10.0  # rate at which the envelope is kept for the verdict
+# Growth settled within one window: the envelope at least doubles over it. Slower growth is
+# judged at the cap over everything since the horizon, because noise correlated over a block or
+# longer (30 s navigation errors, turbulence) makes a 20 s window's slope look significant.
+RESOLVED_GROWTH = math.log(2.0)
 
 
 def stiffest_crossing_frequency_rad_s(
@@ -150,9 +156,10 @@ def judge(
     failure : dict, optional
         The run's failure (it left the envelope): the verdict is ``failed``.
     horizon_s : float, optional
-        The scenario's horizon. A run that grows inside the tolerance goes on to the cap; there
-        its growth is refitted over everything since the horizon (a longer baseline, which a
-        wandering floor averages out and a slow divergence does not).
+        The scenario's horizon. A run that grows inside the tolerance, or slower than a
+        doubling per window, goes on to the cap; there its growth is refitted over everything
+        since the horizon (a longer baseline, which a wandering floor averages out and a slow
+        divergence does not).
     """
     tolerance_m, window_s, growth_tol_per_s = spec.tolerance_m, spec.window_s, spec.growth_tol_per_s
     end = float(t_s[-1]) if len(t_s) else 0.0
@@ -193,11 +200,12 @@ def judge(
     rate, se = growth_rate(tw, aw) if len(tw) >= 3 else (0.0, math.inf)
     numbers = (rate, se, window, end, last_error, worst)
     growing = rate > growth_tol_per_s and rate > SIGNIFICANCE * se
-    if growing and worst <= tolerance_m and not at_cap:
-        return None  # growing inside the tolerance: a floor's wander, or divergence; go on
+    slow = rate * window_s < RESOLVED_GROWTH
+    if growing and (worst <= tolerance_m or slow) and not at_cap:
+        return None  # slow growth, or inside the tolerance: a wander, or divergence; go on
     since = t_s >= (horizon_s if horizon_s is not None else t_s[0])
-    if at_cap and worst <= tolerance_m and np.count_nonzero(since) >= 3 * len(tw):
-        # inside the tolerance at the cap: judge the growth over everything since the horizon
+    if at_cap and np.count_nonzero(since) >= 3 * len(tw):
+        # at the cap: judge the growth over everything since the horizon, not one window
         rate, se = growth_rate(t_s[since], amplitude[since])
         window = (float(t_s[since][0]), float(t_s[since][-1]))
         numbers = (rate, se, window, end, last_error, worst)

@@ -161,6 +161,25 @@ class NetworkSpec:
 
 
 @dataclass(frozen=True)
+class NavigationSpec:
+    """Navigation errors of each follower's own state (:mod:`validation.loop.navigation`).
+
+    1-sigma per ENU axis of a bias constant over a run and of Gauss-Markov noise with
+    ``correlation_s`` (0: white); all zero (the default) is the paper's exact own state.
+    """
+
+    position_noise_m: tuple[float, ...] = (0.0, 0.0, 0.0)
+    velocity_noise_mps: tuple[float, ...] = (0.0, 0.0, 0.0)
+    position_bias_m: tuple[float, ...] = (0.0, 0.0, 0.0)
+    velocity_bias_mps: tuple[float, ...] = (0.0, 0.0, 0.0)
+    correlation_s: float = 0.0
+
+    def is_exact(self) -> bool:
+        """Whether every follower knows its own state exactly (the paper)."""
+        return self == NavigationSpec()
+
+
+@dataclass(frozen=True)
 class ObserverSpec:
     """Leader-state observer (Eq. 5-7): scalar gain or Appendix B LQR, and its start."""
 
@@ -301,6 +320,7 @@ class Scenario:
     criterion: CriterionSpec = field(default_factory=CriterionSpec)
     safety: SafetySpec = field(default_factory=SafetySpec)
     network: NetworkSpec = field(default_factory=NetworkSpec)
+    navigation: NavigationSpec = field(default_factory=NavigationSpec)
 
     @property
     def n_followers(self) -> int:
@@ -677,6 +697,19 @@ def _check(s: Scenario, where: str) -> None:
         fail('network.loss_probability is for loss = "bernoulli"')
     if net.loss == "gilbert_elliott" and net.ge_bad_to_good == 0:
         fail("network.ge_bad_to_good must be > 0 (else a bad spell never ends)")
+    nav = s.navigation
+    for key, hi, unit in (
+        ("position_noise_m", 100.0, "m"),
+        ("velocity_noise_mps", 10.0, "m/s"),
+        ("position_bias_m", 100.0, "m"),
+        ("velocity_bias_mps", 10.0, "m/s"),
+    ):
+        values = getattr(nav, key)
+        if len(values) != 3:
+            fail(f"navigation.{key} needs 3 values (east, north, up), got {len(values)}")
+        for axis, value in zip("enu", values, strict=True):
+            within(f"navigation.{key} ({axis})", value, 0, hi, unit)
+    within("navigation.correlation_s", nav.correlation_s, 0, 86_400, "s")
     try:
         build_law(c.law, s.law_setup(1))
     except LawError as exc:

@@ -36,6 +36,7 @@ from validation.loop.criterion import (
     stiffest_crossing_frequency_rad_s,
 )
 from validation.loop.metrics import SummaryAccumulator, diverged
+from validation.loop.navigation import NavigationErrors
 from validation.loop.plants import IdealPlant, Plant
 from validation.loop.scenario import Scenario, ScenarioError
 
@@ -154,6 +155,7 @@ class _Comms:
     delay (Eq. 5-7). Otherwise :class:`controllers.network.Network` decides, step by step,
     which message each receiver holds and how old it is; with ``network.observer_messages =
     "delayed"`` the observers use those messages too (:class:`DelayedObserver`).
+    ``navigation`` (None when exact) gives what each follower knows of its own state.
     """
 
     def __init__(self, scenario: Scenario, n_runs: int, seeds: list[int]) -> None:
@@ -161,6 +163,10 @@ class _Comms:
         net = scenario.network
         self.delays = _delay_table(scenario, n_runs, seeds)
         self._dt = scenario.dt_s
+        exact = scenario.navigation.is_exact()
+        self.navigation = (
+            None if exact else NavigationErrors(scenario.navigation, n, self._dt, seeds)
+        )
         k_c = _correction(scenario)
         known = scenario.observer.leader_model == "manoeuvre"
         self._observers = [
@@ -491,6 +497,7 @@ def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended)
     n, k_max, dt = scenario.n_followers, scenario.max_steps, scenario.dt_s
     batched_failures = getattr(plant, "failures", None)
     x, x0 = plant.measure()
+    nav = comms.navigation
     if scenario.observer.init == "leader":
         xhat = x0[:, None, :].repeat(n, axis=1)
     else:
@@ -501,10 +508,11 @@ def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended)
         ended.non_finite(k, x, x0)
         if not ended.alive.any():
             return
-        rho = formation_errors(x, xhat, offsets)
-        messages = comms.exchange(k, x, xhat, rho, x0)
+        known = x if nav is None else nav(x)  # what each follower knows of itself
+        rho = formation_errors(known, xhat, offsets)
+        messages = comms.exchange(k, known, xhat, rho, x0)
         try:
-            u = law(LawInput(k, k * dt, x, xhat, rho, messages))
+            u = law(LawInput(k, k * dt, known, xhat, rho, messages))
         except (Exception, SystemExit) as exc:  # the user's law is broken: bad input
             raise ScenarioError(
                 f"{scenario.name}: controller.law {scenario.controller.law!r} raised "

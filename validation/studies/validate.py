@@ -45,7 +45,7 @@ LADDER_LABELS = {
 }
 PERTURB_M = 5.0  # initial positions of the paired ensembles: normal, this standard deviation
 LAW_SCENARIOS = ("paper", "traditional", "gust", "random-delay", "small-signal")
-BEYOND = ("lossy", "bursty", "broadcast", "switching", "mixed-fleet", "scale")
+BEYOND = ("lossy", "bursty", "broadcast", "switching", "mixed-fleet", "scale", "gnss")
 MANOEUVRES = ("turn", "climb", "speed-change")
 LEADER_MODELS = ("constant_velocity", "manoeuvre")
 BEYOND_AXIS = {
@@ -55,6 +55,7 @@ BEYOND_AXIS = {
     "switching": None,
     "mixed-fleet": None,
     "scale": "count",
+    "gnss": None,
 }
 
 
