@@ -615,3 +615,13 @@ def test_an_unknown_airframe_in_a_fleet_is_refused_on_the_ideal_model_too(capsys
     code, out, err, took = run(capsys, "ideal", "paper", "--set", f"formation.aircraft={fleet}")
     one_line_refusal(code, out, err, took)
     assert "no aircraft 'nonexistent'" in err
+
+
+def test_a_switching_time_off_the_control_grid_is_refused(capsys):
+    schedule = (
+        "[{start_s = 10.00001, pinning = [1, 0, 0, 0], adjacency = "
+        "[[0,0,0,0,0],[1,0,0,0,0],[0,1,0,0,0],[0,0,1,0,0],[0,0,0,1,0]]}]"
+    )
+    code, out, err, took = run(capsys, "ideal", "paper", "--set", f"topology.schedule={schedule}")
+    one_line_refusal(code, out, err, took)
+    assert "start_s = 10.00001 s is not on the control grid" in err

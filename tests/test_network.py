@@ -162,3 +162,27 @@ def test_the_exact_network_stability_predicts_the_simulated_growth(coupling, key
     measured = np.polyfit(run.t_s[late], np.log(err[late]), 1)[0]
     assert predicted["stable"] == stable == (measured < 0)
     assert measured == pytest.approx(predicted["growth_rate_per_s"], rel=0.15)
+
+
+def test_delayed_observer_messages_arrive_exactly_tau_late():
+    from validation.loop.simulate import _Comms
+
+    s = load_scenario("paper", {"network.observer_messages": "delayed"})
+    comms = _Comms(s, 1, [s.simulation.seed])
+    n, steps = s.n_followers, round(s.delay.tau_s * s.simulation.rate_hz)
+    rng = np.random.default_rng(0)
+    sent = []
+    for k in range(3 * steps):
+        x, xhat, rho = (rng.normal(size=(1, n, 6)) for _ in range(3))
+        x0 = rng.normal(size=(1, 6))
+        comms.exchange(k, x, xhat, rho, x0)
+        sent.append((xhat[0], x0[0]))
+        neighbours, heard, (leader, leader_ok) = comms._held
+        if k < steps:
+            continue
+        xhat_then, x0_then = sent[k - steps]
+        links = s.build_topology().follower_adjacency > 0
+        assert heard[0][links].all() and leader_ok.all()
+        for i, j in zip(*np.nonzero(heard[0]), strict=True):  # j's estimate of tau ago, at i
+            assert np.array_equal(neighbours[0, i, j], xhat_then[j])
+        assert np.array_equal(leader.reshape(-1), x0_then)

@@ -6,8 +6,10 @@
 (``formation.initial_error_m``, a seeded uniform draw per axis). ``topology.graph`` (``chain``,
 ``ring``, ``k_nearest`` with ``topology.k``, ``complete``) generates Lambda: the follower nearest
 the leader hears the leader (a Lambda link from it, counted as pinning, as the paper's UAV3);
-``controller.gain`` sets every ``K_i``. The generated keys replace those of a base scenario, so
-``--set formation.count=16`` and Monte Carlo over ``formation.count`` work on any scenario.
+``controller.gain`` sets every ``K_i``. The generated keys (offsets, initial positions,
+adjacency, pinning, any switching schedule, feedback gains) replace those of the scenario and
+of its base, an ``adjacency`` written beside ``shape`` included; so ``--set formation.count=16``
+and Monte Carlo over ``formation.count`` resize any scenario that has (or is given) a shape.
 """
 
 from __future__ import annotations

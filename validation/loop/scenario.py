@@ -654,6 +654,11 @@ def _check(s: Scenario, where: str) -> None:
         fail("topology.schedule: start_s must be non-negative and strictly increasing")
     for i, g in enumerate(s.topology.schedule):
         where_g = f"topology.schedule[{i}]"
+        try:
+            delay_steps(g.start_s, sim.rate_hz)
+        except ValueError:
+            grid = f"1/{sim.rate_hz} s"
+            fail(f"{where_g}.start_s = {g.start_s} s is not on the control grid ({grid})")
         if len(g.adjacency) != n + 1 or any(len(row) != n + 1 for row in g.adjacency):
             fail(f"{where_g}.adjacency must be {n + 1}x{n + 1}")
         if len(g.pinning) != n:
