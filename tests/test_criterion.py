@@ -117,3 +117,19 @@ def test_a_run_that_settles_at_80_s_converges_when_the_cap_allows_it():
     assert early.verdict.verdict == "converging" and early.verdict.held
     assert early.verdict.predicted_within_tolerance_s > 60
     assert metrics.summary(early)["iae"] == m["iae"]
+
+
+def test_a_large_limit_cycle_drifting_down_by_chance_is_not_converging():
+    # 150 m of saturated oscillation whose envelope wanders (5 s correlation) with no trend: a
+    # fit since the horizon can dip below -0.002 1/s by chance, which is not the decay of a
+    # stable loop (a c172p run at tau = 2.27 s was "converging" at 150 m that way)
+    dips, called = 0, 0
+    for seed in range(200):
+        t, amp = wandering(seed, 0.0)
+        amp = 150.0 * (amp / 0.2) ** 5  # 1.5 in ln a instead of 0.3
+        v = judge(t, amp, amp, SPEC, at_cap=True, horizon_s=60.0)
+        dips += v.growth_rate_per_s < -SPEC.growth_tol_per_s
+        called += v.verdict == "converging"
+    assert dips >= 6 and called <= dips // 3  # the old rule called every dip converging
+    t, err, amp = series(-0.004, 20.0, t_end_s=180.0)  # a clean slow decay still converges
+    assert judge(t, err, amp, SPEC, at_cap=True, horizon_s=60.0).verdict == "converging"

@@ -18,7 +18,8 @@ Verdicts (``held`` for the first two):
 * ``converged``: the position error stays within ``criterion.tolerance_m`` over the window and
   the envelope is not significantly growing;
 * ``converging``: above the tolerance at the cap but decaying faster than
-  ``criterion.growth_tol_per_s`` (the time it would reach the tolerance is predicted);
+  ``criterion.growth_tol_per_s``, significantly (as for growth), the time it would reach the
+  tolerance predicted; a limit cycle whose envelope drifts down by chance is not converging;
 * ``bounded``: above the tolerance, neither growing nor decaying beyond the threshold;
 * ``diverging``: growing faster than the threshold, significantly (slope > 3 standard errors of
   the fit to block means); a run still inside the tolerance, or whose envelope less than
@@ -215,9 +216,9 @@ def judge(
     if worst <= tolerance_m:
         reason = f"within {tolerance_m:g} m over the last {window[1] - window[0]:.0f} s"
         return Verdict("converged", True, reason, *numbers, within_from, None)
-    if rate < -growth_tol_per_s:
-        if not at_cap:
-            return None
+    if rate < -growth_tol_per_s and not at_cap:
+        return None  # decaying above the tolerance: go on
+    if rate < -growth_tol_per_s and rate < -SIGNIFICANCE * se:
         predicted = end + math.log(tolerance_m / last_error) / rate
         reason = (
             f"decaying at {rate:+.4f} 1/s, {last_error:.3g} m at the cap; within tolerance at "
@@ -226,7 +227,7 @@ def judge(
         return Verdict("converging", True, reason, *numbers, None, predicted)
     reason = (
         f"stays above {tolerance_m:g} m (up to {worst:.3g} m over the window), envelope rate "
-        f"{rate:+.4f} 1/s"
+        f"{rate:+.4f} +- {se:.4f} 1/s"
     )
     return Verdict("bounded", False, reason, *numbers, None, None)
 
