@@ -164,9 +164,9 @@ from controllers.topology import Topology
 STRICTNESS = 1e-7  # smallest margin t (trace-normalised) counted as strictly feasible
 SOLVERS = ("CLARABEL", "SCS")
 MODAL_COND_MAX = 1e6  # largest eigenvector condition number for the modal decomposition
-# Largest state dimension solved as one dense LMI (the Jensen LMI of a defective Pi): one Clarabel
+# Largest state dimension for which the Jensen LMI is solved as one dense problem: one Clarabel
 # solve took 37 s at 32 states (16 followers) on this project's 2-core machine, and its KKT system
-# needs 44 GB at 128; above it the loop is split into the diagonal blocks of Pi's real Schur form.
+# needs 44 GB at 128; above it, and for a defective Pi, it is solved block by block.
 MAX_WHOLE_LMI_STATES = 16
 PROBE_FRACTIONS = (0.01, 0.05, 0.2, 0.5)  # first feasible probes below tau_hi (bracket fractions)
 # Solver outcomes the block LMIs accept without trying the next solver: an inaccurate optimum is
@@ -654,6 +654,7 @@ class DelaySystem:
     blocks: tuple[tuple[np.ndarray, np.ndarray], ...]
     transform: np.ndarray
     block_margins_s: tuple[float, ...] = ()
+    triangular: bool = False
 
     @property
     def critical_block(self) -> int | None:
@@ -666,8 +667,6 @@ class DelaySystem:
     def plain(cls, m: np.ndarray, n: np.ndarray) -> DelaySystem:
         """One block: the system as given (no decomposition)."""
         return cls(m, n, ((m, n),), np.eye(m.shape[0]))
-
-    triangular: bool = False
 
     @classmethod
     def from_loop(cls, loop: ClosedLoop, modal: bool = True) -> DelaySystem:

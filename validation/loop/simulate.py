@@ -136,7 +136,7 @@ def _link_delays(scenario: Scenario, base: np.ndarray) -> np.ndarray:
     return base[:, :, None, None] + extra[None, None]
 
 
-def _correction(scenario: Scenario) -> np.ndarray:
+def observer_correction(scenario: Scenario) -> np.ndarray:
     """The observer's per-axis correction gain ``K_c`` (Eq. 7 or Appendix B)."""
     o = scenario.observer
     if o.design == "scalar":
@@ -167,7 +167,7 @@ class _Comms:
         self.navigation = (
             None if exact else NavigationErrors(scenario.navigation, n, self._dt, seeds)
         )
-        k_c = _correction(scenario)
+        k_c = observer_correction(scenario)
         known = scenario.observer.leader_model == "manoeuvre"
         self._observers = [
             (

@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 
-from controllers.observer import lqr_correction, scalar_correction
 from controllers.stability import (
     MAX_WHOLE_LMI_STATES,
     ClosedLoop,
@@ -38,7 +37,7 @@ from controllers.stability import (
     spectral_abscissa,
 )
 from validation.loop.scenario import MAX_SAMPLES, DelaySpec, Scenario
-from validation.loop.simulate import simulate
+from validation.loop.simulate import observer_correction, simulate
 
 CHECK_FACTORS = (0.95, 1.05)  # delays, relative to the exact margin, at which it is confirmed
 GROWTH_PERIODS = 24  # simulated horizon, in periods of the crossing frequency
@@ -81,17 +80,6 @@ def simulated_growth_rate(scenario: Scenario, tau_s: float, horizon_s: float) ->
     return float(np.log(peak_late / peak_mid) / dt)
 
 
-def _observer_correction(scenario: Scenario) -> np.ndarray:
-    """The per-axis observer correction gain ``K_c`` of a scenario (Eq. 7 or Appendix B)."""
-    o = scenario.observer
-    if o.design == "scalar":
-        return scalar_correction(o.gain)
-    correction, _ = lqr_correction(
-        scenario.build_topology(), o.lqr_q_position, o.lqr_q_velocity, o.lqr_r, o.lqr_c_factor
-    )
-    return correction
-
-
 def _interval_range(scenario: Scenario) -> tuple[float, float]:
     """Delay range for the time-varying certificate: the scenario's random range, else the paper's.
 
@@ -116,7 +104,7 @@ def _discrete_checks(
     steps = round(tau_s / dt)
     radius = discrete_spectral_radius(loop, dt, steps) if steps <= MAX_DISCRETE_STEPS else None
     observer = observer_spectral_radius(
-        scenario.build_topology(), _observer_correction(scenario), dt
+        scenario.build_topology(), observer_correction(scenario), dt
     )
     return {
         "discrete_delay_margin_s": None if capped else margin.margin_s,

@@ -456,6 +456,10 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
     from controllers.response import decay_rate_per_s
     from controllers.stability import ClosedLoop
 
+    def lagged(loop: ClosedLoop, plant: str) -> ClosedLoop:
+        lag = 0.0 if plant == "ideal" else theory[plant]["lag_s"]
+        return ClosedLoop(loop.pi, loop.position_gain, loop.velocity_gain, lag_s=lag)
+
     rows = []
     base = closed_loop(load_scenario("paper"))
     for name in ("paper", "small-signal"):
@@ -463,8 +467,7 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
             res = results.get(("run", name, p))
             if res is None:
                 continue
-            lag = 0.0 if p == "ideal" else theory[p]["lag_s"]
-            loop = ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
+            loop = lagged(base, p)
             crit = res["summary"].get("criterion") or {}
             rows.append(
                 {
@@ -482,8 +485,7 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
             res = results.get(("sweep", a, p))
             if res is None:
                 continue
-            lag = 0.0 if p == "ideal" else theory[p]["lag_s"]
-            loop = ClosedLoop(coupled.pi, coupled.position_gain, coupled.velocity_gain, lag_s=lag)
+            loop = lagged(coupled, p)
             rows.append(
                 {
                     "quantity": f"decay rate (1/s), a = {a:g}",
