@@ -18,15 +18,6 @@ from jinja2 import Environment, PackageLoader, select_autoescape
 
 from reports import figures
 
-VERDICT_CLASS = {
-    "holds": "ok",
-    "slower": "warn",
-    "eroded": "warn",
-    "no effect": "na",
-    "fails": "bad",
-    "not testable": "na",
-}
-
 
 def page_name(scenario: str, plant: str) -> str:
     """File name of a scenario/plant page (safe for any scenario name)."""
@@ -55,7 +46,6 @@ def _env() -> Environment:
     )
     env.filters["pct"] = lambda v: "-" if v is None else f"{100 * v:.0f} %"
     env.filters["short"] = short
-    env.globals["verdict_class"] = VERDICT_CLASS
     return env
 
 
