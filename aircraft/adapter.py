@@ -15,8 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from aircraft.envelope import TrimFailureError
+from wingman.aircraft.envelope import TrimFailureError
 
 FT_PER_M = 1.0 / 0.3048
 M_PER_FT = 0.3048

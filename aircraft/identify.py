@@ -65,12 +65,11 @@ from typing import Literal
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-
-from aircraft.adapter import JSBSimAircraft
-from aircraft.config import AircraftConfig, AuthoritySpec, GainsSpec, PointMassSpec
-from aircraft.envelope import TrimFailureError
-from aircraft.inner_loops import system_parameters
-from aircraft.inversion import path_matrix, to_path
+from wingman.aircraft.adapter import JSBSimAircraft
+from wingman.aircraft.config import AircraftConfig, AuthoritySpec, GainsSpec, PointMassSpec
+from wingman.aircraft.envelope import TrimFailureError
+from wingman.aircraft.inner_loops import system_parameters
+from wingman.aircraft.inversion import path_matrix, to_path
 
 FDM_DT_S = 1.0 / 120.0
 CONTROL_DT_S = 1.0 / 60.0

@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import math
 
-from aircraft.adapter import AircraftState
-from aircraft.config import AircraftConfig
-from aircraft.inversion import forward, invert, path_matrix, to_path
+from wingman.aircraft.adapter import AircraftState
+from wingman.aircraft.config import AircraftConfig
+from wingman.aircraft.inversion import forward, invert, path_matrix, to_path
 
 ALPHA_PROTECTION_PER_RAD = 5.0  # load factor taken off per rad of alpha above the limit
 SPEED_PROTECTION_PER_S = 0.5  # along-track command per m/s outside the speed band

@@ -16,16 +16,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-
-from aircraft.adapter import JSBSimAircraft
-from aircraft.config import AircraftConfig
-from aircraft.envelope import EnvelopeExceeded
-from aircraft.frames import EnuFrame
-from aircraft.gust import GustFront
-from aircraft.inner_loops import InnerLoops, leader_command, system_parameters
+from wingman.aircraft.adapter import JSBSimAircraft
+from wingman.aircraft.config import AircraftConfig
+from wingman.aircraft.envelope import EnvelopeExceeded
+from wingman.aircraft.frames import EnuFrame
+from wingman.aircraft.gust import GustFront
+from wingman.aircraft.inner_loops import InnerLoops, leader_command, system_parameters
 
 if TYPE_CHECKING:
-    from controllers.model import LeaderReference
+    from wingman.controllers.model import LeaderReference
 
 ORIGIN_LAT_RAD = math.radians(47.0)  # ENU origin of every run (over flat terrain at sea level)
 ORIGIN_LON_RAD = math.radians(8.0)

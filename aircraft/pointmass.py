@@ -53,16 +53,15 @@ from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
-
-from aircraft.config import AircraftConfig, PointMassSpec
-from aircraft.gust import GustFront
-from aircraft.inner_loops import (
+from wingman.aircraft.config import AircraftConfig, PointMassSpec
+from wingman.aircraft.gust import GustFront
+from wingman.aircraft.inner_loops import (
     ALPHA_PROTECTION_PER_RAD,
     PATH_PROTECTION_PER_RAD,
     SPEED_PITCH_PROTECTION_PER_MPS,
     SPEED_PROTECTION_PER_S,
 )
-from aircraft.plant import GustSetup, TurbulenceSetup
+from wingman.aircraft.plant import GustSetup, TurbulenceSetup
 
 DEFAULT_SUBSTEPS = 1
 LOG_FIELDS = (
@@ -71,7 +70,7 @@ LOG_FIELDS = (
 )  # fmt: skip
 
 if TYPE_CHECKING:
-    from controllers.model import LeaderReference
+    from wingman.controllers.model import LeaderReference
 
 
 class PointMassModel:

@@ -25,12 +25,11 @@ import sys
 import time
 
 import numpy as np
-
-from aircraft.adapter import JSBSimAircraft
-from aircraft.inner_loops import system_parameters
-from validation.loop.flight import FDM_DT_S, adapt_to_aircraft, jsbsim_factory
-from validation.loop.scenario import load_aircraft, load_scenario
-from validation.loop.simulate import simulate
+from wingman.aircraft.adapter import JSBSimAircraft
+from wingman.aircraft.inner_loops import system_parameters
+from wingman.validation.loop.flight import FDM_DT_S, adapt_to_aircraft, jsbsim_factory
+from wingman.validation.loop.scenario import load_aircraft, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 PATHS = ("system", "python")
 

@@ -13,9 +13,9 @@ import json
 import sys
 import time
 
-from validation.loop.scenario import load_scenario
-from validation.loop.simulate import simulate_summaries
-from validation.studies.workers import process_pool
+from wingman.validation.loop.scenario import load_scenario
+from wingman.validation.loop.simulate import simulate_summaries
+from wingman.validation.studies.workers import process_pool
 
 
 def _batch(args: tuple[str, list[int]]) -> list[dict]:

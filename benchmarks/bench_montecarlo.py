@@ -15,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from validation.studies import montecarlo as mc
+from wingman.validation.studies import montecarlo as mc
 
 
 def _timed(spec, folder: Path, workers: int | None = None, scheduler: str | None = None):

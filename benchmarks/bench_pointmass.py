@@ -19,10 +19,10 @@ import statistics
 import sys
 import time
 
-from validation.loop.flight import adapt_to_aircraft, jsbsim_factory
-from validation.loop.flight import pointmass_factory as flight_pointmass_factory
-from validation.loop.scenario import Scenario, load_aircraft, load_scenario
-from validation.loop.simulate import simulate_summaries
+from wingman.validation.loop.flight import adapt_to_aircraft, jsbsim_factory
+from wingman.validation.loop.flight import pointmass_factory as flight_pointmass_factory
+from wingman.validation.loop.scenario import Scenario, load_aircraft, load_scenario
+from wingman.validation.loop.simulate import simulate_summaries
 
 
 def pointmass_factory(scenario: Scenario, config):

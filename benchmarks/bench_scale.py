@@ -16,12 +16,12 @@ import statistics
 import sys
 import time
 
-from controllers.stability import discrete_delay_margin, exact_delay_margin
-from validation.loop.flight import adapt_to_aircraft, jsbsim_factory, pointmass_factory
-from validation.loop.plants import IdealPlant
-from validation.loop.scenario import load_aircraft, load_scenario
-from validation.loop.simulate import simulate_summaries
-from validation.studies.certify import closed_loop
+from wingman.controllers.stability import discrete_delay_margin, exact_delay_margin
+from wingman.validation.loop.flight import adapt_to_aircraft, jsbsim_factory, pointmass_factory
+from wingman.validation.loop.plants import IdealPlant
+from wingman.validation.loop.scenario import load_aircraft, load_scenario
+from wingman.validation.loop.simulate import simulate_summaries
+from wingman.validation.studies.certify import closed_loop
 
 GRAPHS = ("chain", "ring", "k_nearest", "complete")
 

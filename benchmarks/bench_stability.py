@@ -13,8 +13,8 @@ import json
 import sys
 import time
 
-from validation.loop.scenario import load_scenario
-from validation.studies.certify import stability_result
+from wingman.validation.loop.scenario import load_scenario
+from wingman.validation.studies.certify import stability_result
 
 MARGINS = (
     "exact_delay_margin_s",

@@ -21,9 +21,8 @@ from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
 import numpy as np
-
-from controllers.model import N_AXES
-from controllers.topology import Topology
+from wingman.controllers.model import N_AXES
+from wingman.controllers.topology import Topology
 
 
 def apply_f(rho: np.ndarray, position_gain: float, velocity_gain: float) -> np.ndarray:

@@ -174,7 +174,7 @@ def spanning_tree_over_dwells(
         One entry per interval: ``start_s``, ``end_s`` and ``spanning_tree`` (bool, rooted at
         the leader, Lemma A1) with the followers it cannot reach.
     """
-    from controllers.topology import Topology
+    from wingman.controllers.topology import Topology
 
     out = []
     for idx, (start, adj, pin) in enumerate(graphs):

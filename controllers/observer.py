@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import expm
-
-from controllers.model import axis_matrices
-from controllers.topology import Topology
+from wingman.controllers.model import axis_matrices
+from wingman.controllers.topology import Topology
 
 
 def scalar_correction(gain: float) -> np.ndarray:

@@ -35,8 +35,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-
-from controllers.stability import ClosedLoop, spectral_abscissa
+from wingman.controllers.stability import ClosedLoop, spectral_abscissa
 
 FREQUENCY_CHUNK_ENTRIES = 2**20  # complex entries of Pi-sized matrices solved per FFT chunk
 

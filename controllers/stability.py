@@ -157,9 +157,8 @@ import scipy.sparse as sp
 from scipy.linalg import expm, schur
 from scipy.optimize import brentq
 from scipy.sparse.linalg import eigs
-
-from controllers.model import axis_matrices
-from controllers.topology import Topology
+from wingman.controllers.model import axis_matrices
+from wingman.controllers.topology import Topology
 
 STRICTNESS = 1e-7  # smallest margin t (trace-normalised) counted as strictly feasible
 SOLVERS = ("CLARABEL", "SCS")

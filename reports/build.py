@@ -15,8 +15,7 @@ from typing import Any
 
 import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
-
-from reports import figures
+from wingman.reports import figures
 
 
 def page_name(scenario: str, plant: str) -> str:

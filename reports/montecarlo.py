@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from jinja2 import Environment, PackageLoader, select_autoescape
-
-from reports.figures import COLORS, _new, to_data_uri
+from wingman.reports.figures import COLORS, _new, to_data_uri
 
 
 def _hist(df, column: str, label: str) -> str | None:

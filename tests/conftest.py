@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
-
-from validation.loop.simulate import Run
+from wingman.validation.loop.simulate import Run
 
 
 @pytest.fixture

@@ -6,17 +6,16 @@ import os
 import jsbsim
 import numpy as np
 import pytest
-
-from aircraft.adapter import PROPERTIES, JSBSimAircraft, new_fdm
-from aircraft.frames import EnuFrame
-from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2
-from aircraft.inner_loops import InnerLoops, system_parameters
-from aircraft.inversion import forward, invert
-from aircraft.plant import JSBSimPlant
-from validation.cli import main
-from validation.loop.flight import adapt_to_aircraft, fly, jsbsim_factory
-from validation.loop.plants import one_minus_cosine_mps
-from validation.loop.scenario import (
+from wingman.aircraft.adapter import PROPERTIES, JSBSimAircraft, new_fdm
+from wingman.aircraft.frames import EnuFrame
+from wingman.aircraft.identify import acceleration_step, rise_time_s, step_size_mps2
+from wingman.aircraft.inner_loops import InnerLoops, system_parameters
+from wingman.aircraft.inversion import forward, invert
+from wingman.aircraft.plant import JSBSimPlant
+from wingman.validation.cli import main
+from wingman.validation.loop.flight import adapt_to_aircraft, fly, jsbsim_factory
+from wingman.validation.loop.plants import one_minus_cosine_mps
+from wingman.validation.loop.scenario import (
     GustSpec,
     ScenarioError,
     builtin_aircraft,

@@ -4,10 +4,15 @@ import tomllib
 from pathlib import Path
 
 import pytest
-
-from validation.cli import main
-from validation.loop.scenario import ScenarioError
-from validation.studies.check import DEFAULT_BOUNDS, baseline_path, check, compare, load_bounds
+from wingman.validation.cli import main
+from wingman.validation.loop.scenario import ScenarioError
+from wingman.validation.studies.check import (
+    DEFAULT_BOUNDS,
+    baseline_path,
+    check,
+    compare,
+    load_bounds,
+)
 
 C172P = (Path(__file__).parents[1] / "aircraft" / "c172p.toml").read_text()
 GAINS = (

@@ -4,11 +4,10 @@ import math
 
 import numpy as np
 import pytest
-
-from validation.loop import metrics
-from validation.loop.criterion import envelope, growth_rate, judge
-from validation.loop.scenario import CriterionSpec, load_scenario
-from validation.loop.simulate import simulate
+from wingman.validation.loop import metrics
+from wingman.validation.loop.criterion import envelope, growth_rate, judge
+from wingman.validation.loop.scenario import CriterionSpec, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 SPEC = CriterionSpec(tolerance_m=1.0, window_s=20.0, growth_tol_per_s=0.002, cap_s=180.0)
 

@@ -1,10 +1,9 @@
 import numpy as np
 import pytest
-
-from controllers.delay import DelayLine, delay_steps, random_delay_steps
-from controllers.laws import CoupledLaw, coupled_command
-from validation.loop.scenario import load_scenario
-from validation.loop.simulate import simulate
+from wingman.controllers.delay import DelayLine, delay_steps, random_delay_steps
+from wingman.controllers.laws import CoupledLaw, coupled_command
+from wingman.validation.loop.scenario import load_scenario
+from wingman.validation.loop.simulate import simulate
 
 
 def test_delay_line_delivers_exactly_what_was_sent_d_steps_earlier():

@@ -15,13 +15,12 @@ import pandas as pd
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from validation import cli
-from validation.cli import main
-from validation.loop.scenario import ScenarioError, load_aircraft
-from validation.studies import check as chk
-from validation.studies import montecarlo as mc
-from validation.studies import workers
+from wingman.validation import cli
+from wingman.validation.cli import main
+from wingman.validation.loop.scenario import ScenarioError, load_aircraft
+from wingman.validation.studies import check as chk
+from wingman.validation.studies import montecarlo as mc
+from wingman.validation.studies import workers
 
 ROOT = Path(__file__).parents[1]
 C172P = (ROOT / "aircraft" / "c172p.toml").read_text()
@@ -398,7 +397,7 @@ def test_a_spec_name_never_leaves_the_output_folder(tmp_path, monkeypatch, capsy
 
 
 def test_identify_write_writes_the_path_it_was_given(tmp_path, monkeypatch, capsys):
-    import aircraft.identify as ident
+    import wingman.aircraft.identify as ident
 
     path = tmp_path / "mine.toml"
     path.write_text(C172P)
@@ -484,7 +483,7 @@ def test_a_corrupt_part_is_named_and_recomputed_on_resume(tmp_path, capsys):
 
 
 def test_summary_survives_zero_and_full_cells_an_all_failed_batch_and_one_sample(tmp_path):
-    from reports.montecarlo import build_summary
+    from wingman.reports.montecarlo import build_summary
 
     spec = mc.load_spec("smoke", n=11)
     base = {
@@ -539,7 +538,7 @@ def test_summary_survives_zero_and_full_cells_an_all_failed_batch_and_one_sample
 
 
 def test_dollar_signs_in_names_do_not_break_figures():
-    from reports import figures
+    from wingman.reports import figures
 
     fig, ax = figures._new((3, 2))
     ax.plot([0, 1], [0, 1], label="UAV $1")
@@ -554,7 +553,7 @@ def test_exit_codes_are_documented_in_the_readme():
 
 
 def test_nan_metrics_in_summaries_are_null(tmp_path):
-    from validation.output import dumps
+    from wingman.validation.output import dumps
 
     text = dumps({"a": float("nan"), "b": [np.inf, 1.0], "c": np.float64("-inf")})
     assert strict_json(text) == {"a": None, "b": [None, 1.0], "c": None}

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-
-from validation.cli import main
-from validation.loop.formations import GRAPHS, SHAPES
-from validation.loop.scenario import ScenarioError, load_scenario
-from validation.loop.simulate import simulate
+from wingman.validation.cli import main
+from wingman.validation.loop.formations import GRAPHS, SHAPES
+from wingman.validation.loop.scenario import ScenarioError, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 
 @pytest.mark.parametrize("shape", SHAPES)
@@ -96,8 +95,8 @@ def test_the_generator_works_from_set_and_monte_carlo(tmp_path, capsys):
 
 
 def test_a_mixed_fleet_flies_each_airframe_and_refuses_one_that_cannot_keep_up():
-    from validation.loop.flight import adapt_to_aircraft, fleet, jsbsim_factory
-    from validation.loop.scenario import load_aircraft
+    from wingman.validation.loop.flight import adapt_to_aircraft, fleet, jsbsim_factory
+    from wingman.validation.loop.scenario import load_aircraft
 
     s = load_scenario("mixed-fleet", {"simulation.horizon_s": 2.0, "criterion.cap_s": 2.0})
     c172p = load_aircraft("c172p")

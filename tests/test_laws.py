@@ -6,8 +6,7 @@ import textwrap
 
 import numpy as np
 import pytest
-
-from controllers.laws import (
+from wingman.controllers.laws import (
     BUILTIN_LAWS,
     CoupledLaw,
     LawError,
@@ -16,10 +15,10 @@ from controllers.laws import (
     build_law,
     coupled_command,
 )
-from validation.cli import main
-from validation.loop import metrics
-from validation.loop.scenario import ScenarioError, load_scenario
-from validation.loop.simulate import simulate
+from wingman.validation.cli import main
+from wingman.validation.loop import metrics
+from wingman.validation.loop.scenario import ScenarioError, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 
 @pytest.fixture

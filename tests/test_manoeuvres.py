@@ -4,12 +4,11 @@ import math
 
 import numpy as np
 import pytest
-
-from controllers.model import envelope_profile, leader_reference, leader_state
-from validation.cli import main
-from validation.loop.flight import check_manoeuvres, fly
-from validation.loop.scenario import ScenarioError, load_aircraft, load_scenario
-from validation.loop.simulate import simulate
+from wingman.controllers.model import envelope_profile, leader_reference, leader_state
+from wingman.validation.cli import main
+from wingman.validation.loop.flight import check_manoeuvres, fly
+from wingman.validation.loop.scenario import ScenarioError, load_aircraft, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 X0 = np.array([0.0, 0.0, 3000.0, 50.0, 0.0, 0.0])
 DT = 1 / 60
@@ -135,7 +134,7 @@ def test_the_turn_on_the_c172p_keeps_the_leader_and_followers_inside_their_envel
 
 
 def test_the_turn_axis_ends_at_the_airframes_bank_limit():
-    from validation.studies.margins import Axis, axis_overrides, within_airframe
+    from wingman.validation.studies.margins import Axis, axis_overrides, within_airframe
 
     axis = Axis("turn", None, 0.0, 10.0, 0.05)
     assert within_airframe(axis, "ideal") == axis

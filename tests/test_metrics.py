@@ -1,16 +1,15 @@
 import numpy as np
 import pytest
 from scipy.integrate import quad
-
-from validation.loop import metrics
-from validation.loop.plants import (
+from wingman.validation.loop import metrics
+from wingman.validation.loop.plants import (
     IdealPlant,
     one_minus_cosine_double_integral,
     one_minus_cosine_integral_m,
     one_minus_cosine_mps,
 )
-from validation.loop.scenario import GustSpec, load_scenario
-from validation.loop.simulate import simulate
+from wingman.validation.loop.scenario import GustSpec, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 
 def test_iae_itae_of_constant_and_linear_errors(make_run):

@@ -1,15 +1,14 @@
 import numpy as np
 import pytest
 from scipy.linalg import expm
-
-from controllers.model import (
+from wingman.controllers.model import (
     leader_state,
     state_matrices,
     step_double_integrator,
 )
-from validation.loop.metrics import position_error_norm
-from validation.loop.scenario import load_scenario
-from validation.loop.simulate import simulate
+from wingman.validation.loop.metrics import position_error_norm
+from wingman.validation.loop.scenario import load_scenario
+from wingman.validation.loop.simulate import simulate
 
 
 def test_step_matches_constant_acceleration_closed_form():

@@ -7,10 +7,9 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
-from validation.cli import main
-from validation.loop.scenario import builtin_specs
-from validation.studies import montecarlo as mc
+from wingman.validation.cli import main
+from wingman.validation.loop.scenario import builtin_specs
+from wingman.validation.studies import montecarlo as mc
 
 VOLATILE = ["traceback", "wingman_version", "jsbsim_version", "run_time_s"]
 IDEAL_SPEC = """name = "resume"
@@ -72,7 +71,7 @@ def test_killed_batch_resumes_without_loss_or_duplicates(tmp_path):
     cmd = [
         sys.executable,
         "-m",
-        "validation.cli",
+        "wingman",
         "montecarlo",
         str(spec),
         "--workers",
@@ -99,7 +98,7 @@ def test_killed_batch_resumes_without_loss_or_duplicates(tmp_path):
 
 
 def test_a_run_that_raises_becomes_a_failed_row(tmp_path, monkeypatch):
-    import validation.loop.simulate as sim
+    import wingman.validation.loop.simulate as sim
 
     real = sim.simulate
 

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-
-from validation.cli import main
-from validation.loop.navigation import NavigationErrors
-from validation.loop.scenario import NavigationSpec, load_scenario
-from validation.loop.simulate import simulate
+from wingman.validation.cli import main
+from wingman.validation.loop.navigation import NavigationErrors
+from wingman.validation.loop.scenario import NavigationSpec, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 
 def test_a_bias_moves_the_equilibrium_to_minus_the_bias_and_the_velocity_bias_ratio():

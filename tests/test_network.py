@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-
-from controllers.laws import coupled_command
-from controllers.network import LinkLoss, LossModel, Network, spanning_tree_over_dwells
-from validation.loop.scenario import ScenarioError, load_scenario
-from validation.loop.simulate import simulate
+from wingman.controllers.laws import coupled_command
+from wingman.controllers.network import LinkLoss, LossModel, Network, spanning_tree_over_dwells
+from wingman.validation.loop.scenario import ScenarioError, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 
 @pytest.mark.parametrize("name", ["paper", "small-signal", "delay-unaware", "five-agents"])
@@ -141,7 +140,7 @@ RING = {
 def test_the_exact_network_stability_predicts_the_simulated_growth(coupling, key, value):
     # a ring whose own gains the coupling lowers (Pi = Theta - a L): stable at a = 2, unstable
     # at a = 4, with every link 1 s late, or every message broadcast once a second
-    from validation.studies.certify import closed_loop, network_stability
+    from wingman.validation.studies.certify import closed_loop, network_stability
 
     ov = {**RING, "controller.coupling_gain": coupling}
     if key == "extra":
@@ -165,7 +164,7 @@ def test_the_exact_network_stability_predicts_the_simulated_growth(coupling, key
 
 
 def test_delayed_observer_messages_arrive_exactly_tau_late():
-    from validation.loop.simulate import _Comms
+    from wingman.validation.loop.simulate import _Comms
 
     s = load_scenario("paper", {"network.observer_messages": "delayed"})
     comms = _Comms(s, 1, [s.simulation.seed])

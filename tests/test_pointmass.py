@@ -11,11 +11,10 @@ import math
 
 import numpy as np
 import pytest
-
-from aircraft.adapter import JSBSimAircraft
-from aircraft.config import PointMassSpec
-from aircraft.envelope import EnvelopeExceeded, TrimFailureError
-from aircraft.identify import (
+from wingman.aircraft.adapter import JSBSimAircraft
+from wingman.aircraft.config import PointMassSpec
+from wingman.aircraft.envelope import EnvelopeExceeded, TrimFailureError
+from wingman.aircraft.identify import (
     FDM_DT_S,
     SpeedOutOfBandError,
     _first_order_response,
@@ -24,9 +23,9 @@ from aircraft.identify import (
     trim_point,
     write_tables,
 )
-from aircraft.inversion import forward, invert
-from aircraft.plant import TurbulenceSetup
-from aircraft.pointmass import (
+from wingman.aircraft.inversion import forward, invert
+from wingman.aircraft.plant import TurbulenceSetup
+from wingman.aircraft.pointmass import (
     DrydenTurbulence,
     PointMassModel,
     PointMassPlant,
@@ -34,10 +33,10 @@ from aircraft.pointmass import (
     invert_batched,
     steady_climb_rad,
 )
-from validation.loop import metrics
-from validation.loop.flight import adapt_to_aircraft, jsbsim_factory
-from validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario
-from validation.loop.simulate import simulate
+from wingman.validation.loop import metrics
+from wingman.validation.loop.flight import adapt_to_aircraft, jsbsim_factory
+from wingman.validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 AIRCRAFT = builtin_aircraft()
 LAT, LON = math.radians(47.0), math.radians(8.0)
@@ -204,7 +203,7 @@ def test_paper_gust_fails_like_jsbsim_on_c172p():
     """The paper's gust ([15, 10, 8] m/s, 5-10 s) stalls the same follower on both plants
     within half a second (the point mass's lift answers the airspeed and the gust's angle of
     attack at once, as the airframe's does)."""
-    from aircraft.plant import GustSetup
+    from wingman.aircraft.plant import GustSetup
 
     c = load_aircraft("c172p")
     s = adapt_to_aircraft(load_scenario("gust"), c)
@@ -232,7 +231,7 @@ def test_paper_gust_fails_like_jsbsim_on_c172p():
 def test_acceleration_steps_follow_jsbsim_closed_loops():
     """The identified lags against the JSBSim inner loops' own steps (1 m/s^2 north and up,
     half the step authority east, flying east): RMS error under a quarter of the step."""
-    from aircraft.identify import acceleration_step, step_size_mps2
+    from wingman.aircraft.identify import acceleration_step, step_size_mps2
 
     c = load_aircraft("c172p")
     for axis in range(3):
@@ -307,7 +306,7 @@ def test_unidentified_pointmass_table_is_refused():
 def test_gust_moves_the_air_not_the_aircraft():
     """A 1-cosine gust along track on the followers: inertial speed continuous, airspeed dips
     by the gust at first (JSBSim's convention), the leader untouched."""
-    from aircraft.plant import GustSetup
+    from wingman.aircraft.plant import GustSetup
 
     c = load_aircraft("c172p")
     gust = GustSetup((10.0, 0.0, 0.0), 1.0, 4.0, False)
@@ -420,7 +419,7 @@ def test_an_aircraft_that_cannot_trim_is_a_typed_error():
 
 
 def test_write_tables_rewrites_pointmass_only(tmp_path):
-    from validation.loop.scenario import aircraft_path
+    from wingman.validation.loop.scenario import aircraft_path
 
     src = aircraft_path("c172p")
     path = tmp_path / "c172p.toml"

@@ -4,7 +4,7 @@ import re
 import shlex
 from pathlib import Path
 
-from validation.cli import main
+from wingman.validation.cli import main
 
 README = (Path(__file__).parents[1] / "README.md").read_text()
 

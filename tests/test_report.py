@@ -5,10 +5,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from reports import build
-from validation.cli import main
-from validation.studies import audit
+from wingman.reports import build
+from wingman.validation.cli import main
+from wingman.validation.studies import audit
 
 EVIL = "<script>alert(1)</script>"
 
@@ -228,7 +227,7 @@ def test_summary_json_follows_its_shipped_schema(report):
 
     import jsonschema
 
-    schema = json.loads((resources.files("validation") / "summary.schema.json").read_text())
+    schema = json.loads((resources.files("wingman.validation") / "summary.schema.json").read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
     summary = json.loads((report / "summary.json").read_text())
     jsonschema.validate(summary, schema)
@@ -238,7 +237,7 @@ def test_summary_json_follows_its_shipped_schema(report):
 
 
 def test_error_bars_draw_each_variant_the_tolerance_and_failures():
-    from reports import figures
+    from wingman.reports import figures
 
     ok = {"criterion": {"window_max_error_m": 0.5}, "failure": None}
     failed = {"criterion": {"window_max_error_m": None}, "failure": {"reason": "stall"}}

@@ -2,18 +2,17 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from aircraft.config import AuthoritySpec
-from controllers.response import (
+from wingman.aircraft.config import AuthoritySpec
+from wingman.controllers.response import (
     decay_rate_per_s,
     disturbance_response,
     one_minus_cosine_rate_mps2,
 )
-from controllers.stability import ClosedLoop, spectral_abscissa
-from validation.loop.plants import LimitedIdealPlant, one_minus_cosine_mps
-from validation.loop.scenario import GustSpec, load_scenario
-from validation.loop.simulate import simulate
-from validation.studies.certify import closed_loop, simulated_growth_rate
+from wingman.controllers.stability import ClosedLoop, spectral_abscissa
+from wingman.validation.loop.plants import LimitedIdealPlant, one_minus_cosine_mps
+from wingman.validation.loop.scenario import GustSpec, load_scenario
+from wingman.validation.loop.simulate import simulate
+from wingman.validation.studies.certify import closed_loop, simulated_growth_rate
 
 PAPER_GUST = [15.0, 10.0, 8.0]  # Sec. 5.3: d_v = (1/2) [15, 10, 8] (1 - cos(...)), m/s
 

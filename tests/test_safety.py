@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-
-from controllers.topology import Topology
-from validation.loop import metrics
-from validation.loop.scenario import SafetySpec, load_scenario
-from validation.loop.simulate import simulate
+from wingman.controllers.topology import Topology
+from wingman.validation.loop import metrics
+from wingman.validation.loop.scenario import SafetySpec, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 
 def test_minimum_separation_of_two_crossing_aircraft():

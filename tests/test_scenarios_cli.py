@@ -4,10 +4,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from validation.cli import main
-from validation.loop.scenario import ScenarioError, builtin_names, load_scenario
-from validation.loop.simulate import simulate
+from wingman.validation.cli import main
+from wingman.validation.loop.scenario import ScenarioError, builtin_names, load_scenario
+from wingman.validation.loop.simulate import simulate
 
 PAPER = (Path(__file__).parents[1] / "validation" / "scenarios" / "paper.toml").read_text()
 

@@ -5,10 +5,9 @@ import math
 import numpy as np
 import pytest
 from scipy.linalg import expm
-
-from aircraft.config import AuthoritySpec
-from controllers.observer import DiscreteObserver, scalar_correction
-from controllers.stability import (
+from wingman.aircraft.config import AuthoritySpec
+from wingman.controllers.observer import DiscreteObserver, scalar_correction
+from wingman.controllers.stability import (
     ClosedLoop,
     DelayLmi,
     DelaySystem,
@@ -32,12 +31,12 @@ from controllers.stability import (
     spectral_abscissa,
     zoh_discretise,
 )
-from controllers.topology import Topology
-from validation.cli import main
-from validation.loop.plants import LimitedIdealPlant
-from validation.loop.scenario import load_scenario
-from validation.loop.simulate import simulate
-from validation.studies.certify import closed_loop, simulated_growth_rate, stability_result
+from wingman.controllers.topology import Topology
+from wingman.validation.cli import main
+from wingman.validation.loop.plants import LimitedIdealPlant
+from wingman.validation.loop.scenario import load_scenario
+from wingman.validation.loop.simulate import simulate
+from wingman.validation.studies.certify import closed_loop, simulated_growth_rate, stability_result
 
 CYCLE = {  # followers in a directed ring (complex eigenvalues of L), UAV1 pinned
     "topology.adjacency": [

@@ -2,13 +2,12 @@ import control
 import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_are
-
-from controllers.model import axis_matrices
-from controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
-from controllers.topology import Topology, TopologyError
-from validation.loop.metrics import observer_convergence_s
-from validation.loop.scenario import load_scenario
-from validation.loop.simulate import simulate
+from wingman.controllers.model import axis_matrices
+from wingman.controllers.observer import DiscreteObserver, lqr_correction, scalar_correction
+from wingman.controllers.topology import Topology, TopologyError
+from wingman.validation.loop.metrics import observer_convergence_s
+from wingman.validation.loop.scenario import load_scenario
+from wingman.validation.loop.simulate import simulate
 
 PAPER_LAMBDA = np.array(
     [

@@ -14,13 +14,12 @@ import math
 
 import numpy as np
 import pytest
-
-from aircraft.adapter import PROPERTIES, JSBSimAircraft
-from aircraft.inner_loops import InnerLoops, system_parameters
-from aircraft.inversion import G_MPS2, air_velocity, forward, invert
-from aircraft.plant import GustSetup
-from aircraft.pointmass import PointMassPlant, forward_batched, invert_batched
-from validation.loop.scenario import load_aircraft
+from wingman.aircraft.adapter import PROPERTIES, JSBSimAircraft
+from wingman.aircraft.inner_loops import InnerLoops, system_parameters
+from wingman.aircraft.inversion import G_MPS2, air_velocity, forward, invert
+from wingman.aircraft.plant import GustSetup
+from wingman.aircraft.pointmass import PointMassPlant, forward_batched, invert_batched
+from wingman.validation.loop.scenario import load_aircraft
 
 LAT, LON = math.radians(47.0), math.radians(8.0)
 FDM_DT_S = 1.0 / 120.0

@@ -1,8 +1,7 @@
 """The local process pool: one BLAS thread per worker process, whatever the core count."""
 
 from threadpoolctl import threadpool_info
-
-from validation.studies.workers import process_pool
+from wingman.validation.studies.workers import process_pool
 
 
 def _blas_threads() -> list[int]:

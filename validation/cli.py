@@ -19,11 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from aircraft.envelope import TrimFailureError
-from validation.loop import metrics
-from validation.loop.criterion import describe
-from validation.loop.scenario import (
+from wingman.aircraft.envelope import TrimFailureError
+from wingman.validation.loop import metrics
+from wingman.validation.loop.criterion import describe
+from wingman.validation.loop.scenario import (
     Scenario,
     ScenarioError,
     aircraft_path,
@@ -35,10 +34,10 @@ from validation.loop.scenario import (
     parse_override,
     require_jsbsim_model,
 )
-from validation.loop.simulate import simulate
-from validation.output import FORMATS, dumps, format_table, safe_name, writable_dir
-from validation.studies.certify import stability_result
-from validation.studies.workers import parse_scheduler
+from wingman.validation.loop.simulate import simulate
+from wingman.validation.output import FORMATS, dumps, format_table, safe_name, writable_dir
+from wingman.validation.studies.certify import stability_result
+from wingman.validation.studies.workers import parse_scheduler
 
 EXIT_CODES = {0: "ok", 1: "a check failed", 2: "bad input", 3: "internal error"}
 BAD_INPUT = (ScenarioError, TrimFailureError)
@@ -170,7 +169,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:
-    from validation.loop.flight import fly_result  # imports JSBSim only when flying
+    from wingman.validation.loop.flight import fly_result  # imports JSBSim only when flying
 
     config = load_aircraft(args.aircraft)
     scenario = load_scenario(args.scenario, _overrides(args.set))
@@ -181,7 +180,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from aircraft.identify import identify, toml_table, write_all_tables
+    from wingman.aircraft.identify import identify, toml_table, write_all_tables
 
     config = load_aircraft(args.name)
     require_jsbsim_model(config)
@@ -206,7 +205,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from validation.studies.check import DEFAULT_BOUNDS, check, format_tables
+    from wingman.validation.studies.check import DEFAULT_BOUNDS, check, format_tables
 
     writable_dir(Path(args.out), "--out")
     result = check(
@@ -227,9 +226,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from aircraft.adapter import jsbsim_version
-    from reports.montecarlo import build_summary
-    from validation.studies import montecarlo as mc
+    from wingman.aircraft.adapter import jsbsim_version
+    from wingman.reports.montecarlo import build_summary
+    from wingman.validation.studies import montecarlo as mc
 
     if args.workers is not None and args.scheduler:
         raise ScenarioError("--workers and --scheduler exclude each other")
@@ -294,7 +293,7 @@ def margins_frame(result: dict[str, Any]):
 
 
 def _cmd_margins(args: argparse.Namespace) -> int:
-    from validation.studies.margins import margins_result
+    from wingman.validation.studies.margins import margins_result
 
     if args.workers is not None and args.scheduler:
         raise ScenarioError("--workers and --scheduler exclude each other")
@@ -374,7 +373,7 @@ def _cmd_table4(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from validation.studies.validate import validate
+    from wingman.validation.studies.validate import validate
 
     _check_workers(args.workers)
     for law in args.law:  # a law that does not exist or cannot be built: exit 2 now
@@ -403,7 +402,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser of ``wingman`` (on call, never at import)."""
+    from wingman import __version__
+
     parser = _OneLineParser(prog="wingman", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"wingman {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def add_set(p: argparse.ArgumentParser, help_text: str) -> None:

@@ -17,8 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from validation.loop.scenario import ScenarioError
+from wingman.validation.loop.scenario import ScenarioError
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.+-]")
 

@@ -35,8 +35,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from validation.loop.scenario import CriterionSpec
+from wingman.validation.loop.scenario import CriterionSpec
 
 HELD = ("converged", "converging")
 VERDICTS = ("converged", "converging", "bounded", "diverging", "failed")

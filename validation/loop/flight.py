@@ -13,14 +13,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from aircraft.config import AircraftConfig
-from aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
-from validation.loop import metrics
-from validation.loop.plants import LimitedIdealPlant
-from validation.loop.scenario import Scenario, ScenarioError, require_jsbsim_model
-from validation.loop.simulate import Run, simulate
-from validation.output import safe_name
+from wingman.aircraft.config import AircraftConfig
+from wingman.aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
+from wingman.validation.loop import metrics
+from wingman.validation.loop.plants import LimitedIdealPlant
+from wingman.validation.loop.scenario import Scenario, ScenarioError, require_jsbsim_model
+from wingman.validation.loop.simulate import Run, simulate
+from wingman.validation.output import safe_name
 
 FDM_RATE_HZ = 120
 FDM_DT_S = 1.0 / FDM_RATE_HZ
@@ -35,7 +34,7 @@ def fleet(scenario: Scenario, config: AircraftConfig) -> list[AircraftConfig]:
         If a follower's speed band does not hold the leader's trim speed (it could not keep
         station with the leader), naming the airframe.
     """
-    from validation.loop.scenario import load_aircraft
+    from wingman.validation.loop.scenario import load_aircraft
 
     names = scenario.formation.aircraft
     configs = (
@@ -191,7 +190,7 @@ def disturbances(scenario: Scenario) -> tuple[GustSetup | None, TurbulenceSetup 
 
 def pointmass_factory(scenario: Scenario, config: AircraftConfig, log: bool = True):
     """Plant factory flying ``config``'s Appendix A point mass (batched; ``log`` keeps extras)."""
-    from aircraft.pointmass import PointMassPlant
+    from wingman.aircraft.pointmass import PointMassPlant
 
     gust, turb = disturbances(scenario)
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from validation.loop.simulate import Run
+    from wingman.validation.loop.simulate import Run
 
 AXES = ("x", "y", "z")
 EXACT_START_TOL = 1e-6  # observer error (mixed m, m/s) treated as exact round-off

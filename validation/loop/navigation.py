@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from validation.loop.scenario import NavigationSpec
+    from wingman.validation.loop.scenario import NavigationSpec
 
 NAV_STREAM = 0x6E6176  # entropy word of the navigation draws ("nav"), apart from other streams
 

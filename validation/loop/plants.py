@@ -11,10 +11,9 @@ from dataclasses import asdict, replace
 from typing import Protocol
 
 import numpy as np
-
-from aircraft.gust import GustFront
-from controllers.model import leader_state, step_double_integrator
-from validation.loop.scenario import GustSpec, Scenario
+from wingman.aircraft.gust import GustFront
+from wingman.controllers.model import leader_state, step_double_integrator
+from wingman.validation.loop.scenario import GustSpec, Scenario
 
 
 class Plant(Protocol):

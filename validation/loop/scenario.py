@@ -21,13 +21,12 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-
-from aircraft.config import AircraftConfig
-from controllers.delay import delay_steps
-from controllers.laws import LawError, LawSetup, build_law
-from controllers.model import LeaderReference, leader_reference
-from controllers.topology import CouplingForm, Topology, TopologyError
-from validation.loop import formations
+from wingman.aircraft.config import AircraftConfig
+from wingman.controllers.delay import delay_steps
+from wingman.controllers.laws import LawError, LawSetup, build_law
+from wingman.controllers.model import LeaderReference, leader_reference
+from wingman.controllers.topology import CouplingForm, Topology, TopologyError
+from wingman.validation.loop import formations
 
 Vec3 = tuple[float, float, float]
 
@@ -746,17 +745,17 @@ def _builtin(folder) -> list[str]:
 
 def builtin_aircraft() -> list[str]:
     """Names of the aircraft files shipped in ``aircraft/``."""
-    return _builtin(resources.files("aircraft"))
+    return _builtin(resources.files("wingman.aircraft"))
 
 
 def builtin_specs() -> list[str]:
     """Names of the Monte Carlo specs shipped in ``validation/montecarlo``."""
-    return _builtin(resources.files("validation") / "montecarlo")
+    return _builtin(resources.files("wingman.validation") / "montecarlo")
 
 
 def builtin_names() -> list[str]:
     """Names of the scenarios shipped in ``validation/scenarios``."""
-    return _builtin(resources.files("validation") / "scenarios")
+    return _builtin(resources.files("wingman.validation") / "scenarios")
 
 
 def decode_toml(data: bytes, where: str, kind: str) -> dict[str, Any]:
@@ -817,12 +816,12 @@ def read_toml(name_or_path: str, folder, kind: str) -> tuple[dict[str, Any], str
 
 def paper_table4() -> dict[str, Any]:
     """Table 4 of the paper (IAE, ITAE per axis, traditional and proposed), from its data file."""
-    return tomllib.loads((resources.files("validation") / "table4.toml").read_text())
+    return tomllib.loads((resources.files("wingman.validation") / "table4.toml").read_text())
 
 
 def aircraft_path(name: str) -> Path:
     """Path of a built-in aircraft file (``aircraft/NAME.toml``)."""
-    return Path(str(resources.files("aircraft") / f"{name}.toml"))
+    return Path(str(resources.files("wingman.aircraft") / f"{name}.toml"))
 
 
 def _check_aircraft(a: AircraftConfig, where: str) -> None:
@@ -953,7 +952,7 @@ def load_aircraft(name_or_path: str) -> AircraftConfig:
         On an unknown name, unreadable file, unknown / ill-typed key, or limits that are not
         physically ordered (speed band around the trim speed, protection inside failure).
     """
-    table, where = read_toml(name_or_path, resources.files("aircraft"), "aircraft")
+    table, where = read_toml(name_or_path, resources.files("wingman.aircraft"), "aircraft")
     config = _build(AircraftConfig, table, "", where)
     _check_aircraft(config, where)
     return config
@@ -964,7 +963,7 @@ def _read_table(name_or_path: str, chain: tuple[str, ...] = ()) -> tuple[dict[st
 
     A ``base`` that is a path is read relative to the folder of the file that names it.
     """
-    folder = resources.files("validation") / "scenarios"
+    folder = resources.files("wingman.validation") / "scenarios"
     identity = str(Path(name_or_path).resolve()) if is_path(name_or_path) else name_or_path
     if identity in chain:
         raise ScenarioError(

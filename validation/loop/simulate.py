@@ -17,28 +17,27 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
-from aircraft.envelope import EnvelopeExceeded
-from controllers.delay import DelayLine, delay_steps, random_delay_steps
-from controllers.laws import LawError, LawInput, Messages, build_law, formation_errors
-from controllers.network import LossModel, Network
-from controllers.observer import (
+from wingman.aircraft.envelope import EnvelopeExceeded
+from wingman.controllers.delay import DelayLine, delay_steps, random_delay_steps
+from wingman.controllers.laws import LawError, LawInput, Messages, build_law, formation_errors
+from wingman.controllers.network import LossModel, Network
+from wingman.controllers.observer import (
     DelayedObserver,
     DiscreteObserver,
     lqr_correction,
     scalar_correction,
 )
-from validation.loop.criterion import (
+from wingman.validation.loop.criterion import (
     TRACK_HZ,
     Verdict,
     envelope,
     judge,
     stiffest_crossing_frequency_rad_s,
 )
-from validation.loop.metrics import SummaryAccumulator, diverged
-from validation.loop.navigation import NavigationErrors
-from validation.loop.plants import IdealPlant, Plant
-from validation.loop.scenario import Scenario, ScenarioError
+from wingman.validation.loop.metrics import SummaryAccumulator, diverged
+from wingman.validation.loop.navigation import NavigationErrors
+from wingman.validation.loop.plants import IdealPlant, Plant
+from wingman.validation.loop.scenario import Scenario, ScenarioError
 
 RUNAWAY = 1e100  # a state component beyond this is a numerical divergence (reason nan)
 

@@ -17,8 +17,7 @@ import time
 from typing import Any
 
 import numpy as np
-
-from controllers.stability import (
+from wingman.controllers.stability import (
     MAX_WHOLE_LMI_STATES,
     ClosedLoop,
     DelayLmi,
@@ -36,8 +35,8 @@ from controllers.stability import (
     observer_spectral_radius,
     spectral_abscissa,
 )
-from validation.loop.scenario import MAX_SAMPLES, DelaySpec, Scenario
-from validation.loop.simulate import observer_correction, simulate
+from wingman.validation.loop.scenario import MAX_SAMPLES, DelaySpec, Scenario
+from wingman.validation.loop.simulate import observer_correction, simulate
 
 CHECK_FACTORS = (0.95, 1.05)  # delays, relative to the exact margin, at which it is confirmed
 GROWTH_PERIODS = 24  # simulated horizon, in periods of the crossing frequency

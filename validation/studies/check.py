@@ -16,18 +16,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from validation.loop import metrics
-from validation.loop.scenario import (
+from wingman.validation.loop import metrics
+from wingman.validation.loop.scenario import (
     ScenarioError,
     decode_toml,
     load_aircraft,
     load_scenario,
     read_file_bytes,
 )
-from validation.loop.simulate import Run, simulate
-from validation.output import dumps, safe_name
-from validation.studies.certify import stability_result
+from wingman.validation.loop.simulate import Run, simulate
+from wingman.validation.output import dumps, safe_name
+from wingman.validation.studies.certify import stability_result
 
 DEFAULT_BOUNDS = Path(__file__).parents[1] / "bounds.toml"
 BASELINES = Path(__file__).parents[1] / "baselines"
@@ -108,7 +107,7 @@ def _bound(row: Any, where: str) -> Bound:
             raise ScenarioError(f"{where}: a {plant} bound needs aircraft")
         load_aircraft(row["aircraft"])
     if row["metric"].startswith(MARGIN_PREFIX):
-        from validation.studies.margins import parse_axes
+        from wingman.validation.studies.margins import parse_axes
 
         label = row["metric"].removeprefix(MARGIN_PREFIX)
         parse_axes([label], load_scenario(row["scenario"]), 1.0)  # unknown axis: exit 2
@@ -295,7 +294,7 @@ def run_case(
     held criterion) and, for the ideal model, the certified margins of ``CERTIFIED``.
     ``configs`` maps an aircraft name to the file to fly instead of the built-in one.
     """
-    from validation.studies.margins import axis_margin
+    from wingman.validation.studies.margins import axis_margin
 
     scenario, plant, aircraft = case
     s = load_scenario(scenario, overrides)
@@ -317,7 +316,7 @@ def run_case(
             st = stability_result(s, simulate_checks=False)
             extra.update({k: st[k] for k in CERTIFIED})
         return run, case_metrics(run, extra, s)
-    from validation.loop.flight import fidelity, fly
+    from wingman.validation.loop.flight import fidelity, fly
 
     jsb, ideal = fly(s, config, plant=plant)
     return jsb, case_metrics(jsb, {**extra, **fidelity(jsb, ideal)}, s)
@@ -407,7 +406,7 @@ def check(
 
 def _leave_evidence(out: Path, result: dict, runs: dict) -> None:
     """On failure, the tables and every case's time series under ``out`` for inspection."""
-    from validation.loop.flight import save_runs
+    from wingman.validation.loop.flight import save_runs
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "check.json").write_text(dumps(result, indent=2, default=str))

@@ -34,9 +34,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from validation.loop.criterion import describe
-from validation.loop.scenario import (
+from wingman.validation.loop.criterion import describe
+from wingman.validation.loop.scenario import (
     MANOEUVRE_RANGE,
     MAX_DELAY_S,
     MAX_FOLLOWERS,
@@ -47,7 +46,7 @@ from validation.loop.scenario import (
     load_aircraft,
     load_scenario,
 )
-from validation.studies.workers import runner
+from wingman.validation.studies.workers import runner
 
 GUST_DIRECTIONS = ("head", "tail", "left", "right", "up", "down")
 AXES = (
@@ -181,7 +180,7 @@ def within_airframe(axis: Axis, plant: str) -> Axis:
     """The turn axis on an aircraft ends at the rate its bank limit allows at trim speed."""
     if axis.name != "turn" or plant == "ideal":
         return axis
-    from validation.loop.flight import parse_plant
+    from wingman.validation.loop.flight import parse_plant
 
     config = load_aircraft(parse_plant(plant)[1])
     g_mps2 = 9.80665
@@ -253,8 +252,8 @@ def run_point(name: str, overrides: dict, plant: str, seed: int | None) -> dict[
     ``plant``: ``ideal``, an aircraft name or file (JSBSim), or ``pointmass:NAME``; the
     scenario is adapted to the aircraft as in ``wingman fly``.
     """
-    from validation.loop.flight import fly_alone, parse_plant
-    from validation.loop.simulate import simulate
+    from wingman.validation.loop.flight import fly_alone, parse_plant
+    from wingman.validation.loop.simulate import simulate
 
     ov = dict(overrides) if seed is None else {**overrides, "simulation.seed": seed}
     s = load_scenario(name, ov)
@@ -318,7 +317,7 @@ class Search:
         """The row of ``wingman margins`` for this axis and plant."""
         a = self.axis
         held_lo, held_hi = self._known.get(self.lo), self._known.get(self.hi)
-        from validation.loop.flight import parse_plant
+        from wingman.validation.loop.flight import parse_plant
 
         kind, aircraft = parse_plant(self.plant)
         row = {
@@ -446,8 +445,8 @@ def axis_margin(
 
     ``workers=0`` runs the bisection in this process (``wingman check``).
     """
-    from controllers.stability import exact_delay_margin
-    from validation.studies.certify import closed_loop
+    from wingman.controllers.stability import exact_delay_margin
+    from wingman.validation.studies.certify import closed_loop
 
     s = load_scenario(name, overrides)
     exact_s, _, _ = exact_delay_margin(closed_loop(s))
@@ -474,15 +473,15 @@ def margins_result(
         On a bad axis, an axis that does not apply to a plant that was asked for alone, or a
         bad plant.
     """
-    from controllers.stability import exact_delay_margin
-    from validation.studies.certify import closed_loop
+    from wingman.controllers.stability import exact_delay_margin
+    from wingman.validation.studies.certify import closed_loop
 
     scenario = load_scenario(scenario_name)
     exact_s, _, _ = exact_delay_margin(closed_loop(scenario))
     axes = parse_axes(axis_texts, scenario, exact_s)
     for p in plants:
         if p != "ideal":
-            from validation.loop.flight import check_flyable
+            from wingman.validation.loop.flight import check_flyable
 
             check_flyable(scenario, load_aircraft(p))
     for a in axes:

@@ -24,9 +24,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from validation.loop.flight import parse_plant, plant_key
-from validation.loop.scenario import (
+from wingman.validation.loop.flight import parse_plant, plant_key
+from wingman.validation.loop.scenario import (
     ScenarioError,
     builtin_aircraft,
     is_path,
@@ -34,8 +33,8 @@ from validation.loop.scenario import (
     read_file_bytes,
     read_toml,
 )
-from validation.output import dumps
-from validation.studies.workers import connect
+from wingman.validation.output import dumps
+from wingman.validation.studies.workers import connect
 
 CHUNK = 4  # runs per task: keeps scheduling overhead small against a run's own time
 GRID_KEYS = ("delay.tau_s", "network.broadcast_period_s", "network.jitter_s", "network.timeout_s")
@@ -132,7 +131,7 @@ def _vary(v: Any, where: str) -> Vary:
 
 def spec_text(name_or_path: str) -> str:
     """The full text of a spec file (built-in or a path), as stored with its batch."""
-    folder = resources.files("validation") / "montecarlo"
+    folder = resources.files("wingman.validation") / "montecarlo"
     if is_path(name_or_path):
         return read_file_bytes(Path(name_or_path), "Monte Carlo spec").decode("utf-8", "replace")
     return (folder / f"{name_or_path}.toml").read_text()
@@ -144,7 +143,7 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
     Every field is typed and every distribution is tried on the base scenario at its extremes
     (each choice value, both ends of a uniform range), so a bad spec fails here, before any run.
     """
-    folder = resources.files("validation") / "montecarlo"
+    folder = resources.files("wingman.validation") / "montecarlo"
     t, where = read_toml(name_or_path, folder, "Monte Carlo spec")
     known = {"name", "base", "plants", "n", "seed", "vary", "set"}
     if set(t) - known:
@@ -202,8 +201,8 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
                 load_scenario(spec.base, {**spec.overrides, **_value_overrides(v, value)})
         sample_overrides(spec, 0)
         if any(p != "ideal" for p in plants):
-            from validation.loop.flight import check_flyable
-            from validation.loop.scenario import load_aircraft
+            from wingman.validation.loop.flight import check_flyable
+            from wingman.validation.loop.scenario import load_aircraft
 
             for p in (p for p in plants if p != "ideal"):
                 kind, name = parse_plant(p)
@@ -259,8 +258,8 @@ def _known_key(dotted: str) -> bool:
     import dataclasses
     import typing
 
-    from validation.loop.formations import FORMATION_KEYS
-    from validation.loop.scenario import Scenario
+    from wingman.validation.loop.formations import FORMATION_KEYS
+    from wingman.validation.loop.scenario import Scenario
 
     section, _, key = dotted.partition(".")
     generated = {("formation", k) for k in FORMATION_KEYS} | {
@@ -315,7 +314,7 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
     """One run as a row: sampled inputs, seed, plant, status, failure, metrics."""
     from importlib.metadata import version
 
-    from validation.loop import metrics
+    from wingman.validation.loop import metrics
 
     start = time.perf_counter()
     kind, aircraft = parse_plant(plant)
@@ -343,13 +342,13 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
             row[f"in.{v.key}"] = val
         s = load_scenario(spec.base, overrides)
         if plant == "ideal":
-            from validation.loop.simulate import simulate
+            from wingman.validation.loop.simulate import simulate
 
             run, fid = simulate(s)[0], {}
         else:
-            from aircraft.adapter import jsbsim_version
-            from validation.loop.flight import fidelity, fly
-            from validation.loop.scenario import load_aircraft
+            from wingman.aircraft.adapter import jsbsim_version
+            from wingman.validation.loop.flight import fidelity, fly
+            from wingman.validation.loop.scenario import load_aircraft
 
             run, ideal = fly(s, load_aircraft(aircraft), plant=kind)
             fid = fidelity(run, ideal)
@@ -595,7 +594,7 @@ def run_batch(
     else:
         from concurrent.futures import as_completed
 
-        from validation.studies.workers import process_pool
+        from wingman.validation.studies.workers import process_pool
 
         pending = dict(enumerate(chunks))
         for attempt in range(2):  # a crashed worker process breaks the pool: retry once

@@ -23,15 +23,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from validation.loop import metrics
-from validation.loop.criterion import describe
-from validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario, paper_table4
-from validation.loop.simulate import Run, simulate
-from validation.output import dumps, strict, write_text_atomic
-from validation.studies import audit
-from validation.studies.certify import closed_loop, stability_result
-from validation.studies.workers import process_pool
+from wingman.validation.loop import metrics
+from wingman.validation.loop.criterion import describe
+from wingman.validation.loop.scenario import (
+    builtin_aircraft,
+    load_aircraft,
+    load_scenario,
+    paper_table4,
+)
+from wingman.validation.loop.simulate import Run, simulate
+from wingman.validation.output import dumps, strict, write_text_atomic
+from wingman.validation.studies import audit
+from wingman.validation.studies.certify import closed_loop, stability_result
+from wingman.validation.studies.workers import process_pool
 
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
 LADDER = ("ideal", "limits", "lag", "pointmass", "jsbsim_calm", "jsbsim")
@@ -143,7 +147,7 @@ def _summary(run: Run, scenario, span_m: float | None = None) -> dict[str, Any]:
 
 
 def _plant(plant: str) -> tuple[str, str | None]:
-    from validation.loop.flight import parse_plant
+    from wingman.validation.loop.flight import parse_plant
 
     return parse_plant(plant)
 
@@ -162,7 +166,7 @@ def task_run(name: str, plant: str, overrides: dict) -> dict[str, Any]:
             "summary": _summary(run, s),
             "series": metrics.figure_series(run, s.simulation.rate_hz),
         }
-    from validation.loop.flight import adapt_to_aircraft, fidelity, fly
+    from wingman.validation.loop.flight import adapt_to_aircraft, fidelity, fly
 
     config = load_aircraft(aircraft)
     flown, ideal = fly(s, config, plant=kind)
@@ -193,8 +197,8 @@ def task_ladder(name: str, aircraft: str) -> dict[str, Any]:
     JSBSim in calm air (the scenario's gust and turbulence removed); the last rung, JSBSim
     with them, is the scenario's own run (``task_run``).
     """
-    from validation.loop.flight import adapt_to_aircraft, fly_alone
-    from validation.loop.plants import LimitedIdealPlant
+    from wingman.validation.loop.flight import adapt_to_aircraft, fly_alone
+    from wingman.validation.loop.plants import LimitedIdealPlant
 
     config = load_aircraft(aircraft)
     s = load_scenario(name)
@@ -241,7 +245,7 @@ def task_ensemble(variant: str, plant: str, n: int) -> dict[str, Any]:
         if kind == "ideal":
             run = simulate(s)[0]
         else:
-            from validation.loop.flight import fly_alone
+            from wingman.validation.loop.flight import fly_alone
 
             run = fly_alone(s, load_aircraft(aircraft), kind)
         rows.append(_brief(run))
@@ -266,10 +270,15 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
     import shutil
     import tempfile
 
-    from aircraft.identify import acceleration_step, rise_time_s, step_size_mps2, write_tables
-    from controllers.stability import ClosedLoop, exact_delay_margin
-    from validation.loop.scenario import aircraft_path
-    from validation.studies.margins import axis_margin
+    from wingman.aircraft.identify import (
+        acceleration_step,
+        rise_time_s,
+        step_size_mps2,
+        write_tables,
+    )
+    from wingman.controllers.stability import ClosedLoop, exact_delay_margin
+    from wingman.validation.loop.scenario import aircraft_path
+    from wingman.validation.studies.margins import axis_margin
 
     config = load_aircraft(aircraft)
     g = config.gains
@@ -393,7 +402,7 @@ def scenario_hash(name: str) -> str:
 
 def margins_and_maps(vset: ValidationSet, workers: int, exact_s: float) -> dict[str, Any]:
     """Every axis on every plant, and the validity maps, on one pool (``wingman margins``)."""
-    from validation.studies.margins import Job, parse_axes, run_jobs
+    from wingman.validation.studies.margins import Job, parse_axes, run_jobs
 
     s = load_scenario(vset.margin_scenario)
     plants = ["ideal", *vset.aircraft]
@@ -426,7 +435,7 @@ def margins_and_maps(vset: ValidationSet, workers: int, exact_s: float) -> dict[
 
 def lag_theory(aircraft: tuple[str, ...]) -> dict[str, Any]:
     """The double integrator with each airframe's identified lag: exact margin and LMI."""
-    from controllers.stability import (
+    from wingman.controllers.stability import (
         ClosedLoop,
         discrete_delay_margin,
         exact_delay_margin,
@@ -453,8 +462,8 @@ def lag_theory(aircraft: tuple[str, ...]) -> dict[str, Any]:
 
 def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[str, Any]]:
     """Predicted against measured: decay rates, and the gust's peak error (formed up)."""
-    from controllers.response import decay_rate_per_s
-    from controllers.stability import ClosedLoop
+    from wingman.controllers.response import decay_rate_per_s
+    from wingman.controllers.stability import ClosedLoop
 
     def lagged(loop: ClosedLoop, plant: str) -> ClosedLoop:
         lag = 0.0 if plant == "ideal" else theory[plant]["lag_s"]
@@ -495,7 +504,7 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
                     "measured": measured_decay_rate(res["series"]),
                 }
             )
-    from controllers.response import disturbance_response, one_minus_cosine_rate_mps2
+    from wingman.controllers.response import disturbance_response, one_minus_cosine_rate_mps2
 
     s = load_scenario("gust-formed")
     g, peak = s.gust, s.gust.peak_vector_mps()
@@ -756,8 +765,8 @@ def validate(
     ``laws`` are flown beside the paper's (on the ideal model and the first aircraft), with
     their rows in the claims audit and Table 4.
     """
-    from aircraft.adapter import jsbsim_version
-    from reports.build import build_report
+    from wingman.aircraft.adapter import jsbsim_version
+    from wingman.reports.build import build_report
 
     for name in scenarios or []:
         load_scenario(name)  # bad names fail before any work starts
@@ -863,7 +872,7 @@ def validate(
 
 def beyond_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) -> list[dict]:
     """Beyond the paper: each scenario per plant, with the paper's and delayed observers."""
-    from controllers.network import spanning_tree_over_dwells
+    from wingman.controllers.network import spanning_tree_over_dwells
 
     rows = []
     for name in vset.beyond:

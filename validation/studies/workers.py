@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-from validation.loop.scenario import ScenarioError
+from wingman.validation.loop.scenario import ScenarioError
 
 SCHEDULER_TIMEOUT_S = 10
 
