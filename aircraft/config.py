@@ -151,7 +151,8 @@ class AircraftConfig:
 
     ``span_m`` is the wing span of the JSBSim model (its ``metrics/bw-ft``): the unit in which
     formation errors and separations are also given (close-formation benefit is lost at about
-    10 % of it); 0 means not given.
+    10 % of it); 0 means not given. ``model_note`` says what the JSBSim model carries that is
+    a property of that model rather than of the airframe class (printed with its results).
     """
 
     name: str
@@ -163,3 +164,4 @@ class AircraftConfig:
     leader: LeaderSpec = LeaderSpec()
     pointmass: PointMassSpec = PointMassSpec()
     span_m: float = 0.0
+    model_note: str = ""

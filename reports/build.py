@@ -118,6 +118,7 @@ def _scenario_page(out: Path, name: str, plant: str, res: dict, info: dict) -> d
         "file": fname,
         "status": run["status"],
         "verdict": (run.get("criterion") or {}).get("verdict"),
+        "residual": (run.get("criterion") or {}).get("residual_max_m"),
     }
 
 
@@ -137,11 +138,14 @@ def _front_figures(summary: dict[str, Any], results: dict, vset, out: Path) -> l
         "exact, continuous": dm["exact_delay_margin_s"],
         "exact, as sampled": dm["discrete_delay_margin_s"],
     }
-    for plant, row in dm["observed"].items():
-        bars[f"observed {plant}"] = (
-            row["critical"] if row["critical"] is not None else row["held_up_to"]
-        )
-    add(figures.margins(bars, "Delay margin four ways, and observed"), "delay-margins")
+    for plant, f in dm.get("figures", {}).items():
+        b = f.get("boundary") or {}
+        if b.get("held_up_to") is not None:
+            bars[f"stability boundary, {plant}"] = b["critical"] or b["held_up_to"]
+    add(
+        figures.margins(bars, "Delay margin four ways, and the stability boundaries"),
+        "delay-margins",
+    )
     obs_ideal = results.get(("run", "observer-zero", "ideal"))
     if obs_ideal is not None:
         first = next(
@@ -199,7 +203,17 @@ def _analysis_figures(summary: dict[str, Any], out: Path, labels: dict[str, str]
         "bandwidth": [],
         "beyond": [],
         "manoeuvres": [],
+        "delay": [],
+        "tolerance": [],
     }
+    tol = (summary.get("tolerance") or {}).get("m", 1.0)
+    dm = summary["delay_margins"]
+    if dm.get("figures"):
+        fig = figures.limit_cycle(dm["figures"], tol, "Residual against delay (limit cycles)")
+        figs["delay"].append(figures.embed(fig, "limit-cycle", folder))
+    if any(r.get("by_tolerance") for r in summary["margins"]):
+        fig = figures.tolerance_curves(summary["margins"], tol, "Margins against the tolerance")
+        figs["tolerance"].append(figures.embed(fig, "tolerance-curves", folder))
     for key, variants, title in (
         (
             "beyond_the_paper",
@@ -225,7 +239,6 @@ def _analysis_figures(summary: dict[str, Any], out: Path, labels: dict[str, str]
                 folder,
             )
         )
-    dm = summary["delay_margins"]
     delays = {
         "exact margin (ideal)": dm["exact_delay_margin_s"],
         "LMI (Wirtinger)": dm["lmi_wirtinger_max_tau_s"],
@@ -266,7 +279,7 @@ def headline(summary: dict[str, Any]) -> list[dict[str, Any]]:
             plant = f"pointmass:{plant}"
         row = rows.setdefault(label, {"axis": label, "cells": {}, "theory": None})
         row["cells"][plant] = r
-        if r["axis"] == "delay":
+        if r["axis"] == "stability":
             row["theory"] = (
                 f"exact {theory['exact_delay_margin_s']:.3g} s, sampled "
                 f"{theory['discrete_delay_margin_s']:.3g} s, LMI "

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.text import Text
+from matplotlib.ticker import LogFormatter
 
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
@@ -23,13 +24,32 @@ def _new(figsize: tuple[float, float], *grid, **kwargs):
     return fig, fig.subplots(*grid, **kwargs)
 
 
-def to_data_uri(fig) -> str:
-    """Render a figure to a PNG data URI.
+class _PlainLog(LogFormatter):
+    """Log-axis tick labels as plain numbers (``0.5``, ``10``), where matplotlib puts one."""
 
-    Every text is drawn literally (no mathtext): names from user files may hold ``$``.
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        return f"{x:g}" if super().__call__(x, pos) else ""
+
+
+def _literal_text(fig) -> None:
+    """Draw every text literally: names from user files may hold ``$``.
+
+    Log axes get plain-number tick labels (``0.1``, ``10``, ``1e+04``): matplotlib's default
+    ones are mathtext (``10^{2}`` in dollars), printed raw once parsing is off.
     """
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", None)):
+            if axis is not None and axis.get_scale() == "log":
+                base = axis.get_transform().base
+                axis.set_major_formatter(_PlainLog(base))
+                axis.set_minor_formatter(_PlainLog(base, labelOnlyBase=False))
     for text in fig.findobj(Text):
         text.set_parse_math(False)
+
+
+def to_data_uri(fig) -> str:
+    """Render a figure to a PNG data URI (every text literal, see :func:`_literal_text`)."""
+    _literal_text(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
@@ -321,12 +341,14 @@ def validity_map(
 
 
 def bandwidth(rows: list[dict], title: str) -> Figure:
-    """The aircraft's delay margin and the lag theory's against the inner-loop bandwidth."""
+    """The aircraft's stability boundary and the lag theory's against the inner-loop bandwidth."""
     fig, ax = _new((6.4, 3.4))
     rows = sorted(rows, key=lambda r: r["scale"])
     scale = [r["scale"] for r in rows]
     observed = [r["observed"]["critical"] or r["observed"]["held_up_to"] for r in rows]
-    ax.plot(scale, observed, "o-", color="tab:blue", label="observed (JSBSim, held criterion)")
+    ax.plot(
+        scale, observed, "o-", color="tab:blue", label="stability boundary (JSBSim, small errors)"
+    )
     ax.plot(
         scale,
         [r["theory_s"] for r in rows],
@@ -369,7 +391,7 @@ def error_bars(
         for i, r in enumerate(rows):
             cell = r["observers"].get(key)
             crit = (cell or {}).get("criterion") or {}
-            value = crit.get("window_max_error_m")
+            value = crit.get("residual_max_m")
             if cell and cell.get("failure"):
                 failed.append(i)
             vals.append(np.nan if value is None else max(value, 1e-6))
@@ -385,4 +407,84 @@ def error_bars(
     ax.set_title(title)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.grid(alpha=0.3, axis="y")
+    return fig
+
+
+def limit_cycle(delay_figures: dict[str, dict], tolerance_m: float, title: str) -> Figure:
+    """Residual against the fixed delay, per plant: where a loop settles past its boundary.
+
+    ``delay_figures`` is the summary's ``delay_margins.figures``: per plant the points of the
+    precision search (``limit_cycle``) and the stability boundary (drawn dotted). A failed
+    run is a cross at the top; the tolerance is the dashed line.
+    """
+    fig, ax = _new((7.2, 4.0))
+    top = 1.0
+    for j, (plant, f) in enumerate(delay_figures.items()):
+        color = COLORS[j % len(COLORS)]
+        pts = f.get("limit_cycle") or []
+        ok = [p for p in pts if p["residual_max_m"] is not None and not p["failure"]]
+        x = [p["value"] for p in ok]
+        y = [max(p["residual_max_m"], 1e-6) for p in ok]
+        top = max([top, *y])
+        ax.plot(x, y, "o-", ms=3, color=color, label=plant)
+        failed = [p["value"] for p in pts if p["failure"]]
+        if failed:
+            ax.plot(failed, [top] * len(failed), "x", color=color)
+        boundary = (f.get("boundary") or {}).get("critical")
+        if boundary is not None:
+            ax.axvline(boundary, color=color, ls=":", lw=1)
+    ax.axhline(tolerance_m, color="k", ls="--", lw=0.8, label=f"tolerance {tolerance_m:g} m")
+    ax.set_yscale("log")
+    ax.set_xlabel("fixed delay tau (s)")
+    ax.set_ylabel("residual: largest error, last window (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def tolerance_curves(rows: list[dict], tolerance_m: float, title: str) -> Figure:
+    """Each axis's margin read at 0.25-4x the tolerance, one panel per axis, a line per plant.
+
+    The margin is the largest value held below the first crossing (``by_tolerance`` of a
+    margins row); held over the whole range is an open marker at the top of the range, held
+    nowhere a cross at its bottom.
+    """
+    axes = list(
+        dict.fromkeys(
+            r["axis"] + (f":{r['direction']}" if r["direction"] else "")
+            for r in rows
+            if r.get("by_tolerance")
+        )
+    )
+    ncol = 3
+    nrow = max(1, -(-len(axes) // ncol))
+    fig, grid = _new((3.3 * ncol, 2.6 * nrow), nrow, ncol, squeeze=False)
+    plants = list(dict.fromkeys((r["aircraft"] or "ideal") for r in rows))
+    for panel, label in zip(grid.flat, axes, strict=False):
+        for r in rows:
+            name = r["axis"] + (f":{r['direction']}" if r["direction"] else "")
+            if name != label or not r.get("by_tolerance"):
+                continue
+            color = COLORS[plants.index(r["aircraft"] or "ideal") % len(COLORS)]
+            ks = sorted(r["by_tolerance"], key=float)
+            x = [float(k) * tolerance_m for k in ks]
+            reads = [r["by_tolerance"][k] for k in ks]
+            y = [r["range"][0] if b["held_up_to"] is None else b["held_up_to"] for b in reads]
+            panel.plot(x, y, "-", color=color, lw=1, label=r["aircraft"] or "ideal")
+            for xi, yi, b in zip(x, y, reads, strict=True):
+                marker = "o" if b["critical"] is None else ("x" if b["held_up_to"] is None else ".")
+                panel.plot(xi, yi, marker, color=color, mfc="none" if marker == "o" else color)
+        panel.axvline(tolerance_m, color="k", ls="--", lw=0.6)
+        panel.set_xscale("log", base=2)
+        panel.set_title(label, fontsize=9)
+        panel.set_xlabel("tolerance (m)", fontsize=8)
+        panel.grid(alpha=0.3)
+    for panel in list(grid.flat)[len(axes) :]:
+        panel.set_visible(False)
+    handles, labels = grid.flat[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.suptitle(title, y=1.02)
+    fig.tight_layout()
     return fig

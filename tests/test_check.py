@@ -122,14 +122,14 @@ def test_a_changed_aircraft_mass_fails(tmp_path):
     assert result["baseline_diffs"]
 
 
-def test_a_loop_with_less_delay_margin_fails_the_observed_margin_bound(tmp_path):
+def test_a_loop_with_less_delay_margin_fails_the_stability_boundary_bound(tmp_path):
     bounds = tmp_path / "bounds.toml"
     bounds.write_text(
         '[[bound]]\nscenario = "small-signal"\nplant = "ideal"\n'
-        'metric = "observed_delay_margin_s"\nmin = 1.80\nwhy = "exact margin 1.853 s"\n'
+        'metric = "margin.stability"\nmin = 1.80\nwhy = "exact margin 1.853 s"\n'
     )
     assert check(bounds, out=tmp_path / "a")["bounds"][0]["pass"]
-    # f_v doubled: the exact margin drops to 1.11 s, and the bisection must find it.
+    # f_v doubled: the exact margin drops to 1.11 s, and the scan and bisection must find it.
     result = check(bounds, overrides={"controller.velocity_gain": 0.2}, out=tmp_path / "b")
     row = result["bounds"][0]
     assert not row["pass"] and 1.0 < row["value"] < 1.3, row

@@ -32,4 +32,4 @@ def test_the_notebook_example_runs_as_written(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README notebook example", "exec"), {})
     assert (tmp_path / "errors.png").stat().st_size > 1000
-    assert capsys.readouterr().out.split()[:2] == ["converged", "converged"]
+    assert capsys.readouterr().out.split()[:2] == ["converging", "converging"]

@@ -12,8 +12,8 @@ from wingman.validation.studies import audit
 EVIL = "<script>alert(1)</script>"
 
 
-def summ(status="ok", verdict="converged", within=20.0, observer=0.5, final=0.1):
-    held = verdict in ("converged", "converging")
+def summ(status="ok", verdict="converging", within=20.0, observer=0.5, final=0.1, residual=0.2):
+    held = verdict in ("converging", "flat") and residual <= 1.1
     return {
         "status": status,
         "failure": {"reason": "stall", "time_s": 7.35, "aircraft": "UAV1"}
@@ -25,7 +25,10 @@ def summ(status="ok", verdict="converged", within=20.0, observer=0.5, final=0.1)
             "verdict": verdict,
             "held": held,
             "reason": verdict,
+            "residual_max_m": residual,
+            "tolerance_m": 1.1,
             "within_tolerance_from_s": within if held else None,
+            "within_from_s": {"1": within if held else None},
         },
     }
 
@@ -38,7 +41,10 @@ def test_convergence_verdicts_name_their_cause():
     assert slow["verdict"] == "slower" and "climb-limited: 150 m for UAV2" in slow["cause"]
     failed = audit.convergence(summ(status="failed"), ideal, join)
     assert failed["verdict"] == "fails" and "failed at 7.3 s (stall" in failed["cause"]
-    assert audit.convergence(summ(verdict="bounded"), ideal, join)["verdict"] == "fails"
+    limit_cycle = audit.convergence(summ(verdict="flat", residual=1.76), ideal, join)
+    assert limit_cycle["verdict"] == "fails" and "flat, residual 1.76 m" in limit_cycle["cause"]
+    assert limit_cycle["stability"] == "flat" and limit_cycle["residual_m"] == 1.76
+    assert audit.convergence(summ(verdict="growing"), ideal, join)["verdict"] == "fails"
     assert audit.convergence(None, ideal, join)["verdict"] == "not testable"
 
 

@@ -269,26 +269,37 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def margins_frame(result: dict[str, Any]):
-    """The rows of ``wingman margins`` as a DataFrame (one row per axis and plant)."""
+    """The rows of ``wingman margins`` as a DataFrame (one row per axis and plant).
+
+    ``critical`` and the bracket are the first crossing from the bottom of the range;
+    ``held_set`` lists every interval of held points and ``monotone`` says whether there is
+    more than that one crossing; a gain axis (turn) has its gain instead.
+    """
     import pandas as pd
 
     rows = []
     for r in result["rows"]:
-        lo, hi = r["bracket"] or (None, None)
-        rows.append(
-            {
-                "axis": r["axis"],
-                "direction": r["direction"],
-                "plant": r["plant"],
-                "aircraft": r["aircraft"],
-                "critical": r["critical"],
-                "held_up_to": r["held_up_to"],
-                "bracket_lo": lo,
-                "bracket_hi": hi,
-                "tolerance": r["tolerance"],
-                "runs": r["runs"],
-            }
-        )
+        lo, hi = r.get("bracket") or (None, None)
+        row = {
+            "axis": r["axis"] + (f":{r['direction']}" if r["direction"] else ""),
+            "plant": r["aircraft"] or r["plant"],
+            "reading": r["reading"],
+            "critical": r.get("critical"),
+            "held_up_to": r.get("held_up_to"),
+            "bracket_lo": lo,
+            "bracket_hi": hi,
+            "held_set": r.get("held_set_text"),
+            "monotone": r.get("monotone"),
+            "runs": r["runs"],
+        }
+        if "gain_m_per_deg_s" in r:
+            row.update(
+                reading="gain (m per deg/s)",
+                critical=r["gain_m_per_deg_s"],
+                held_set=f"r2 {r['gain_r2']:.4f}" if r["gain_r2"] is not None else None,
+                held_up_to=r["protection_from_deg_s"],
+            )
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -319,18 +330,7 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         print(format_table(margins_frame(result), args.format))
         return 0
     print(f"criterion: {result['criterion']}")
-    print(f"{'axis':16s} {'plant':14s} {'critical':>10s} {'bracket':>22s} {'runs':>5s}")
-    for r in result["rows"]:
-        label = r["axis"] + (f":{r['direction']}" if r["direction"] else "")
-        plant = r["aircraft"] or r["plant"]
-        critical = "-" if r["critical"] is None else f"{r['critical']:.4g}"
-        if r["critical"] is None:
-            bracket = f"held up to {r['held_up_to']:g}"
-        elif r["bracket"] is None:
-            bracket = r.get("note", "")
-        else:
-            bracket = f"[{r['bracket'][0]:.4g}, {r['bracket'][1]:.4g}]"
-        print(f"{label:16s} {plant:14s} {critical:>10s} {bracket:>22s} {r['runs']:5d}")
+    print(format_table(margins_frame(result), "table"))
     return 0
 
 

@@ -295,8 +295,14 @@ class CriterionSpec:
     """
 
     tolerance_m: float = 1.1  # 10 % of a C172's 11.0 m span: the close-formation benefit is lost
-    window_s: float = 20.0  # late window of the growth-rate fit and of the tolerance
-    growth_tol_per_s: float = 0.002  # envelope rates within +- this are neither growth nor decay
+    window_s: float = 20.0  # late window of the growth-rate fit and of the residual
+    # envelope rates whose interval lies within +- this are flat (a doubling in 23 min); below
+    # the ideal loop's +0.0013 1/s one step past its sampled margin, so that one is not flat
+    growth_tol_per_s: float = 0.0005
+    confidence: float = 0.9  # two-sided level of the growth rate's interval
+    # growth and flatness are judged on the envelope + this: an error floor smaller than it (a
+    # trim drifting with fuel burn) is not resolved; at most the smallest tolerance read, 0.25x
+    floor_m: float = 0.25
     cap_s: float = 180.0  # the longest a run goes on (at least the horizon)
 
 
@@ -545,8 +551,10 @@ def _check(s: Scenario, where: str) -> None:
         within(f"safety.{key}", getattr(s.safety, key), 0, 1e3, open_lo=True)
     cr = s.criterion
     within("criterion.tolerance_m", cr.tolerance_m, 0, 1e4, "m", open_lo=True)
-    within("criterion.window_s", cr.window_s, 0, 86_400, "s", open_lo=True)
+    within("criterion.window_s", cr.window_s, 2.0, 86_400, "s")  # 8 blocks of 2 samples or more
     within("criterion.growth_tol_per_s", cr.growth_tol_per_s, 0, 1, "1/s")
+    within("criterion.confidence", cr.confidence, 0.5, 0.999, "")
+    within("criterion.floor_m", cr.floor_m, 0, 1e4, "m")
     within("criterion.cap_s", cr.cap_s, 0, 86_400, "s", open_lo=True)
     if s.max_steps + 1 > MAX_SAMPLES:
         fail(

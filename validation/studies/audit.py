@@ -17,6 +17,7 @@ import math
 from typing import Any
 
 import numpy as np
+from wingman.validation.loop.criterion import held_at
 
 SLOWER_SLACK_S = 5.0  # a plant is "slower than the ideal model" beyond this much later
 SPREAD_SIGMAS = 2.0  # a paired difference below this many standard errors is not resolved
@@ -29,13 +30,15 @@ VERDICT_CLASS = {
     "fails": "bad",
     "not testable": "na",
 }
+TOLERANCE_CLAIMS = ("convergence", "delay_aware", "gust", "random_delay", "turbulence")
 RULES = {
     "observer": "holds if every observer error stays below 1 % of its start within 3 s "
     "(observers started at zero); fails otherwise, with the time it takes",
-    "convergence": "the held criterion on the paper's joins (runs go on to the cap): holds if "
-    "held and within the tolerance no more than 5 s after the ideal model; 'slower' if held "
-    "later, with the airframe's minimum join time and its binding limit; fails otherwise, "
-    "with the verdict's reason",
+    "convergence": "the criterion on the paper's joins (runs go on to the cap until their "
+    "stability is decided): holds if held (stable, residual within the tolerance) and within "
+    "the tolerance no more than 5 s after the ideal model; 'slower' if held later, with the "
+    "airframe's minimum join time and its binding limit; fails otherwise, with the stability "
+    "class and the residual",
     "coupling": "coupling (a = 0.3) against the gain-matched baseline (a = 0 with each K_i "
     "raised to the same modes of Pi), paired over perturbed starts: holds if coupling lowers "
     "the summed IAE by more than 2 standard errors of the paired difference; 'no effect' "
@@ -48,10 +51,12 @@ RULES = {
     "percentile of the final error are given",
     "turbulence": "over the seeds (each aircraft's Dryden turbulence seeded from the scenario "
     "seed; the ideal model has none): holds if every seed is held",
-    "delay_margin": "the observed delay margin (largest held fixed delay) against the paper's "
-    "LMI (Eq. 25, Jensen): holds if at least the delay it certifies; eroded if below it but at "
-    "least the paper's 0.2 s; fails below 0.2 s. The lag theory is the double integrator with "
-    "the airframe's identified lag (exact margin)",
+    "delay_margin": "the stability boundary (the largest fixed delay at which small errors do "
+    "not grow: converging or flat, whatever the residual) against the paper's LMI (Eq. 25, "
+    "Jensen), a stability certificate: holds if at least the delay it certifies; eroded if "
+    "below it but at least the paper's 0.2 s; fails below 0.2 s. The precision margin (the "
+    "largest delay held at the tolerance) is given beside it; the lag theory is the double "
+    "integrator with the airframe's identified lag (exact margin)",
 }
 
 
@@ -60,9 +65,30 @@ def _g(value: float | None, fmt: str = ".3g") -> str:
     return "-" if value is None else format(value, fmt)
 
 
-def verdict_text(kind: str, cause: str = "") -> dict[str, str]:
-    """A cell: the verdict, its CSS class and its cause."""
-    return {"verdict": kind, "class": VERDICT_CLASS[kind], "cause": cause}
+def verdict_text(kind: str, cause: str = "", crit: dict | None = None) -> dict[str, Any]:
+    """A cell: the verdict, its CSS class and its cause.
+
+    With ``crit`` (a run's criterion) the cell also carries the run's stability class and
+    residual, shown beside the verdict.
+    """
+    cell: dict[str, Any] = {"verdict": kind, "class": VERDICT_CLASS[kind], "cause": cause}
+    if crit:
+        cell["stability"] = crit.get("verdict")
+        cell["residual_m"] = crit.get("residual_max_m")
+    return cell
+
+
+def _held(crit: dict, k: float) -> bool:
+    """The held reading of a run's criterion at ``k`` x its mission tolerance."""
+    return held_at(crit, k * crit.get("tolerance_m", math.inf))
+
+
+def _state(crit: dict) -> str:
+    """A run's stability class and residual, as a cell's cause says them."""
+    res = crit.get("residual_max_m")
+    return (
+        f"{crit.get('verdict')}, residual {_g(res)} m" if res is not None else crit.get("verdict")
+    )
 
 
 def _failed(summary: dict) -> str:
@@ -154,26 +180,28 @@ def join_limits(config) -> dict[str, float]:
     }
 
 
-def convergence(summary: dict | None, ideal: dict | None, join: dict | None) -> dict:
-    """The convergence cell of one plant (see ``RULES["convergence"]``)."""
+def convergence(
+    summary: dict | None, ideal: dict | None, join: dict | None, k: float = 1.0
+) -> dict:
+    """The convergence cell of one plant at ``k`` x the tolerance (see ``RULES["convergence"]``)."""
     if summary is None:
         return verdict_text("not testable")
     crit = summary.get("criterion") or {}
     if summary["status"] == "failed":
-        return verdict_text("fails", _failed(summary))
-    if not crit.get("held"):
-        return verdict_text("fails", f"{crit.get('verdict')}: {crit.get('reason')}")
-    t = crit.get("within_tolerance_from_s") or crit.get("predicted_within_tolerance_s")
-    t_ideal = ((ideal or {}).get("criterion") or {}).get("within_tolerance_from_s")
+        return verdict_text("fails", _failed(summary), crit)
+    if not _held(crit, k):
+        return verdict_text("fails", f"{_state(crit)}: {crit.get('reason')}", crit)
+    t = (crit.get("within_from_s") or {}).get(f"{k:g}")
+    t_ideal = (((ideal or {}).get("criterion") or {}).get("within_from_s") or {}).get(f"{k:g}")
     if t is None or t_ideal is None or t <= t_ideal + SLOWER_SLACK_S:
-        return verdict_text("holds", f"within tolerance from {t:.0f} s" if t else "")
+        return verdict_text("holds", f"within tolerance from {t:.0f} s" if t else "", crit)
     cause = f"within tolerance from {t:.0f} s against {t_ideal:.0f} s ideal"
     if join is not None and join["binding"]:
         cause += (
             f"; the airframe needs at least {join['time_s']:.0f} s ({join['binding']}-limited: "
             f"{join['distance_m']:.0f} m for {join['follower']})"
         )
-    return verdict_text("slower", cause)
+    return verdict_text("slower", cause, crit)
 
 
 def observer(summary: dict | None) -> dict:
@@ -212,45 +240,62 @@ def coupling(coupled: list[dict] | None, matched: list[dict] | None) -> dict:
     return verdict_text("holds" if d["mean"] < 0 else "fails", cause)
 
 
-def delay_aware(aware: dict | None, unaware: dict | None) -> dict:
-    """The delay-aware cell (Fig. 14)."""
+def delay_aware(aware: dict | None, unaware: dict | None, k: float = 1.0) -> dict:
+    """The delay-aware cell (Fig. 14) at ``k`` x the tolerance."""
     if aware is None or unaware is None:
         return verdict_text("not testable")
     a, u = aware.get("criterion") or {}, unaware.get("criterion") or {}
     if aware["status"] == "failed":
-        return verdict_text("fails", f"delay-aware {_failed(aware)}")
-    cause = f"aware: {a.get('verdict')}; unaware: {u.get('verdict')} ({u.get('reason')})"
-    return verdict_text("holds" if a.get("held") and not u.get("held") else "fails", cause)
+        return verdict_text("fails", f"delay-aware {_failed(aware)}", a)
+    cause = f"aware: {_state(a)}; unaware: {_state(u)}"
+    return verdict_text("holds" if _held(a, k) and not _held(u, k) else "fails", cause, a)
 
 
-def seeded(rows: list[dict] | None, span_m: float) -> dict:
-    """A stochastic claim over seeds: held by all, with median and 90th percentile errors."""
+def seeded(rows: list[dict] | None, span_m: float, k: float = 1.0) -> dict:
+    """A stochastic claim over seeds at ``k`` x the tolerance: held by all, with the residuals."""
     if not rows:
         return verdict_text("not testable")
-    finals = np.array([r.get("final_error_m") or math.inf for r in rows])
-    held = sum(bool((r.get("criterion") or {}).get("held")) for r in rows)
-    med, p90 = float(np.median(finals)), float(np.percentile(finals, 90))
-    joins = [
-        t
-        for r in rows
-        if (t := (r.get("criterion") or {}).get("within_tolerance_from_s")) is not None
-    ]
+    crits = [r.get("criterion") or {} for r in rows]
+    res = np.array([c.get("residual_max_m") or math.inf for c in crits])
+    held = sum(_held(c, k) for c in crits)
+    med, p90 = float(np.median(res)), float(np.percentile(res, 90))
+    classes = sorted({c.get("verdict") for c in crits})
+    joins = [t for c in crits if (t := (c.get("within_from_s") or {}).get(f"{k:g}")) is not None]
     joined = f", within the tolerance from {np.median(joins):.0f} s (median)" if joins else ""
     cause = (
-        f"held in {held} of {len(rows)} seeds{joined}; error at the horizon median {med:.3g} m "
-        f"({med / span_m:.2g} spans), 90th percentile {p90:.3g} m ({p90 / span_m:.2g} spans)"
+        f"held in {held} of {len(rows)} seeds ({', '.join(map(str, classes))}){joined}; "
+        f"residual median {med:.3g} m ({med / span_m:.2g} spans), 90th percentile {p90:.3g} m "
+        f"({p90 / span_m:.2g} spans)"
     )
     return verdict_text("holds" if held == len(rows) else "fails", cause)
 
 
-def delay_margin(observed: dict | None, lmi_s: float, theory: dict | None) -> dict:
-    """The delay-margin cell: the observed margin against the LMI and the lag-augmented theory."""
-    if observed is None:
+def delay_margin(
+    boundary: dict | None, precision: dict | None, lmi_s: float, theory: dict | None
+) -> dict:
+    """The delay-margin cell: the stability boundary against the LMI.
+
+    The precision margin (held at the tolerance) and the lag-augmented theory are given beside.
+    """
+    if boundary is None:
         return verdict_text("not testable")
-    m = observed["critical"] if observed["critical"] is not None else observed["held_up_to"]
-    if observed["held_up_to"] is None:
-        return verdict_text("fails", f"not held even at {_g(observed['critical'])} s")
-    cause = f"held up to {_g(observed['held_up_to'])} s (critical {_g(m)} s)"
+    if boundary["held_up_to"] is None:
+        return verdict_text("fails", f"small errors grow even at {_g(boundary['critical'])} s")
+    m = boundary["critical"] if boundary["critical"] is not None else boundary["held_up_to"]
+    cause = f"stability boundary {_g(m)} s"
+    if boundary["bracket"]:
+        cause += f" [{_g(boundary['bracket'][0])}, {_g(boundary['bracket'][1])}]"
+    else:
+        cause += " (stable over the whole range)"
+    if not boundary.get("monotone", True):
+        cause += f" ({boundary['held_set_text']})"
+    if precision is not None:
+        held = precision["held_up_to"]
+        cause += "; precision margin " + (
+            f"{_g(held)} s"
+            if held is not None
+            else f"none (not held even at {_g(precision['critical'])} s)"
+        )
     if theory:
         cause += f"; theory with the airframe's lag: {_g(theory['exact_s'])} s"
         if abs(m - theory["exact_s"]) <= LAG_EXPLAINS * theory["exact_s"]:
@@ -260,26 +305,40 @@ def delay_margin(observed: dict | None, lmi_s: float, theory: dict | None) -> di
     return verdict_text("holds" if m >= lmi_s else "eroded", cause)
 
 
-def gust(summary: dict | None, margin_rows: list[dict]) -> dict:
+def gust(summary: dict | None, margin_rows: list[dict], k: float = 1.0) -> dict:
     """The gust cell: the paper's gust, and in which directions it holds up to what."""
     if summary is None and not margin_rows:
         return verdict_text("not testable")
     parts = []
     if margin_rows:
         per = [
-            f"{r['direction']} "
-            + (f">{_g(r['held_up_to'])}" if r["critical"] is None else _g(r["critical"]))
+            f"{r['direction']} " + _held_up_to(r, k)
             for r in sorted(margin_rows, key=lambda r: r["direction"])
         ]
         parts.append("held up to (m/s): " + ", ".join(per))
+    crit = None
     if summary is not None:
         crit = summary.get("criterion") or {}
-        state = _failed(summary) if summary["status"] == "failed" else crit.get("verdict")
+        state = _failed(summary) if summary["status"] == "failed" else _state(crit)
         parts.insert(0, f"paper's gust: {state}")
-        ok = crit.get("held") and summary["status"] != "failed"
+        ok = _held(crit, k) and summary["status"] != "failed"
     else:
-        ok = all(r["critical"] is None for r in margin_rows)
-    return verdict_text("holds" if ok else "fails", "; ".join(parts))
+        ok = all(_reading(r, k)["critical"] is None for r in margin_rows)
+    return verdict_text("holds" if ok else "fails", "; ".join(parts), crit)
+
+
+def _reading(row: dict, k: float) -> dict:
+    """A margins row read at ``k`` x the tolerance (its own first crossing at 1)."""
+    return row if k == 1.0 or "by_tolerance" not in row else row["by_tolerance"][f"{k:g}"]
+
+
+def _held_up_to(row: dict, k: float = 1.0) -> str:
+    """``>30``, ``20.6`` or ``none`` for a margins row read at ``k`` x the tolerance."""
+    r = _reading(row, k)
+    if r["critical"] is None:
+        return f">{_g(r['held_up_to'])}"
+    text = "none" if r["held_up_to"] is None else _g(r["held_up_to"])
+    return text + ("" if r.get("monotone", True) else " (not monotone)")
 
 
 def ladder_row(rungs: dict[str, dict], names: tuple[str, ...]) -> dict[str, Any]:

@@ -1,14 +1,22 @@
 """How far each guarantee holds, axis by axis: measured margins (``wingman margins``).
 
-For each axis and plant the critical value at which the formation stops being held (the one
-criterion of :mod:`validation.loop.criterion`) is bracketed, then bisected to a stated
-tolerance, assuming it is held below the critical value and not above it. Every run is
-independent; the searches of all axes and plants advance together on one local pool or Dask
-cluster (each search submits its next point as soon as its last one is judged).
+Every search is a coarse scan of its range (:data:`SCAN_POINTS` points, all in one batch),
+then bisection inside every bracket where the reading changes between neighbours, to a stated
+tolerance: no search assumes a single crossing. The result is the *held set* (the union of
+intervals of held sample points), every crossing with its bracket, and the first crossing from
+the bottom of the range (``critical``, ``held_up_to``, ``bracket``), which bounds in
+``wingman check`` use; a row with more than one crossing says it is not monotone. "Held" is
+the reading of :func:`wingman.validation.loop.criterion.held_at` at the mission tolerance;
+``by_tolerance`` reads the same points at 0.25-4x it. Every run is independent; the searches
+of all axes and plants advance together on one local pool or Dask cluster.
 
 Axes (value, search range, tolerance):
 
-* ``delay``: fixed ``delay.tau_s`` on the control grid, 0 to 1.5x the exact margin, 2 steps;
+* ``delay``: fixed ``delay.tau_s`` on the control grid, 0 to 1.5x the exact margin, 2 steps:
+  the precision margin (held at the tolerance);
+* ``stability``: the same delays with the initial errors x :data:`SMALL_ERRORS`, read as
+  *stable* (converging or flat, whatever the residual): the stability boundary, where small
+  errors start to grow, which a linear theory predicts;
 * ``gust:DIR``: the amplitude of the scenario's 1-cosine gust (start and duration kept) in
   m/s, 0-30 m/s, 0.5 m/s, blowing ``head`` (against the leader's track), ``tail`` (along it),
   ``left``, ``right`` (toward that side of the track), ``up`` or ``down``;
@@ -20,21 +28,24 @@ Axes (value, search range, tolerance):
 * ``loss``: the Bernoulli loss probability per link and message (1 s timeout), 0-1, 0.02;
 * ``broadcast``: the broadcast period of the followers' messages, 0-5 s, 0.1 s;
 * ``count``: the number of followers of a chained vee (``formation.shape``), 1-64, 1;
-* ``turn``: the rate of a sustained leader turn to the left from 10 s (deg/s), 0-10, 0.05; on an
-  aircraft up to the rate its bank limit allows at trim speed, ``g tan(phi_max) / V`` (a row
-  held up to there says ``limit: bank``).
+* ``turn``: the rate of a sustained leader turn to the left from 10 s (deg/s), 0-10; on an
+  aircraft up to the rate its bank limit allows at trim speed, ``g tan(phi_max) / V``. A gain,
+  not a margin: scanned only, the row gives the steady error per deg/s (:func:`turn_gain`) and
+  the rate from which a protection clips an aircraft's command.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from wingman.validation.loop.criterion import describe
+from wingman.validation.loop.criterion import STABLE, TOLERANCE_FACTORS, describe, held_at
 from wingman.validation.loop.scenario import (
     MANOEUVRE_RANGE,
     MAX_DELAY_S,
@@ -51,6 +62,7 @@ from wingman.validation.studies.workers import runner
 GUST_DIRECTIONS = ("head", "tail", "left", "right", "up", "down")
 AXES = (
     "delay",
+    "stability",
     "gust",
     "turbulence",
     "initial-error",
@@ -82,6 +94,7 @@ DEFAULT_TOLERANCE = {
 }
 LIMITS = {  # the physical range of each axis (units as in the scenario keys)
     "delay": (0.0, MAX_DELAY_S, "s"),
+    "stability": (0.0, MAX_DELAY_S, "s"),
     "gust": (0.0, MAX_GUST_MPS, "m/s"),
     "turbulence": (1.0, 7.0, "(MIL-spec severity)"),
     "initial-error": (0.0, 100.0, "x Table 3"),
@@ -91,9 +104,12 @@ LIMITS = {  # the physical range of each axis (units as in the scenario keys)
     "count": (1.0, float(MAX_FOLLOWERS), "followers"),
     "turn": (0.0, MANOEUVRE_RANGE["turn"], "deg/s"),
 }
+SCAN_POINTS = 9  # the coarse scan of every search: both ends and 7 points between, one batch
 DELAY_SEARCH_FACTOR = 1.5  # the delay search goes up to this x the exact margin
-DELAY_TOLERANCE_STEPS = 2
+DELAY_TOLERANCE_STEPS = {"delay": 2, "stability": 1}  # bisection ends at this many steps
 STOCHASTIC = ("turbulence",)
+GAIN_AXES = ("turn",)  # axes whose effect is a gain (the steady turn error), scanned only
+SMALL_ERRORS = 0.25  # initial errors x this for the stability boundary (out of saturation)
 
 
 @dataclass(frozen=True)
@@ -141,9 +157,9 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
                 + (f" (gust takes {', '.join(GUST_DIRECTIONS)})" if name == "gust" else "")
             )
         rate = scenario.simulation.rate_hz
-        if name == "delay":
+        if name in ("delay", "stability"):
             hi = math.ceil(DELAY_SEARCH_FACTOR * max(exact_margin_s, 1.0) * rate) / rate
-            lo, tol = 0.0, DELAY_TOLERANCE_STEPS / rate
+            lo, tol = 0.0, DELAY_TOLERANCE_STEPS[name] / rate
         else:
             (lo, hi), tol = DEFAULT_RANGE[name], DEFAULT_TOLERANCE[name]
         if rest:
@@ -212,8 +228,11 @@ def gust_vector(scenario: Scenario, direction: str) -> list[float]:
 
 def axis_overrides(axis: Axis, value: float, scenario: Scenario) -> dict[str, Any]:
     """The scenario overrides that put the axis at ``value``."""
-    if axis.name == "delay":
-        return {"delay.kind": "fixed", "delay.tau_s": value}
+    if axis.name in ("delay", "stability"):
+        small = {}
+        if axis.name == "stability":  # small errors: the initial ones x SMALL_ERRORS
+            small = axis_overrides(Axis("initial-error", None, 0, 1, 1), SMALL_ERRORS, scenario)
+        return {"delay.kind": "fixed", "delay.tau_s": value, **small}
     if axis.name == "gust":
         return {
             "gust.amplitude_mps": value,
@@ -250,7 +269,9 @@ def run_point(name: str, overrides: dict, plant: str, seed: int | None) -> dict[
     """One run at one point of an axis; returns the criterion's verdict as a dict.
 
     ``plant``: ``ideal``, an aircraft name or file (JSBSim), or ``pointmass:NAME``; the
-    scenario is adapted to the aircraft as in ``wingman fly``.
+    scenario is adapted to the aircraft as in ``wingman fly``. On an aircraft plant the verdict
+    carries ``saturation_fraction``: the share of follower samples whose command the envelope
+    protections clipped, over the run and over the residual's window (``late_...``).
     """
     from wingman.validation.loop.flight import fly_alone, parse_plant
     from wingman.validation.loop.simulate import simulate
@@ -259,93 +280,245 @@ def run_point(name: str, overrides: dict, plant: str, seed: int | None) -> dict[
     s = load_scenario(name, ov)
     kind, aircraft = parse_plant(plant)
     run = simulate(s)[0] if kind == "ideal" else fly_alone(s, load_aircraft(aircraft), kind)
-    return run.verdict.as_dict()
+    out = run.verdict.as_dict()
+    clipped = (run.extras or {}).get("clipped")
+    if clipped is not None and len(clipped):
+        late = run.t_s[: len(clipped)] >= run.t_s[len(clipped) - 1] - s.criterion.window_s
+        out["saturation_fraction"] = float(np.mean(clipped[:, 1:]))
+        out["late_saturation_fraction"] = float(np.mean(clipped[late, 1:]))
+    return out
+
+
+def reading(kind: str, tolerance_m: float | None = None) -> Callable[[list[dict]], bool]:
+    """What a search locates, on the verdicts of a point (one per seed).
+
+    ``held``: every seed held at ``tolerance_m`` (:func:`held_at`; default each verdict's own
+    tolerance); ``stable``: every seed's stability class converging or flat, whatever its
+    residual, with no envelope protection clipping a command over the residual's window (a
+    limit cycle that saturation bounds is not small-signal stability): the stability boundary.
+    """
+    if kind == "stable":
+        return lambda vs: all(
+            v.get("verdict") in STABLE and not v.get("late_saturation_fraction") for v in vs
+        )
+    return lambda vs: all(
+        held_at(v, v.get("tolerance_m", math.inf) if tolerance_m is None else tolerance_m)
+        for v in vs
+    )
+
+
+def held_intervals(values: list[float], held: list[bool]) -> list[list[float]]:
+    """Runs of consecutive held sample points, as ``[first, last]`` pairs (sorted values)."""
+    out: list[list[float]] = []
+    for x, h in zip(values, held, strict=True):
+        if h and out and out[-1][2]:
+            out[-1][1] = x
+        elif h:
+            out.append([x, x, True])
+        elif out:
+            out[-1][2] = False
+    return [[a, b] for a, b, _ in out]
+
+
+def held_set_text(values: list[float], held: list[bool]) -> str:
+    """``held on 0-5, 6.25; not held on 5.5-6.1, 6.29-10`` from sampled points."""
+
+    def spans(flag: bool) -> str:
+        runs = held_intervals(values, [h == flag for h in held])
+        return ", ".join(f"{a:g}" if a == b else f"{a:g}-{b:g}" for a, b in runs)
+
+    parts = [f"held on {spans(True)}" if any(held) else "held nowhere"]
+    if not all(held):
+        parts.append(f"not held on {spans(False)}")
+    return "; ".join(parts)
+
+
+def read_points(values: list[float], held: list[bool]) -> dict[str, Any]:
+    """The held set of sampled points and its crossings, first crossing first.
+
+    ``critical`` is the midpoint of the first bracket where a held point is followed by a
+    point not held (from the bottom of the range), ``held_up_to`` the held point below it;
+    ``monotone`` says there is at most that one crossing.
+    """
+    crossings = [
+        {"kind": "lost" if a_held else "regained", "bracket": [a, b]}
+        for (a, a_held), (b, b_held) in itertools.pairwise(zip(values, held, strict=True))
+        if a_held != b_held
+    ]
+    first = next((c for c in crossings if c["kind"] == "lost"), None)
+    out: dict[str, Any] = {
+        "held_set": held_intervals(values, held),
+        "crossings": crossings,
+        "monotone": len(crossings) <= 1 and (held[0] or not any(held)),
+        "held_set_text": held_set_text(values, held),
+    }
+    if not held[0]:
+        return {**out, "critical": values[0], "held_up_to": None, "bracket": None}
+    if first is None:
+        return {**out, "critical": None, "held_up_to": values[-1], "bracket": None}
+    lo, hi = first["bracket"]
+    return {**out, "critical": round(0.5 * (lo + hi), 12), "held_up_to": lo, "bracket": [lo, hi]}
 
 
 class Search:
-    """Bracketing, then bisection, of the value where ``held`` turns false.
+    """A coarse scan of the range in one batch, then bisection inside every bracket.
 
-    ``ask()`` gives the points to run now, ``tell(value, held)`` takes a verdict; when
-    ``done``, ``result()`` gives the row. Points on an integer axis, or on the control grid for
-    the delay, are rounded to it (``step``).
+    ``ask()`` gives the points to run now, ``tell(value, verdicts)`` takes a point's verdicts
+    (one per seed); when ``done``, ``result()`` gives the row. The scan has
+    :data:`SCAN_POINTS` points across the range (fewer on an integer axis with fewer values);
+    every pair of neighbours whose reading differs is a bracket, bisected (all brackets in one
+    batch per round) until narrower than the axis tolerance. Points on an integer axis, or on
+    the control grid for the delay, are rounded to it (``step``). A gain axis (``turn``) is
+    scanned only.
     """
 
-    def __init__(self, axis: Axis, plant: str, step: float | None) -> None:
-        self.axis, self.plant, self._step = axis, plant, step
-        self._known: dict[float, bool] = {}
+    def __init__(
+        self, axis: Axis, plant: str, step: float | None, read: str = "held", scan: bool = False
+    ) -> None:
+        self.axis, self.plant, self._step, self.read = axis, plant, step, read
+        self._reading = reading(read)
+        self._scan_only = scan
+        self.points: dict[float, list[dict]] = {}
         self._pending: set[float] = set()
-        self.lo, self.hi = self._snap(axis.lo), self._snap(axis.hi)
         self.runs = 0
         self.done = False
-        self.verdicts: dict[float, dict] = {}
 
     def _snap(self, x: float) -> float:
         return x if self._step is None else round(round(x / self._step) * self._step, 12)
 
+    def _scan(self) -> list[float]:
+        a = self.axis
+        return sorted({self._snap(x) for x in np.linspace(a.lo, a.hi, SCAN_POINTS)})
+
     def ask(self) -> list[float]:
-        """Points to run now (none while a bracket end or a midpoint is still running)."""
+        """Points to run now (none while the last batch is still running)."""
         if self.done or self._pending:
             return []
-        todo = [x for x in (self.lo, self.hi) if x not in self._known]
+        todo = [x for x in self._scan() if x not in self.points]
+        if not todo and not self._scan_only:
+            values = sorted(self.points)
+            held = [self._reading(self.points[x]) for x in values]
+            for (a, ha), (b, hb) in itertools.pairwise(zip(values, held, strict=True)):
+                mid = self._snap(0.5 * (a + b))
+                if ha != hb and not self._narrow(a, b) and mid not in self.points:
+                    todo.append(mid)
         if not todo:
-            if self._known[self.hi] or not self._known[self.lo] or self._narrow():
-                self.done = True
-                return []
-            todo = [self._snap(0.5 * (self.lo + self.hi))]
+            self.done = True
         self._pending |= set(todo)
         return todo
 
-    def _narrow(self) -> bool:
-        width = self.hi - self.lo
+    def _narrow(self, lo: float, hi: float) -> bool:
+        width = hi - lo
         return width <= self.axis.tolerance + 1e-12 or (
             self._step is not None and width <= self._step + 1e-12
         )
 
-    def tell(self, x: float, held: bool, verdict: dict | None = None) -> None:
-        """A point's verdict: it moves the bracket."""
+    def tell(self, x: float, verdicts: list[dict]) -> None:
+        """A point's verdicts, one per seed."""
         self._pending.discard(x)
-        self._known[x] = held
-        self.runs += 1
-        self.verdicts[x] = verdict or {}
-        if x not in (self.lo, self.hi):
-            if held:
-                self.lo = x
-            else:
-                self.hi = x
+        self.points[x] = verdicts
+        self.runs += len(verdicts)
 
     def result(self) -> dict[str, Any]:
         """The row of ``wingman margins`` for this axis and plant."""
         a = self.axis
-        held_lo, held_hi = self._known.get(self.lo), self._known.get(self.hi)
         from wingman.validation.loop.flight import parse_plant
 
         kind, aircraft = parse_plant(self.plant)
-        row = {
+        values = sorted(self.points)
+        row: dict[str, Any] = {
             "axis": a.name,
             "direction": a.direction,
             "plant": kind,
             "aircraft": aircraft,
+            "reading": self.read,
             "tolerance": a.tolerance,
             "runs": self.runs,
             "range": [a.lo, a.hi],
+            "points": [_point(x, self.points[x], self._reading) for x in values],
         }
-        if held_hi:
-            row = {**row, "limit": a.limit} if a.limit else row
-            return {**row, "critical": None, "held_up_to": self.hi, "bracket": None}
-        if not held_lo:
-            return {
-                **row,
-                "critical": self.lo,
-                "held_up_to": None,
-                "bracket": None,
-                "note": f"not held even at {self.lo:g}",
+        if a.limit:
+            row["limit"] = a.limit
+        if self._scan_only:
+            return {**row, **turn_gain(row["points"])}
+        held = [self._reading(self.points[x]) for x in values]
+        row.update(read_points(values, held))
+        if not held[0]:
+            row["note"] = f"not held even at {values[0]:g}"
+        elif not row["monotone"]:
+            row["note"] = f"not monotone: {row['held_set_text']}"
+        mission = next((v[0].get("tolerance_m") for v in self.points.values() if v), None)
+        if self.read == "held" and mission:
+            row["by_tolerance"] = {
+                f"{k:g}": _brief(
+                    read_points(
+                        values, [reading("held", k * mission)(self.points[x]) for x in values]
+                    )
+                )
+                for k in TOLERANCE_FACTORS
             }
-        return {
-            **row,
-            "critical": round(0.5 * (self.lo + self.hi), 12),
-            "held_up_to": self.lo,
-            "bracket": [self.lo, self.hi],
-        }
+        return row
+
+
+def _brief(r: dict[str, Any]) -> dict[str, Any]:
+    keys = ("critical", "held_up_to", "bracket", "monotone", "held_set_text")
+    return {k: r[k] for k in keys}
+
+
+def _point(x: float, verdicts: list[dict], read: Callable[[list[dict]], bool]) -> dict[str, Any]:
+    """One sampled point of a search: its reading and the verdicts' numbers (worst seed)."""
+    res = [v.get("residual_max_m") for v in verdicts]
+    sat = [v["late_saturation_fraction"] for v in verdicts if "late_saturation_fraction" in v]
+    return {
+        "value": x,
+        "reading": read(verdicts),
+        "verdicts": sorted({v.get("verdict") for v in verdicts}),
+        "held": sum(bool(v.get("held")) for v in verdicts),
+        "seeds": len(verdicts),
+        "residual_max_m": None if None in res else max(res),
+        "growth_rate_per_s": verdicts[0].get("growth_rate_per_s") if len(verdicts) == 1 else None,
+        "growth_rate_ci_per_s": verdicts[0].get("growth_rate_ci_per_s")
+        if len(verdicts) == 1
+        else None,
+        "late_saturation_fraction": max(sat) if sat else None,
+        "failure": next((v["reason"] for v in verdicts if v.get("verdict") == "failed"), None),
+    }
+
+
+def turn_gain(points: list[dict]) -> dict[str, Any]:
+    """The steady turn error per deg/s of leader turn rate, fitted over the scan.
+
+    Least squares through the origin over the stable points whose late window no envelope
+    protection clipped (the linear regime), with ``r2`` (1 is a line) and the worst relative
+    deviation of a point from the line; ``protection_from_deg_s`` is the smallest scanned rate
+    at which an aircraft's protection clipped its command over the residual's window.
+    """
+    clipped = [p["value"] for p in points if (p["late_saturation_fraction"] or 0) > 0]
+    linear = [
+        p
+        for p in points
+        if p["verdicts"]
+        and set(p["verdicts"]) <= set(STABLE)
+        and p["value"] > 0
+        and (p["late_saturation_fraction"] or 0) == 0
+        and p["residual_max_m"] is not None
+    ]
+    out: dict[str, Any] = {
+        "protection_from_deg_s": min(clipped) if clipped else None,
+        "gain_m_per_deg_s": None,
+        "gain_r2": None,
+        "gain_worst_deviation": None,
+        "gain_points": len(linear),
+    }
+    if len(linear) >= 2:
+        x = np.array([p["value"] for p in linear])
+        y = np.array([p["residual_max_m"] for p in linear])
+        k = float(x @ y / (x @ x))
+        ss = float(((y - y.mean()) ** 2).sum())
+        out["gain_m_per_deg_s"] = k
+        out["gain_r2"] = 1 - float(((y - k * x) ** 2).sum()) / ss if ss > 0 else 1.0
+        out["gain_worst_deviation"] = float(np.max(np.abs(y - k * x) / (k * x)))
+    return out
 
 
 @dataclass(frozen=True)
@@ -393,7 +566,11 @@ def run_jobs(
         Search(
             j.axis,
             j.plant,
-            1.0 / rate if j.axis.name == "delay" else (1.0 if j.axis.integer else None),
+            1.0 / rate
+            if j.axis.name in ("delay", "stability")
+            else (1.0 if j.axis.integer else None),
+            "stable" if j.axis.name == "stability" else "held",
+            scan=j.axis.name in GAIN_AXES,
         )
         for j in jobs
     ]
@@ -421,13 +598,14 @@ def run_jobs(
                 got.append(fut.result())
                 total += 1
                 if len(got) == need:
-                    held = all(v["held"] for v in got)
-                    search.tell(x, held, got[0])
+                    search.tell(x, got)
                     if progress:
+                        p = _point(x, got, search._reading)
                         print(
                             f"[{total} runs, {time.perf_counter() - started:.0f} s] "
                             f"{search.axis.label} {search.plant}: {x:g} "
-                            f"{'held' if held else 'not held'} ({got[0]['verdict']})",
+                            f"{search.read if p['reading'] else 'not ' + search.read} "
+                            f"({', '.join(p['verdicts'])})",
                             file=sys.stderr,
                         )
             feed()
@@ -494,7 +672,7 @@ def margins_result(
         raise ScenarioError(f"--seeds must be in [1, 100], got {seeds}")
     rows = search_all(scenario_name, scenario, axes, plants, workers, scheduler, seeds, progress)
     for row in rows:
-        if row["axis"] == "delay":
+        if row["axis"] in ("delay", "stability"):
             row["predicted"] = {"exact_delay_margin_s": exact_s}
     return {
         "scenario": scenario.name,

@@ -363,13 +363,18 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
         row["wake_time_s"] = safe["wake"]["total_s"]
         row["status"] = "failed" if run.failure else "ok"
         row["failure_reason"] = run.failure["reason"] if run.failure else ""
-        v = run.verdict
+        v = run.verdict.as_dict()
+        lo, hi = v["growth_rate_ci_per_s"] or (None, None)
         row.update(
-            held=v.held,
-            verdict=v.verdict,
-            growth_rate_per_s=v.growth_rate_per_s,
-            end_time_s=v.end_time_s,
-            within_tolerance_from_s=v.within_tolerance_from_s,
+            held=v["held"],
+            verdict=v["verdict"],
+            growth_rate_per_s=v["growth_rate_per_s"],
+            growth_rate_lo_per_s=lo,
+            growth_rate_hi_per_s=hi,
+            residual_max_m=v["residual_max_m"],
+            residual_rms_m=v["residual_rms_m"],
+            end_time_s=v["end_time_s"],
+            within_tolerance_from_s=v["within_tolerance_from_s"],
         )
     except Exception as exc:  # a run that raises is a row, and the batch goes on
         row.update(

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 from wingman.validation.loop import metrics
-from wingman.validation.loop.criterion import describe
+from wingman.validation.loop.criterion import TOLERANCE_FACTORS, describe
 from wingman.validation.loop.scenario import (
     builtin_aircraft,
     load_aircraft,
@@ -35,6 +35,7 @@ from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import dumps, strict, write_text_atomic
 from wingman.validation.studies import audit
 from wingman.validation.studies.certify import closed_loop, stability_result
+from wingman.validation.studies.margins import SCAN_POINTS, SMALL_ERRORS
 from wingman.validation.studies.workers import process_pool
 
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
@@ -74,6 +75,7 @@ class ValidationSet:
     ensemble: int = 6
     margin_axes: tuple[str, ...] = (
         "delay",
+        "stability",
         "gust",
         "initial-error",
         "coupling",
@@ -126,7 +128,7 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             ladder=("paper",),
             seeds=3,
             ensemble=3,
-            margin_axes=("delay", "gust:tail", "gust:head"),
+            margin_axes=("delay", "stability", "gust:tail", "gust:head"),
             beyond=(),
             manoeuvres=(),
             maps=False,
@@ -264,8 +266,9 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
     """The inner loops' bandwidth scaled by ``scale`` (the identification rules): lag and margin.
 
     The gains of every loop are multiplied by ``scale`` (each loop's bandwidth with it), the
-    lag re-measured by the identification's acceleration steps, and the JSBSim delay margin
-    found by the margins search; the theory's margin is the double integrator's with that lag.
+    lag re-measured by the identification's acceleration steps, and the JSBSim stability
+    boundary (the delay at which small errors grow) found by the margins search; the theory's
+    margin is the double integrator's with that lag, a stability prediction.
     """
     import shutil
     import tempfile
@@ -302,7 +305,7 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
         shutil.copyfile(aircraft_path(aircraft), path)
         write_tables(path, dataclasses.replace(config, gains=scaled), ("gains",))
         row = {
-            **axis_margin("small-signal", {}, str(path), "delay", workers=0),
+            **axis_margin("small-signal", {}, str(path), "stability", workers=0),
             "aircraft": aircraft,
         }
     base = closed_loop(load_scenario("small-signal"))
@@ -596,43 +599,44 @@ def judge(
         (
             "observer",
             "Observer converges within 3 s (Fig. 11)",
-            lambda p: audit.observer(run("observer-zero", p)),
+            lambda p, k: audit.observer(run("observer-zero", p)),
         ),
         (
             "convergence",
             "The formation converges (Figs 8-10)",
-            lambda p: audit.convergence(run("paper", p), ideal_twin("paper", p), join(p)),
+            lambda p, k: audit.convergence(run("paper", p), ideal_twin("paper", p), join(p), k),
         ),
         (
             "coupling",
             "Coupling accelerates convergence (Figs 12-13, Table 4), against the "
             "gain-matched baseline",
-            lambda p: audit.coupling(ens("coupled", p), ens("matched", p)),
+            lambda p, k: audit.coupling(ens("coupled", p), ens("matched", p)),
         ),
         (
             "delay_aware",
             "Delay-aware law holds the formation at tau = 0.2 s; delay-unaware fails (Fig. 14)",
-            lambda p: audit.delay_aware(run("paper", p), run("delay-unaware", p)),
+            lambda p, k: audit.delay_aware(run("paper", p), run("delay-unaware", p), k),
         ),
         (
             "gust",
             "Smooth convergence under the 1-cosine gust (Figs 16-17)",
-            lambda p: audit.gust(run("gust", p), margin_rows("gust", p)),
+            lambda p, k: audit.gust(run("gust", p), margin_rows("gust", p), k),
         ),
         (
             "random_delay",
             "Smooth convergence under random delay 0.15-0.25 s (Figs 18-19)",
-            lambda p: audit.seeded(seeded("random-delay", p), span(p)),
+            lambda p, k: audit.seeded(seeded("random-delay", p), span(p), k),
         ),
         (
             "turbulence",
             "Beyond the paper: the formation held in MIL-spec turbulence (scenario turbulence)",
-            lambda p: audit.seeded(seeded("turbulence", p), span(p)),
+            lambda p, k: audit.seeded(seeded("turbulence", p), span(p), k),
         ),
         (
             "delay_margin",
             "The guarantee holds up to the certified delay (Eq. 25)",
-            lambda p: audit.delay_margin(
+            lambda p, k: audit.delay_margin(
+                next(iter(margin_rows("stability", p)), None),
                 next(iter(margin_rows("delay", p)), None),
                 stability["lmi_max_tau_s"],
                 theory.get(p),
@@ -644,7 +648,12 @@ def judge(
             "claim": claim,
             "statement": text,
             "rule": audit.RULES[claim],
-            "cells": {p: cell(p) for p in plants},
+            "cells": {p: cell(p, 1.0) for p in plants},
+            "by_tolerance": {
+                f"{k:g}": {p: cell(p, k)["verdict"] for p in plants} for k in TOLERANCE_FACTORS
+            }
+            if claim in audit.TOLERANCE_CLAIMS
+            else None,
         }
         for claim, text, cell in rows
     ]
@@ -831,6 +840,9 @@ def validate(
             "spans": {ac: crit.tolerance_m / load_aircraft(ac).span_m for ac in vset.aircraft},
         },
         "audit": judge(results, vset, stability, margins, theory) + law_rows(results, vset),
+        "model_notes": {ac: note for ac in vset.aircraft if (note := load_aircraft(ac).model_note)},
+        "scan_points": SCAN_POINTS,
+        "small_errors": SMALL_ERRORS,
         "theory": theory_table(stability),
         "table4": table4,
         "delay_margins": {
@@ -843,6 +855,7 @@ def validate(
             "observed": {
                 (r["aircraft"] or "ideal"): r for r in margins["rows"] if r["axis"] == "delay"
             },
+            "figures": delay_figures(margins["rows"], stability, theory),
         },
         "margins": margins["rows"],
         "margins_scenario": vset.margin_scenario,
@@ -868,6 +881,40 @@ def validate(
     with process_pool(workers) as pool:
         build_report(out, summary, results, vset, pool)
     return summary
+
+
+def delay_figures(rows: list[dict], stability: dict, theory: dict) -> dict[str, dict]:
+    """The three delay figures per plant, never merged into one number.
+
+    ``boundary``: the stability boundary (the delay at which small errors start to grow) with
+    its bracket, beside the theory a linear model predicts (the sampled exact margin of the
+    double integrator on the ideal model, the exact margin with the airframe's identified lag
+    on an aircraft); ``limit_cycle``: the residual and stability class at each delay flown by
+    the precision search (where a loop past its boundary settles, saturation bounding it);
+    ``precision``: the largest delay held at 0.25-4x the tolerance.
+    """
+    out: dict[str, dict] = {}
+    for r in rows:
+        p = r["aircraft"] or "ideal"
+        fig = out.setdefault(p, {})
+        if r["axis"] == "stability":
+            fig["boundary"] = {k: r.get(k) for k in ("critical", "held_up_to", "bracket")}
+            fig["boundary"]["held_set_text"] = r.get("held_set_text")
+            fig["boundary"]["saturation"] = max(
+                (q["late_saturation_fraction"] or 0.0 for q in r["points"]), default=None
+            )
+            fig["theory_s"] = (
+                stability["discrete_delay_margin_s"]
+                if p == "ideal"
+                else theory.get(p, {}).get("exact_s")
+            )
+        elif r["axis"] == "delay":
+            fig["limit_cycle"] = [
+                {k: q[k] for k in ("value", "residual_max_m", "verdicts", "failure")}
+                for q in r["points"]
+            ]
+            fig["precision"] = r.get("by_tolerance")
+    return out
 
 
 def beyond_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) -> list[dict]:
@@ -925,7 +972,7 @@ def manoeuvre_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) 
     """Leader manoeuvres per plant, with the constant-velocity and the manoeuvre observer.
 
     Each cell: the verdict, the largest error over the criterion's window and the final
-    error; the turn's row carries the plant's turn-rate margin.
+    error; the turn's row carries the plant's steady turn error per deg/s (a gain).
     """
     rows = []
     for name in vset.manoeuvres:
@@ -940,7 +987,7 @@ def manoeuvre_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) 
                         "criterion": crit,
                         "status": sm["status"],
                         "failure": sm["failure"],
-                        "window_max_error_m": crit.get("window_max_error_m"),
+                        "residual_max_m": crit.get("residual_max_m"),
                         "final_error_m": sm["final_error_m"],
                     }
             if not cells:
