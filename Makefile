@@ -7,10 +7,11 @@ OUT    ?= out
 
 .PHONY: validate test test-all bench lint clean
 
-$(STAMP): pyproject.toml
+# constraints.txt pins the tested versions of every package (upgrading is a deliberate commit)
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
 validate: $(STAMP)

@@ -296,7 +296,8 @@ def build_report(
     With a process ``pool`` the scenario pages are drawn on it while this process draws the
     index (matplotlib takes about 0.35 s a figure); without one, everything is drawn here.
     """
-    footer = {k: summary[k] for k in ("wingman_version", "jsbsim_version", "command")}
+    keys = ("wingman_version", "jsbsim_version", "command", "environment")
+    footer = {k: summary.get(k) for k in keys}
     info = {k: summary[k] for k in ("scenario_hashes", "seeds")} | {"footer": footer}
     jobs = [
         (out, key[1], key[2], res, info)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import base64
 import io
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -482,9 +483,14 @@ def tolerance_curves(rows: list[dict], tolerance_m: float, title: str) -> Figure
         panel.grid(alpha=0.3)
     for panel in list(grid.flat)[len(axes) :]:
         panel.set_visible(False)
-    handles, labels = grid.flat[0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, frameon=False)
-    fig.suptitle(title, y=1.02)
-    fig.tight_layout()
+    seen: dict[str, Any] = {}
+    for panel in grid.flat:
+        for h, lab in zip(*panel.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    if seen:
+        fig.legend(
+            list(seen.values()), list(seen), loc="lower center", ncol=len(seen), fontsize=8
+        )
     return fig

@@ -228,6 +228,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from wingman.aircraft.adapter import jsbsim_version
     from wingman.reports.montecarlo import build_summary
+    from wingman.validation.loop.flight import parse_plant
+    from wingman.validation.provenance import environment
     from wingman.validation.studies import montecarlo as mc
 
     if args.workers is not None and args.scheduler:
@@ -250,6 +252,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         "wingman_version": version("wingman"),
         "jsbsim_version": jsbsim_version(),
         "command": f"wingman montecarlo {args.spec} --n {spec.n} --out {out}",
+        "environment": environment(
+            [load_aircraft(a).model for p in spec.plants if (a := parse_plant(p)[1])]
+        ),
     }
     text = describe(load_scenario(spec.base, spec.overrides).criterion)
     build_summary(

@@ -72,7 +72,7 @@ def verdict_text(kind: str, cause: str = "", crit: dict | None = None) -> dict[s
     residual, shown beside the verdict.
     """
     cell: dict[str, Any] = {"verdict": kind, "class": VERDICT_CLASS[kind], "cause": cause}
-    if crit:
+    if crit and crit.get("verdict") != "failed":  # a failed run's residual is no figure
         cell["stability"] = crit.get("verdict")
         cell["residual_m"] = crit.get("residual_max_m")
     return cell

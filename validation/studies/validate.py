@@ -33,6 +33,7 @@ from wingman.validation.loop.scenario import (
 )
 from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import dumps, strict, write_text_atomic
+from wingman.validation.provenance import environment
 from wingman.validation.studies import audit
 from wingman.validation.studies.certify import closed_loop, stability_result
 from wingman.validation.studies.margins import SCAN_POINTS, SMALL_ERRORS
@@ -650,7 +651,8 @@ def judge(
             "rule": audit.RULES[claim],
             "cells": {p: cell(p, 1.0) for p in plants},
             "by_tolerance": {
-                f"{k:g}": {p: cell(p, k)["verdict"] for p in plants} for k in TOLERANCE_FACTORS
+                f"{k:g}": {p: {x: cell(p, k)[x] for x in ("verdict", "class")} for p in plants}
+                for k in TOLERANCE_FACTORS
             }
             if claim in audit.TOLERANCE_CLAIMS
             else None,
@@ -829,6 +831,7 @@ def validate(
         "wingman_version": version_of("wingman"),
         "jsbsim_version": jsbsim_version(),
         "command": command,
+        "environment": environment([load_aircraft(ac).model for ac in vset.aircraft]),
         "quick": quick,
         "scenarios": list(vset.scenarios),
         "aircraft": list(vset.aircraft),
@@ -900,8 +903,10 @@ def delay_figures(rows: list[dict], stability: dict, theory: dict) -> dict[str, 
         if r["axis"] == "stability":
             fig["boundary"] = {k: r.get(k) for k in ("critical", "held_up_to", "bracket")}
             fig["boundary"]["held_set_text"] = r.get("held_set_text")
+            ends = r.get("bracket") or []
             fig["boundary"]["saturation"] = max(
-                (q["late_saturation_fraction"] or 0.0 for q in r["points"]), default=None
+                (q["late_saturation_fraction"] or 0.0 for q in r["points"] if q["value"] in ends),
+                default=None,
             )
             fig["theory_s"] = (
                 stability["discrete_delay_margin_s"]
