@@ -490,7 +490,5 @@ def tolerance_curves(rows: list[dict], tolerance_m: float, title: str) -> Figure
     fig.suptitle(title)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     if seen:
-        fig.legend(
-            list(seen.values()), list(seen), loc="lower center", ncol=len(seen), fontsize=8
-        )
+        fig.legend(list(seen.values()), list(seen), loc="lower center", ncol=len(seen), fontsize=8)
     return fig

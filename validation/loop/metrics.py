@@ -323,6 +323,10 @@ def _safety(run: Run, hops: np.ndarray, spec, span_m: float | None) -> dict:
     finite = np.isfinite(hops)
     by_hop = {int(h): float(iae_each[hops == h].mean()) for h in np.unique(hops[finite])}
     grows = bool(len(by_hop) > 1 and all(np.diff([by_hop[h] for h in sorted(by_hop)]) > 0))
+    # L2 gain of the transient from the nearest follower to the farthest down the graph
+    l2 = np.sqrt(np.trapezoid(err**2, t, axis=0)) if len(t) > 1 else np.zeros(err.shape[1])
+    near, far = order[finite[order]][[0, -1]] if finite.any() else (0, 0)
+    l2_gain = float(l2[far] / l2[near]) if l2[near] > 0 and far != near else None
     closest = min_separation(pos, run.t_s)
     return {
         "span_m": span,
@@ -349,6 +353,7 @@ def _safety(run: Run, hops: np.ndarray, spec, span_m: float | None) -> dict:
             ],
             "mean_iae_by_hops": {str(h): v for h, v in by_hop.items()},
             "errors_grow_down_the_chain": grows,
+            "l2_gain_nearest_to_farthest": l2_gain,
         },
         "final_error_spans": float(err[-1].max() / span) if len(err) else None,
         "max_error_spans": float(err.max() / span) if len(err) else None,

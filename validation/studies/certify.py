@@ -35,6 +35,7 @@ from wingman.controllers.stability import (
     observer_spectral_radius,
     spectral_abscissa,
 )
+from wingman.controllers.string_stability import string_result
 from wingman.validation.loop.scenario import MAX_SAMPLES, DelaySpec, Scenario
 from wingman.validation.loop.simulate import observer_correction, simulate
 
@@ -308,6 +309,7 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         "lmi_certifies_tau": bool(at_tau.feasible if at_tau is not None else lmi_tau > 0),
         **discrete,
         "network": network,
+        "string_stability": string_result(loop, tau, margin),
         "modes": [
             {
                 "eigenvalue": {"re": m.eigenvalue.real, "im": m.eigenvalue.imag},

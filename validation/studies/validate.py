@@ -91,6 +91,7 @@ class ValidationSet:
     bandwidth: tuple[float, ...] = (0.5, 1.0, 2.0)
     sweep: bool = True  # the coupling sweep of Figs 12-13
     laws: tuple[str, ...] = ()  # laws flown beside the paper's (``--law``)
+    string_delays: tuple[float, ...] = (1.8, 1.9, 2.0)  # scale's chain: below, near, past
 
 
 def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> ValidationSet:
@@ -121,6 +122,7 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             maps=False,
             bandwidth=(),
             sweep=False,
+            string_delays=(),
         )
     if quick:
         return ValidationSet(
@@ -134,6 +136,7 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             manoeuvres=(),
             maps=False,
             bandwidth=(),
+            string_delays=(),
         )
     return ValidationSet(chosen, fleet)
 
@@ -255,6 +258,63 @@ def task_ensemble(variant: str, plant: str, n: int) -> dict[str, Any]:
     return {"rows": rows}
 
 
+def task_string(tau_s: float) -> dict[str, Any]:
+    """String stability on ``scale`` (16 followers, a chain): one transient passed down it.
+
+    Only the first follower starts off its slot (20 m per axis), on the ideal model, for 300 s;
+    the amplification of its error to the last follower's (L2 over the run) against the
+    chain's linear prediction (its cascade applied to the first follower's measured error) and
+    the cascade's peak gain, which bounds it.
+    """
+    from wingman.controllers.string_stability import (
+        cascade_peak,
+        chain_amplification,
+        chain_path,
+        predicted_chain_response,
+    )
+
+    base = load_scenario(
+        "scale",
+        {
+            "formation.initial_error_m": 0.0,
+            "delay.tau_s": tau_s,
+            "simulation.horizon_s": 300.0,
+            "criterion.cap_s": 300.0,
+        },
+    )
+    start = np.array(base.formation.initial_position_m)
+    start[0] += 20.0
+    s = dataclasses.replace(
+        base, formation=dataclasses.replace(base.formation, initial_position_m=start.tolist())
+    )
+    run = simulate(s)[0]
+    loop = closed_loop(s)
+    path = chain_path(loop)
+    err = run.sigma[..., :3]
+    predicted = predicted_chain_response(loop, tau_s, path, err[:, path[0]], s.dt_s)
+    l2 = float(np.sqrt(np.sum(predicted**2) * s.dt_s))
+    first = float(np.sqrt(np.sum(err[:, path[0]] ** 2) * s.dt_s))
+    peak, w = cascade_peak(loop, tau_s, path)
+    return {
+        "tau_s": tau_s,
+        "measured_l2_gain": chain_amplification(err, path, s.dt_s),
+        "predicted_l2_gain": l2 / first,
+        "peak_gain_bound": peak,
+        "peak_rad_s": w,
+        "followers": len(path),
+    }
+
+
+def string_margin(name: str) -> dict[str, Any]:
+    """A scenario's string-stability entry, as ``wingman stability`` gives it."""
+    from wingman.controllers.stability import exact_delay_margin
+    from wingman.controllers.string_stability import string_result
+
+    s = load_scenario(name)
+    loop = closed_loop(s)
+    return string_result(loop, s.delay.tau_s, exact_delay_margin(loop)[0])
+
+
 def task_seeds(name: str, plant: str, n: int) -> dict[str, Any]:
     """A stochastic scenario over seeds 0..n-1 on one plant: each seed's summary."""
     rows = []
@@ -330,6 +390,7 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
     ]
     for ac in vset.aircraft:
         tasks += [(("ladder", name, ac), task_ladder, (name, ac)) for name in vset.ladder]
+    tasks += [(("string", tau), task_string, (tau,)) for tau in vset.string_delays]
     for p in plants:
         for variant in ("coupled", "matched") if vset.ensemble else ():
             tasks.append((("ensemble", variant, p), task_ensemble, (variant, p, vset.ensemble)))
@@ -867,6 +928,10 @@ def validate(
         "ladder_labels": LADDER_LABELS,
         "predicted_vs_measured": predictions(results, vset, theory),
         "bandwidth_sweep": [results[k] for k in sorted(results, key=str) if k[0] == "bandwidth"],
+        "string_stability": {
+            "margin": string_margin("scale") if vset.string_delays else None,
+            "chain": [results[k] for k in sorted(results, key=str) if k[0] == "string"],
+        },
         "beyond_the_paper": beyond_rows(results, vset, margins["rows"]),
         "manoeuvres": manoeuvre_rows(results, vset, margins["rows"]),
         "stability": stability,
