@@ -17,6 +17,7 @@ import time
 from typing import Any
 
 import numpy as np
+from wingman.controllers.norm_bound import norm_bound_range
 from wingman.controllers.stability import (
     MAX_WHOLE_LMI_STATES,
     ClosedLoop,
@@ -211,6 +212,15 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
     timing["lmi_bisection"] = time.perf_counter() - start
     source = at_tau if at_tau is not None and at_tau.feasible else cert
     norm_tau = norm_bound_max_tau(loop, source.q, source.r) if source is not None else 0.0
+    norm_range = None  # the bound over every certificate feasible at tau (Eq. 26-27)
+    if loop.m.shape[0] <= MAX_WHOLE_LMI_STATES and tau > 0:
+        norm_range = norm_bound_range(loop, tau)
+        if norm_range["max_s"] is not None and norm_range["max_s"] > margin > 0:
+            notes.append(
+                f"Eq. 26-27 is no stability test: over the certificates feasible at tau it "
+                f"ranges from {norm_range['min_s']:.3g} to {norm_range['max_s']:.4g} s, above the "
+                f"exact margin {margin:.4g} s"
+            )
     if triangular:
         norm_tau = None
         notes.append(
@@ -302,6 +312,7 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         "lmi_interval_max_tau_s": interval_tau,
         "lmi_interval_certifies_range": bool(interval_tau >= interval_max > 0),
         "norm_bound_max_tau_s": norm_tau,
+        "norm_bound_range_s": norm_range,
         "norm_bound_identity_max_tau_s": norm_bound_max_tau(loop, eye, eye),
         "spectral_abscissa": abscissa,
         "decay_rate_per_s": abscissa,

@@ -789,10 +789,26 @@ def theory_table(stability: dict) -> list[dict[str, Any]]:
             "verdict": "holds" if s["lmi_interval_certifies_range"] else "fails",
         },
         {
-            "claim": "Eq. 26-27 admits tau = 0.2 s with the certificate's Q, R",
+            "claim": "Eq. 26-27 admits tau = 0.2 s with the most strict certificate's Q, R",
             "value_s": s["norm_bound_max_tau_s"],
             "verdict": "holds" if s["norm_bound_max_tau_s"] >= 0.2 else "fails",
         },
+        *(
+            [
+                {
+                    "claim": "Eq. 26-27 over every certificate feasible at tau = 0.2 s: the "
+                    f"smallest bound ({rng['min_s']:.3g} s) and the largest; a sufficient "
+                    "condition must stay below the exact margin "
+                    f"({s['exact_delay_margin_s']:.4g} s)",
+                    "value_s": rng["max_s"],
+                    "verdict": "holds"
+                    if rng["max_s"] <= s["exact_delay_margin_s"]
+                    else "fails: not a stability test",
+                }
+            ]
+            if (rng := s.get("norm_bound_range_s")) and rng["max_s"] is not None
+            else []
+        ),
     ]
 
 
