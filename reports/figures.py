@@ -274,23 +274,29 @@ def delay_comparison(by_label: dict[str, dict], title: str, follower: int = 0) -
 
 
 def ladder(rows: list[dict], labels: dict[str, str], title: str) -> Figure:
-    """The fidelity ladder as stacked bars: each rung's share of the summed-IAE gap.
+    """The fidelity ladder as stacked bars of summed IAE above the ideal model.
 
-    One bar per scenario and airframe; a row whose rung failed is drawn empty, with the rung
-    named (no shares over a failed run).
+    One bar per scenario and airframe: the limits' and the lag's order-averaged (Shapley)
+    contributions, then the cumulative increments of the rungs that contain them (point mass,
+    6-DoF, disturbance); the bar is the whole gap. A row whose rung failed is drawn empty, with
+    the rung named.
     """
     fig, ax = _new((9.6, 3.8))
     names = [f"{r['scenario']}\n{r['aircraft']}" for r in rows]
     rungs = [k for k in labels if k != "ideal"]
     bottom = np.zeros(len(rows))
     for j, rung in enumerate(rungs):
-        vals = np.array(
-            [
-                (r.get("increments") or {}).get(rung, 0.0) if r.get("shares") is not None else 0.0
-                for r in rows
-            ]
-        )
-        ax.bar(names, vals, bottom=bottom, color=COLORS[j % len(COLORS)], label=labels[rung])
+
+        def part(r: dict, rung: str = rung) -> float:
+            if r.get("first_failed"):
+                return 0.0
+            if r.get("shapley") and rung in r["shapley"]:
+                return r["shapley"][rung]
+            return (r.get("increments") or {}).get(rung, 0.0)
+
+        vals = np.array([part(r) for r in rows])
+        label = labels[rung] + (" (Shapley)" if rung in ("limits", "lag") else "")
+        ax.bar(names, vals, bottom=bottom, color=COLORS[j % len(COLORS)], label=label)
         bottom += vals
     for i, r in enumerate(rows):
         if r.get("first_failed"):

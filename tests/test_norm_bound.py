@@ -1,4 +1,4 @@
-"""Eq. 26-27 over every certificate: its range at the paper's delay, held against the exact margin."""
+"""Eq. 26-27 over every certificate: its range at the paper's delay, against the exact margin."""
 
 import pytest
 from wingman.controllers.norm_bound import norm_bound_range

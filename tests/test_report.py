@@ -94,9 +94,24 @@ def test_a_failed_rung_gives_a_ladder_row_without_shares():
     }
     row = audit.ladder_row(rungs, ("ideal", "limits", "jsbsim"))
     assert row["shares"] is None and row["first_failed"]["rung"] == "jsbsim"
-    ok = dict(rungs, jsbsim={"iae": 200.0, "status": "ok"})
-    shares = audit.ladder_row(ok, ("ideal", "limits", "jsbsim"))["shares"]
-    assert shares == {"limits": 0.5, "jsbsim": 0.5}
+
+
+def test_ladder_shares_do_not_depend_on_the_order_of_limits_and_lag():
+    # ideal 100; limits alone 150; lag alone 90; both 170; JSBSim 300
+    rungs = {
+        "ideal": {"iae": 100.0, "status": "ok"},
+        "limits": {"iae": 150.0, "status": "ok"},
+        "lag": {"iae": 170.0, "status": "ok"},
+        "jsbsim": {"iae": 300.0, "status": "ok"},
+    }
+    names = ("ideal", "limits", "lag", "jsbsim")
+    row = audit.ladder_row(rungs, names, {"iae": 90.0, "status": "ok"})
+    # limits: (50 + 80) / 2 = 65; lag: (-10 + 20) / 2 = 5; interaction 170 - 150 - 90 + 100
+    assert row["shapley"] == {"limits": 65.0, "lag": 5.0, "interaction": 30.0}
+    assert row["shares"]["limits"] == pytest.approx(65 / 200)
+    assert row["shapley"]["limits"] + row["shapley"]["lag"] == 70.0  # both together
+    assert row["increments"]["jsbsim"] == 130.0  # cumulative, no share
+    assert set(row["shares"]) == {"limits", "lag", "interaction"}
 
 
 def test_a_failed_run_never_enters_an_iae_comparison():

@@ -341,15 +341,32 @@ def _held_up_to(row: dict, k: float = 1.0) -> str:
     return text + ("" if r.get("monotone", True) else " (not monotone)")
 
 
-def ladder_row(rungs: dict[str, dict], names: tuple[str, ...]) -> dict[str, Any]:
-    """One row of the fidelity ladder: each rung's summed IAE increment and share of the gap.
+COMMUTING = ("limits", "lag")  # rungs that switch on independently (the ideal model's plant)
+
+
+def ladder_row(
+    rungs: dict[str, dict], names: tuple[str, ...], lag_alone: dict | None = None
+) -> dict[str, Any]:
+    """One row of the fidelity ladder: summed IAE per rung, shares only where they are defined.
 
     ``rungs`` maps a rung name to ``{"iae", "status", "failure"}``; ``names`` orders them,
-    cheapest first. Where a rung fails the row names the first one that does, with reason
-    and time, and gives no shares (a share of a failed run is not a number).
+    cheapest first (each rung holds the ones below it). The acceleration limits and the
+    inner-loop lag switch on independently on the ideal model's plant: with ``lag_alone`` (the
+    lag without the limits) each gets its order-averaged (Shapley) share of the gap, and their
+    interaction ``IAE(both) - IAE(limits) - IAE(lag) + IAE(ideal)`` is shown (split evenly
+    between them by the Shapley value). The point mass, 6-DoF and the disturbance contain the
+    rungs below them: they do not commute with them, so their cumulative increments are given
+    and no share. Where a rung fails the row names the first one that does and gives no shares.
     """
     first_failed = next((n for n in names if rungs[n]["status"] == "failed"), None)
-    row: dict[str, Any] = {"iae": {n: rungs[n]["iae"] for n in names}, "first_failed": None}
+    row: dict[str, Any] = {
+        "iae": {n: rungs[n]["iae"] for n in names},
+        "first_failed": None,
+        "shares": None,
+        "shapley": None,
+    }
+    if lag_alone is not None:
+        row["iae"]["lag_alone"] = lag_alone["iae"]
     if first_failed is not None:
         f = rungs[first_failed].get("failure") or {}
         row["first_failed"] = {
@@ -358,10 +375,18 @@ def ladder_row(rungs: dict[str, dict], names: tuple[str, ...]) -> dict[str, Any]
             "time_s": f.get("time_s"),
             "aircraft": f.get("aircraft"),
         }
-        row["shares"] = None
         return row
     total = rungs[names[-1]]["iae"] - rungs[names[0]]["iae"]
-    incs = {b: rungs[b]["iae"] - rungs[a]["iae"] for a, b in itertools.pairwise(names)}
-    row["increments"] = incs
-    row["shares"] = None if abs(total) < 1e-9 else {k: v / total for k, v in incs.items()}
+    row["increments"] = {b: rungs[b]["iae"] - rungs[a]["iae"] for a, b in itertools.pairwise(names)}
+    ok = lag_alone is not None and lag_alone.get("status") != "failed"
+    if ok and all(n in rungs for n in ("ideal", *COMMUTING)):
+        base, lim, both = rungs["ideal"]["iae"], rungs["limits"]["iae"], rungs["lag"]["iae"]
+        lag = lag_alone["iae"]
+        row["shapley"] = {
+            "limits": 0.5 * ((lim - base) + (both - lag)),
+            "lag": 0.5 * ((lag - base) + (both - lim)),
+            "interaction": both - lim - lag + base,
+        }
+        if abs(total) > 1e-9:
+            row["shares"] = {k: v / total for k, v in row["shapley"].items()}
     return row

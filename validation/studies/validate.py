@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import os
 import pickle
 import sys
@@ -215,10 +216,16 @@ def task_ladder(name: str, aircraft: str) -> dict[str, Any]:
     )
     adapted = adapt_to_aircraft(calm, config)
     auth, lag = config.authority, config.gains.lag_s
+    unlimited = dataclasses.replace(
+        auth,
+        **{f.name: math.inf for f in dataclasses.fields(auth) if f.name.endswith("_mps2")},
+    )
+    unlimited = dataclasses.replace(unlimited, along_track_min_mps2=-math.inf)
     rungs = {
         "ideal": simulate(adapted)[0],
         "limits": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, auth, 0.0))[0],
         "lag": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, auth, lag))[0],
+        "lag_alone": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, unlimited, lag))[0],
         "pointmass": fly_alone(calm, config, "pointmass"),
     }
     disturbed = np.any(s.gust.peak_vector_mps()) or s.turbulence.kind != "none"
@@ -834,7 +841,7 @@ def ladder_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
             else:
                 rungs["jsbsim_calm"] = top
                 names = LADDER[:-1]
-            row = audit.ladder_row(rungs, names)
+            row = audit.ladder_row(rungs, names, rungs.pop("lag_alone", None))
             rows.append({"scenario": name, "aircraft": ac, "rungs": list(names), **row})
     return rows
 
