@@ -162,11 +162,15 @@ def test_pages_drawn_on_the_pool_equal_pages_drawn_in_one_process(report_run, tm
 def test_report_builds_with_audit_and_pages(report):
     summary = json.loads((report / "summary.json").read_text())
     claims = {row["claim"] for row in summary["audit"]}
-    assert {"observer", "convergence", "coupling", "delay_margin"} <= claims
+    assert {"convergence", "coupling", "delay_margin"} <= claims
+    assert "observer" not in claims  # plant-independent: once, in the theory table
     for row in summary["audit"]:
         assert set(row["cells"]) == {"ideal", "c172p"}
     assert summary["margins"] == []  # a choice of scenarios runs them, not the set's studies
-    assert {t["claim"] for t in summary["theory"]}  # the plant-independent claims, once
+    theory = {t["claim"]: t for t in summary["theory"]}  # the plant-independent claims, once
+    observer = next(t for c, t in theory.items() if c.startswith("Observer converges"))
+    assert observer["verdict"] == "holds" and observer["value_s"] < 3.0
+    assert set(summary["legend"]) >= {"holds", "slower", "eroded", "no effect", "not testable"}
     html = (report / "index.html").read_text()
     for section in (
         "How far the guarantees hold",

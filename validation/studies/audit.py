@@ -22,6 +22,14 @@ from wingman.validation.loop.criterion import held_at
 SLOWER_SLACK_S = 5.0  # a plant is "slower than the ideal model" beyond this much later
 SPREAD_SIGMAS = 2.0  # a paired difference below this many standard errors is not resolved
 LAG_EXPLAINS = 0.10  # the lag model explains an observed margin within this fraction
+LEGEND = {  # every verdict word of the audit, defined once (the report prints this)
+    "holds": "the claim's rule is met on that plant",
+    "slower": "the formation converges, later than on the ideal model by more than 5 s",
+    "eroded": "the stability boundary lies below the LMI-certified delay, above the paper's 0.2 s",
+    "no effect": "the paired difference is within its spread (2 standard errors)",
+    "fails": "the rule is not met; the cause says why",
+    "not testable": "the plant has no run that tests the claim (turbulence on the ideal model)",
+}
 VERDICT_CLASS = {
     "holds": "ok",
     "slower": "warn",
@@ -47,10 +55,11 @@ RULES = {
     "holds if the delay-aware law is held and the delay-unaware one is not",
     "gust": "the paper's gust [15, 10, 8] m/s on each plant (the held criterion), and the "
     "largest held 1-cosine gust per direction from `wingman margins`",
-    "random_delay": "over the seeds: holds if every seed is held; the median and 90th "
-    "percentile of the final error are given",
+    "random_delay": "over the seeds: holds if every seed is held, with the Wilson 95 % "
+    "interval of the fraction held and the residual's median and 90th percentile",
     "turbulence": "over the seeds (each aircraft's Dryden turbulence seeded from the scenario "
-    "seed; the ideal model has none): holds if every seed is held",
+    "seed; the ideal model has none): holds if every seed is held, with the Wilson 95 % "
+    "interval of the fraction held",
     "delay_margin": "the stability boundary (the largest fixed delay at which small errors do "
     "not grow: converging or flat, whatever the residual) against the paper's LMI (Eq. 25, "
     "Jensen), a stability certificate: holds if at least the delay it certifies; eroded if "
@@ -252,20 +261,27 @@ def delay_aware(aware: dict | None, unaware: dict | None, k: float = 1.0) -> dic
 
 
 def seeded(rows: list[dict] | None, span_m: float, k: float = 1.0) -> dict:
-    """A stochastic claim over seeds at ``k`` x the tolerance: held by all, with the residuals."""
+    """A stochastic claim over seeds at ``k`` x the tolerance: held by all, with intervals.
+
+    The fraction held carries its Wilson 95 % interval (10 of 10 held still allows up to
+    28 % of seeds not held); the residual its median and 90th percentile.
+    """
+    from wingman.validation.studies.montecarlo import wilson_interval
+
     if not rows:
         return verdict_text("not testable")
     crits = [r.get("criterion") or {} for r in rows]
     res = np.array([c.get("residual_max_m") or math.inf for c in crits])
     held = sum(_held(c, k) for c in crits)
+    lo, hi = wilson_interval(held, len(rows))
     med, p90 = float(np.median(res)), float(np.percentile(res, 90))
-    classes = sorted({c.get("verdict") for c in crits})
+    classes = sorted({str(c.get("verdict")) for c in crits})
     joins = [t for c in crits if (t := (c.get("within_from_s") or {}).get(f"{k:g}")) is not None]
     joined = f", within the tolerance from {np.median(joins):.0f} s (median)" if joins else ""
     cause = (
-        f"held in {held} of {len(rows)} seeds ({', '.join(map(str, classes))}){joined}; "
-        f"residual median {med:.3g} m ({med / span_m:.2g} spans), 90th percentile {p90:.3g} m "
-        f"({p90 / span_m:.2g} spans)"
+        f"held in {held} of {len(rows)} seeds, P(held) in [{lo:.2f}, {hi:.2f}] (Wilson 95 %) "
+        f"({', '.join(classes)}){joined}; residual median {med:.3g} m ({med / span_m:.2g} "
+        f"spans), 90th percentile {p90:.3g} m ({p90 / span_m:.2g} spans)"
     )
     return verdict_text("holds" if held == len(rows) else "fails", cause)
 

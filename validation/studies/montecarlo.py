@@ -621,18 +621,18 @@ def run_batch(
     return out
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion (95 % by default), inside [0, 1].
 
-    The interval always holds the estimate ``k / n``; round-off at 0 % and 100 % cells (a lower
-    end of 2.8e-17 above 0) is clamped to it.
+    scipy's ``binomtest(...).proportion_ci(method="wilson")``; ``(0, 1)`` for no trials.
     """
+    from scipy.stats import binomtest
+
     if n == 0:
         return 0.0, 1.0
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return min(max(0.0, centre - half), p), max(min(1.0, centre + half), p)
+    ci = binomtest(successes, n).proportion_ci(confidence, method="wilson")
+    p = successes / n  # round-off at 0 % and 100 % (a lower end of 2.8e-17): clamp to k / n
+    return min(float(ci.low), p), max(float(ci.high), p)
 
 
 def held_table(df):

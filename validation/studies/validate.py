@@ -666,11 +666,6 @@ def judge(
 
     rows = [
         (
-            "observer",
-            "Observer converges within 3 s (Fig. 11)",
-            lambda p, k: audit.observer(run("observer-zero", p)),
-        ),
-        (
             "convergence",
             "The formation converges (Figs 8-10)",
             lambda p, k: audit.convergence(run("paper", p), ideal_twin("paper", p), join(p), k),
@@ -776,10 +771,26 @@ def law_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
     return rows
 
 
-def theory_table(stability: dict) -> list[dict[str, Any]]:
-    """The plant-independent claims, once: the certificates and bounds of the ideal loop."""
+def theory_table(stability: dict, observer: dict | None = None) -> list[dict[str, Any]]:
+    """The plant-independent claims, once: the observer, the certificates and bounds.
+
+    The observer (Eq. 5-7) estimates the leader from the leader's state and the neighbours'
+    estimates, never from a follower's own motion: its convergence is the same on every plant.
+    """
     s = stability
+    obs = []
+    if observer is not None:
+        cell = audit.observer(observer)
+        t = observer.get("observer_convergence_s")
+        obs = [
+            {
+                "claim": "Observer converges within 3 s (Fig. 11), the same on every plant",
+                "value_s": t,
+                "verdict": cell["verdict"],
+            }
+        ]
     return [
+        *obs,
         {
             "claim": "LMI certifies tau = 0.2 s (Eq. 25, Jensen)",
             "value_s": s["lmi_max_tau_s"],
@@ -930,7 +941,10 @@ def validate(
         "model_notes": {ac: note for ac in vset.aircraft if (note := load_aircraft(ac).model_note)},
         "scan_points": SCAN_POINTS,
         "small_errors": SMALL_ERRORS,
-        "theory": theory_table(stability),
+        "theory": theory_table(
+            stability, (results.get(("run", "observer-zero", "ideal")) or {}).get("summary")
+        ),
+        "legend": audit.LEGEND,
         "table4": table4,
         "delay_margins": {
             "exact_delay_margin_s": exact_s,
