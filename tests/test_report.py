@@ -75,11 +75,21 @@ def test_the_minimum_join_time_of_a_climb():
 
 
 def test_coupling_against_its_control():
-    rows = lambda xs: [{"iae": x, "status": "ok"} for x in xs]  # noqa: E731
-    assert audit.coupling(rows([100, 101, 99]), rows([110, 111, 109]))["verdict"] == "holds"
-    assert audit.coupling(rows([110, 111, 109]), rows([100, 101, 99]))["verdict"] == "fails"
-    same = audit.coupling(rows([100.0, 110.0, 90.0]), rows([100.5, 109.0, 91.0]))
-    assert same["verdict"] == "no effect"
+    def rows(xs):
+        return {"near": [{"iae": x, "status": "ok"} for x in xs]}
+
+    assert audit.coupling(rows([100, 101, 99]), rows([110, 111, 109]), "c")["verdict"] == "holds"
+    assert audit.coupling(rows([110, 111, 109]), rows([100, 101, 99]), "c")["verdict"] == "fails"
+    # a 0.1 % difference, tightly paired: practically equivalent within the 1 % margin
+    same = audit.coupling(rows([1000.0, 1100.0, 900.0]), rows([1001.0, 1101.2, 900.8]), "c")
+    assert same["verdict"] == "no effect" and "coupling better in 3 of 3" in same["cause"]
+    # a spread wider than the margin: not resolved either way
+    wide = audit.coupling(rows([1000.0, 1100.0, 900.0]), rows([1030.0, 1060.0, 915.0]), "c")
+    assert wide["verdict"] == "unresolved"
+    # the weaker of two distributions decides the cell
+    both = {**rows([100, 101, 99]), "far": [{"iae": x, "status": "ok"} for x in (120, 121, 119)]}
+    ctrl = {**rows([110, 111, 109]), "far": [{"iae": x, "status": "ok"} for x in (100, 101, 99)]}
+    assert audit.coupling(both, ctrl, "c")["verdict"] == "fails"
 
 
 def test_a_failed_rung_gives_a_ladder_row_without_shares():
@@ -116,7 +126,9 @@ def test_ladder_shares_do_not_depend_on_the_order_of_limits_and_lag():
 
 def test_a_failed_run_never_enters_an_iae_comparison():
     failed = {"status": "failed", "failure": {"reason": "stall", "time_s": 7.0, "aircraft": "UAV1"}}
-    cell = audit.coupling([{"iae": 1.0, "status": "ok"}], [{"iae": 9e9, **failed}])
+    cell = audit.coupling(
+        {"near": [{"iae": 1.0, "status": "ok"}]}, {"near": [{"iae": 9e9, **failed}]}, "c"
+    )
     assert cell["verdict"] == "fails" and "failed at 7.0 s" in cell["cause"]
 
 

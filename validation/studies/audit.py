@@ -17,16 +17,18 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy import stats
 from wingman.validation.loop.criterion import held_at
 
 SLOWER_SLACK_S = 5.0  # a plant is "slower than the ideal model" beyond this much later
-SPREAD_SIGMAS = 2.0  # a paired difference below this many standard errors is not resolved
+EQUIVALENCE = 0.01  # a paired IAE difference within +- this x the IAE is "no effect"
 LAG_EXPLAINS = 0.10  # the lag model explains an observed margin within this fraction
 LEGEND = {  # every verdict word of the audit, defined once (the report prints this)
     "holds": "the claim's rule is met on that plant",
     "slower": "the formation converges, later than on the ideal model by more than 5 s",
     "eroded": "the stability boundary lies below the LMI-certified delay, above the paper's 0.2 s",
-    "no effect": "the paired difference is within its spread (2 standard errors)",
+    "no effect": "the paired difference's interval lies within +-1 % of the IAE",
+    "unresolved": "the paired difference's interval straddles the +-1 % equivalence margin",
     "fails": "the rule is not met; the cause says why",
     "not testable": "the plant has no run that tests the claim (turbulence on the ideal model)",
 }
@@ -35,10 +37,19 @@ VERDICT_CLASS = {
     "slower": "warn",
     "eroded": "warn",
     "no effect": "na",
+    "unresolved": "na",
     "fails": "bad",
     "not testable": "na",
 }
-TOLERANCE_CLAIMS = ("convergence", "delay_aware", "gust", "random_delay", "turbulence")
+TOLERANCE_CLAIMS = (
+    "convergence",
+    "delay_aware",
+    "gust",
+    "gust_wind",
+    "gust_formed",
+    "random_delay",
+    "turbulence",
+)
 RULES = {
     "observer": "holds if every observer error stays below 1 % of its start within 3 s "
     "(observers started at zero); fails otherwise, with the time it takes",
@@ -47,14 +58,23 @@ RULES = {
     "the tolerance no more than 5 s after the ideal model; 'slower' if held later, with the "
     "airframe's minimum join time and its binding limit; fails otherwise, with the stability "
     "class and the residual",
-    "coupling": "coupling (a = 0.3) against the gain-matched baseline (a = 0 with each K_i "
-    "raised to the same modes of Pi), paired over perturbed starts: holds if coupling lowers "
-    "the summed IAE by more than 2 standard errors of the paired difference; 'no effect' "
-    "within that; fails if the baseline does better",
+    "coupling": "coupling (a = 0.3) against the paper's own control (a = 0, the same K), "
+    "paired over random starts from two distributions about the slots (near: 20 m per axis; "
+    "far: 100 m horizontally, 50 m vertically): per distribution, holds if the 95 % interval "
+    "of the summed-IAE difference lies below -1 % of the control's IAE, fails if above +1 %, "
+    "'no effect' if inside +-1 % (practically equivalent), 'unresolved' otherwise; the cell "
+    "is the weaker of the two",
+    "coupling_matched": "the same against the gain-matched baseline (a = 0 with each K_i "
+    "raised to the diagonal of Pi: the same modes, so what is left is the coupling itself)",
     "delay_aware": "at tau = 0.2 s on a horizon long enough for both (the criterion's cap): "
     "holds if the delay-aware law is held and the delay-unaware one is not",
-    "gust": "the paper's gust [15, 10, 8] m/s on each plant (the held criterion), and the "
-    "largest held 1-cosine gust per direction from `wingman margins`",
+    "gust": "the paper's gust [15, 10, 8] m/s as it writes it, added to the velocity states: "
+    "the ideal model only (an airframe has no such input; its rows are the wind's)",
+    "gust_wind": "the same gust as a wind (the ideal model carried by it, the aircraft flying "
+    "through it), during the join: held by the criterion; with the largest held 1-cosine "
+    "gust per direction from `wingman margins`",
+    "gust_formed": "the same gust as a wind on a formation that starts formed up, so the gust "
+    "is the only excitation: held by the criterion",
     "random_delay": "over the seeds: holds if every seed is held, with the Wilson 95 % "
     "interval of the fraction held and the residual's median and 90th percentile",
     "turbulence": "over the seeds (each aircraft's Dryden turbulence seeded from the scenario "
@@ -232,21 +252,49 @@ def paired(a: list[float], b: list[float]) -> dict[str, float]:
     return {"mean": float(d.mean()), "se": se, "n": len(d)}
 
 
-def coupling(coupled: list[dict] | None, matched: list[dict] | None) -> dict:
-    """The coupling cell: coupled against the gain-matched baseline (see RULES)."""
-    if not coupled or not matched:
+def coupling(
+    coupled: dict[str, list[dict]] | None, control: dict[str, list[dict]] | None, name: str
+) -> dict:
+    """A coupling cell: coupled against one control over paired random starts (see RULES).
+
+    ``coupled`` and ``control`` map each start distribution to its runs (start k the same in
+    both). Per distribution: the mean paired difference of the summed IAE, its t interval
+    (95 %) and the fraction of starts where coupling does better; the verdict from the
+    interval against the practical-equivalence margin of :data:`EQUIVALENCE` x the control's
+    mean IAE, each distribution judged alone and the cell's verdict the weaker of the two.
+    """
+    if not coupled or not control:
         return verdict_text("not testable")
-    if any(r["status"] != "ok" for r in coupled + matched):
-        bad = next(r for r in coupled + matched if r["status"] != "ok")
-        return verdict_text("fails", _failed(bad) if bad.get("failure") else bad["status"])
-    d = paired([r["iae"] for r in coupled], [r["iae"] for r in matched])
-    cause = (
-        f"summed IAE coupled minus gain-matched: {d['mean']:+.1f} +- {d['se']:.1f} m s "
-        f"(paired, {d['n']} starts)"
-    )
-    if abs(d["mean"]) <= SPREAD_SIGMAS * d["se"]:
-        return verdict_text("no effect", cause)
-    return verdict_text("holds" if d["mean"] < 0 else "fails", cause)
+    parts, verdicts = [], []
+    for spread, runs in coupled.items():
+        base = control[spread]
+        if any(r["status"] != "ok" for r in runs + base):
+            bad = next(r for r in runs + base if r["status"] != "ok")
+            return verdict_text("fails", f"{spread} starts: " + _failed(bad))
+        d = np.array([a["iae"] for a in runs]) - np.array([b["iae"] for b in base])
+        se = float(d.std(ddof=1) / math.sqrt(len(d))) if len(d) > 1 else math.inf
+        lo, hi = (
+            (d.mean(), d.mean()) if se == 0 else stats.t.interval(0.95, len(d) - 1, d.mean(), se)
+        )
+        if not math.isfinite(se):
+            lo, hi = -math.inf, math.inf
+        margin = EQUIVALENCE * float(np.mean([b["iae"] for b in base]))
+        if hi < -margin:
+            verdicts.append("holds")
+        elif lo > margin:
+            verdicts.append("fails")
+        elif -margin < lo and hi < margin:
+            verdicts.append("no effect")
+        else:
+            verdicts.append("unresolved")
+        better = int((d < 0).sum())
+        parts.append(
+            f"{spread} starts: coupled minus {name} {d.mean():+.1f} m s [{lo:+.1f}, {hi:+.1f}] "
+            f"(95 %, {len(d)} paired; {100 * d.mean() / (margin / EQUIVALENCE):+.2f} % of the "
+            f"IAE; coupling better in {better} of {len(d)})"
+        )
+    order = ("fails", "unresolved", "no effect", "holds")
+    return verdict_text(min(verdicts, key=order.index), "; ".join(parts))
 
 
 def delay_aware(aware: dict | None, unaware: dict | None, k: float = 1.0) -> dict:
@@ -321,8 +369,8 @@ def delay_margin(
     return verdict_text("holds" if m >= lmi_s else "eroded", cause)
 
 
-def gust(summary: dict | None, margin_rows: list[dict], k: float = 1.0) -> dict:
-    """The gust cell: the paper's gust, and in which directions it holds up to what."""
+def gust(summary: dict | None, margin_rows: list[dict], k: float = 1.0, when: str = "") -> dict:
+    """A gust cell: the run's verdict, in which directions it holds up to what, and when."""
     if summary is None and not margin_rows:
         return verdict_text("not testable")
     parts = []
@@ -336,10 +384,12 @@ def gust(summary: dict | None, margin_rows: list[dict], k: float = 1.0) -> dict:
     if summary is not None:
         crit = summary.get("criterion") or {}
         state = _failed(summary) if summary["status"] == "failed" else _state(crit)
-        parts.insert(0, f"paper's gust: {state}")
+        parts.insert(0, state)
         ok = _held(crit, k) and summary["status"] != "failed"
     else:
         ok = all(_reading(r, k)["critical"] is None for r in margin_rows)
+    if when:
+        parts.append(when)
     return verdict_text("holds" if ok else "fails", "; ".join(parts), crit)
 
 

@@ -50,7 +50,6 @@ LADDER_LABELS = {
     "jsbsim_calm": "JSBSim 6-DoF, calm air",
     "jsbsim": "JSBSim with the scenario's gust or turbulence",
 }
-PERTURB_M = 5.0  # initial positions of the paired ensembles: normal, this standard deviation
 LAW_SCENARIOS = ("paper", "traditional", "gust", "random-delay", "small-signal")
 BEYOND = ("lossy", "bursty", "broadcast", "switching", "mixed-fleet", "scale", "gnss")
 MANOEUVRES = ("turn", "climb", "speed-change")
@@ -74,7 +73,8 @@ class ValidationSet:
     aircraft: tuple[str, ...]
     ladder: tuple[str, ...] = ("paper", "small-signal")
     seeds: int = 10
-    ensemble: int = 6
+    ensemble: int = 20  # random starts per distribution of the coupling claim, ideal model
+    ensemble_aircraft: int = 10  # the same on the first aircraft (JSBSim)
     margin_axes: tuple[str, ...] = (
         "delay",
         "stability",
@@ -117,6 +117,7 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             ladder=(),
             seeds=3,
             ensemble=0,
+            ensemble_aircraft=0,
             margin_axes=(),
             beyond=(),
             manoeuvres=(),
@@ -131,7 +132,8 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             fleet,
             ladder=("paper",),
             seeds=3,
-            ensemble=3,
+            ensemble=4,
+            ensemble_aircraft=3,
             margin_axes=("delay", "stability", "gust:tail", "gust:head"),
             beyond=(),
             manoeuvres=(),
@@ -234,25 +236,43 @@ def task_ladder(name: str, aircraft: str) -> dict[str, Any]:
     return {"rungs": {k: _brief(r) for k, r in rungs.items()}, "disturbed": bool(disturbed)}
 
 
-def task_ensemble(variant: str, plant: str, n: int) -> dict[str, Any]:
-    """Paired starts for the coupling control: ``coupled`` (a = 0.3) or ``matched``.
+START_SPREAD_M = {  # the random starts of the coupling claim: normal about the Table 2 slots
+    "near": (20.0, 20.0, 20.0),
+    "far": (100.0, 100.0, 50.0),
+}
+COUPLING_CONTROLS = ("coupled", "traditional", "matched")
 
-    ``matched`` is a = 0 with each K_i raised to the diagonal of Pi = Theta + a L, which on the
-    paper's graph (no cycle among the followers) gives Pi's modes exactly; start k perturbs
-    every follower's initial position by a normal draw of ``PERTURB_M`` (seed k), the same for
-    both variants.
+
+def ensemble_start(base, spread: str, k: int) -> list[list[float]]:
+    """Start ``k`` of a distribution of :data:`START_SPREAD_M`: the slots plus a normal draw.
+
+    The same start for every variant (paired), seeded by the distribution and ``k``.
+    """
+    seed = (list(START_SPREAD_M).index(spread), k)
+    rng = np.random.default_rng(np.random.SeedSequence([2000, *seed]))
+    slots = base.leader_initial()[:3] + base.offsets()[:, :3]
+    return (slots + rng.normal(0.0, START_SPREAD_M[spread], slots.shape)).tolist()
+
+
+def task_ensemble(variant: str, plant: str, n: int, spread: str = "near") -> dict[str, Any]:
+    """Paired random starts for the coupling claim under one control.
+
+    ``coupled`` is the paper's a = 0.3; ``traditional`` the paper's own control, a = 0 with the
+    same K (Eq. 9); ``matched`` a = 0 with each K_i raised to the diagonal of Pi = Theta + a L,
+    which on the paper's graph (no cycle among the followers) gives Pi's modes exactly. Start
+    ``k`` is :func:`ensemble_start` of ``spread``, the same for every variant.
     """
     base = load_scenario("paper")
     pi = closed_loop(base).pi
     rows = []
     for k in range(n):
-        rng = np.random.default_rng(np.random.SeedSequence(1000 + k))
-        start = np.array(base.formation.initial_position_m) + rng.normal(0, PERTURB_M, (4, 3))
-        ov: dict[str, Any] = {"formation.initial_position_m": start.tolist()}
+        ov: dict[str, Any] = {"formation.initial_position_m": ensemble_start(base, spread, k)}
         if variant == "matched":
             ov.update(
                 {"controller.coupling_gain": 0.0, "controller.feedback_gains": np.diag(pi).tolist()}
             )
+        elif variant == "traditional":
+            ov["controller.coupling_gain"] = 0.0
         s = load_scenario("paper", ov)
         kind, aircraft = _plant(plant)
         if kind == "ideal":
@@ -399,8 +419,11 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
         tasks += [(("ladder", name, ac), task_ladder, (name, ac)) for name in vset.ladder]
     tasks += [(("string", tau), task_string, (tau,)) for tau in vset.string_delays]
     for p in plants:
-        for variant in ("coupled", "matched") if vset.ensemble else ():
-            tasks.append((("ensemble", variant, p), task_ensemble, (variant, p, vset.ensemble)))
+        n_starts = vset.ensemble if p == "ideal" else vset.ensemble_aircraft
+        for variant in COUPLING_CONTROLS if n_starts and (p == "ideal" or p == first) else ():
+            for spread in START_SPREAD_M:
+                key = ("ensemble", variant, p, spread)
+                tasks.append((key, task_ensemble, (variant, p, n_starts, spread)))
         for name in ("random-delay", "turbulence"):
             if name in vset.scenarios and not (name == "turbulence" and p == "ideal"):
                 tasks.append((("seeds", name, p), task_seeds, (name, p, vset.seeds)))
@@ -417,6 +440,8 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
                 if name == "mixed-fleet" and obs == "delayed":
                     continue
                 tasks.append((("beyond", name, p, obs), task_run, (name, p, ov)))
+    if "gust" in vset.scenarios:  # the gust as a wind on the ideal model (an aircraft's gust)
+        tasks.append((("run", "gust-wind", "ideal"), task_run, ("gust-wind", "ideal", {})))
     pm = f"pointmass:{first}"
     for name in vset.beyond:  # the point mass of the same airframe, where it applies
         if name != "mixed-fleet":
@@ -650,9 +675,9 @@ def judge(
         v = np.array(s.leader.velocity_mps) / np.linalg.norm(s.leader.velocity_mps)
         return audit.min_join_time(err, v * config.trim.speed_mps, audit.join_limits(config))
 
-    def ens(variant: str, p: str) -> list | None:
-        res = results.get(("ensemble", variant, p))
-        return None if res is None else res["rows"]
+    def ens(variant: str, p: str) -> dict[str, list] | None:
+        got = {d: results.get(("ensemble", variant, p, d)) for d in START_SPREAD_M}
+        return None if None in got.values() else {d: r["rows"] for d, r in got.items()}
 
     def seeded(name: str, p: str) -> list | None:
         res = results.get(("seeds", name, p))
@@ -660,6 +685,17 @@ def judge(
 
     def margin_rows(axis: str, p: str) -> list[dict]:
         return [r for r in margins["rows"] if r["axis"] == axis and (r["aircraft"] or "ideal") == p]
+
+    def arrival(p: str) -> str:
+        """When the gust arrives against the join of the same plant's paper run."""
+        crit = (run("paper", p) or {}).get("criterion") or {}
+        t = crit.get("within_tolerance_from_s")
+        start = load_scenario("gust").gust.start_s
+        return (
+            f"the gust starts at {start:g} s, the join is within the tolerance from {t:.0f} s"
+            if t is not None
+            else f"the gust starts at {start:g} s"
+        )
 
     def span(p: str) -> float:
         return load_scenario("paper").safety.span_m if p == "ideal" else load_aircraft(p).span_m
@@ -672,9 +708,15 @@ def judge(
         ),
         (
             "coupling",
-            "Coupling accelerates convergence (Figs 12-13, Table 4), against the "
-            "gain-matched baseline",
-            lambda p, k: audit.coupling(ens("coupled", p), ens("matched", p)),
+            "Coupling accelerates convergence (Figs 12-13, Table 4), against the paper's own "
+            "control (a = 0, the same K)",
+            lambda p, k: audit.coupling(ens("coupled", p), ens("traditional", p), "the paper's"),
+        ),
+        (
+            "coupling_matched",
+            "Coupling accelerates convergence, against the gain-matched baseline (a = 0, "
+            "K_i raised to the same modes of Pi)",
+            lambda p, k: audit.coupling(ens("coupled", p), ens("matched", p), "gain-matched"),
         ),
         (
             "delay_aware",
@@ -683,8 +725,24 @@ def judge(
         ),
         (
             "gust",
-            "Smooth convergence under the 1-cosine gust (Figs 16-17)",
-            lambda p, k: audit.gust(run("gust", p), margin_rows("gust", p), k),
+            "Smooth convergence under the 1-cosine gust as the paper writes it: a disturbance "
+            "on the velocity states (Figs 16-17)",
+            lambda p, k: audit.gust(run("gust", p) if p == "ideal" else None, [], k),
+        ),
+        (
+            "gust_wind",
+            "The same gust as a wind, arriving at 5 s, during the join",
+            lambda p, k: audit.gust(
+                run("gust-wind" if p == "ideal" else "gust", p),
+                margin_rows("gust", p),
+                k,
+                arrival(p),
+            ),
+        ),
+        (
+            "gust_formed",
+            "The same gust as a wind on a formation already formed up",
+            lambda p, k: audit.gust(run("gust-formed", p), [], k),
         ),
         (
             "random_delay",
@@ -748,7 +806,8 @@ def law_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
             ),
             (
                 "gust",
-                "Smooth convergence under the 1-cosine gust (Figs 16-17)",
+                "Smooth convergence under the 1-cosine gust (Figs 16-17; the ideal model on "
+                "its velocity states, an aircraft through it as a wind)",
                 lambda p, law=law: audit.gust(run(law, "gust", p), []),
             ),
             (
