@@ -557,6 +557,74 @@ def lag_theory(aircraft: tuple[str, ...]) -> dict[str, Any]:
     return out
 
 
+FIT_WINDOW_S = (60.0, 120.0)  # the late window of the per-follower fits (one mode left)
+
+
+def follower_rates(results: dict, vset: ValidationSet, theory: dict) -> list[dict[str, Any]]:
+    """Each follower's late decay on ``paper`` against the root of the mode its error carries.
+
+    The ideal model flies ``paper`` to 120 s here (cheap) and each follower's largest error
+    component is fitted by a damped cosine over :data:`FIT_WINDOW_S`; an aircraft's run is
+    fitted from 60 s until its error falls to 3x its residual floor (no fit if that leaves
+    less than 15 s). The prediction is the rightmost root of the slowest mode the follower
+    carries (:func:`wingman.controllers.modes.follower_roots`), on the double integrator and,
+    for an aircraft, with its identified first-order lag.
+    """
+    from wingman.controllers.modes import fit_damped_cosine, follower_roots
+    from wingman.controllers.stability import ClosedLoop
+
+    base = load_scenario("paper")
+    loop = closed_loop(base)
+    ideal_roots = follower_roots(loop, base.delay.tau_s)
+    offsets = base.offsets()[:, :3]
+    rows = []
+    for p in ("ideal", *vset.aircraft):
+        if p == "ideal":
+            s = load_scenario("paper", {"simulation.horizon_s": 120.0, "criterion.cap_s": 120.0})
+            series = metrics.figure_series(simulate(s)[0], s.simulation.rate_hz)
+            roots = ideal_roots
+        else:
+            res = results.get(("run", "paper", p))
+            if res is None or res["summary"]["status"] == "failed":
+                continue
+            series = res["series"]
+            lagged = ClosedLoop(loop.pi, loop.position_gain, loop.velocity_gain, theory[p]["lag_s"])
+            roots = follower_roots(lagged, base.delay.tau_s)
+        t = series["t_s"]
+        sigma = series["p_m"] - series["p0_m"][:, None, :] - offsets
+        floor = (
+            ((res["summary"].get("criterion") or {}).get("residual_max_m") or 0.0)
+            if p != "ideal"
+            else 0.0
+        )
+        for r, ri in zip(roots, ideal_roots, strict=True):
+            i = r["follower"]
+            err = np.abs(sigma[:, i]).max(axis=1)
+            stop = FIT_WINDOW_S[1]
+            if floor > 0:
+                low = np.flatnonzero((t >= FIT_WINDOW_S[0]) & (err < 3 * floor))
+                stop = float(t[low[0]]) if low.size else float(t[-1])
+            w = (t >= FIT_WINDOW_S[0]) & (t <= stop)
+            fit = None
+            if stop - FIT_WINDOW_S[0] >= 15.0:
+                comp = int(np.argmax(np.abs(sigma[w, i]).max(axis=0)))
+                fit = fit_damped_cosine(t[w], sigma[w, i, comp], r["root"])
+            rows.append(
+                {
+                    "quantity": f"UAV{i + 1} late decay rate (1/s), mode of UAV{r['mode'] + 1}",
+                    "scenario": "paper",
+                    "plant": p,
+                    "predicted": r["root"].real,
+                    "predicted_ideal": ri["root"].real,
+                    "predicted_rad_s": abs(r["root"].imag),
+                    "measured": None if fit is None else fit[0],
+                    "measured_rad_s": None if fit is None else fit[1],
+                    "window_s": [FIT_WINDOW_S[0], stop],
+                }
+            )
+    return rows
+
+
 def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[str, Any]]:
     """Predicted against measured: decay rates, and the gust's peak error (formed up)."""
     from wingman.controllers.response import decay_rate_per_s
@@ -601,6 +669,7 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
                     "measured": measured_decay_rate(res["series"]),
                 }
             )
+    rows += follower_rates(results, vset, theory)
     from wingman.controllers.response import disturbance_response, one_minus_cosine_rate_mps2
 
     s = load_scenario("gust-formed")
@@ -619,7 +688,8 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
         sm = res["summary"]
         rows.append(
             {
-                "quantity": "gust peak error (m)",
+                "quantity": "gust peak error (m), predicted by the double integrator with the "
+                "airframe's first-order lag",
                 "scenario": "gust-formed",
                 "plant": p,
                 "predicted": pred.peak_position_error_m,
