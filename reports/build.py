@@ -48,88 +48,112 @@ def _env() -> Environment:
     return env
 
 
-def _scenario_page(out: Path, name: str, plant: str, res: dict, info: dict) -> dict:
-    """Draw and write the page of one scenario flown on one aircraft plant; its index entry."""
-    jsb, twin = res["series"], res["ideal_series"]
-    folder, tag = out / "figures", "".join(c if c.isalnum() else "-" for c in f"{name}-{plant}")
-    figs = [
-        figures.embed(
-            figures.trajectories(twin, jsb, f"{name}: x-y, ideal vs {plant}"), f"{tag}-xy", folder
-        ),
-        figures.embed(
-            figures.trajectories_3d(twin, jsb, f"{name}: 3-D trajectories"), f"{tag}-3d", folder
-        ),
-        figures.embed(
-            figures.states(twin, jsb, f"{name}: states, ideal vs {plant}"), f"{tag}-states", folder
-        ),
-        figures.embed(
-            figures.error_norms(twin, jsb, f"{name}: position errors"), f"{tag}-errors", folder
-        ),
-    ]
-    if np.ptp(twin["tau_s"]) > 0:
-        figs.append(
-            figures.embed(
-                figures.delay_profile(twin, f"{name}: random delay"), f"{tag}-delay", folder
-            )
-        )
-    if "u_mps2" in jsb:
-        figs.append(
-            figures.embed(
-                figures.acceleration_tracking(jsb, f"{name}, {plant}: UAV1 acceleration"),
-                f"{tag}-accel",
-                folder,
-            )
-        )
-        figs.append(
-            figures.embed(
-                figures.envelope(jsb, f"{name}, {plant}: inner-loop envelope"),
-                f"{tag}-envelope",
-                folder,
-            )
-        )
-    fname = page_name(name, plant)
-    kind, _, aircraft = plant.rpartition(":")
-    reproduce = (
-        f"wingman fly {name} --aircraft {aircraft or plant}"
-        + (f" --plant {kind}" if kind else "")
-        + " --json"
+PAGE_KINDS = ("run", "beyond", "manoeuvre", "law", "sweep")  # results with a run's series
+
+
+def key_page(key: tuple) -> str:
+    """File name of the page of one result (``run/paper/c172p`` -> ``paper-c172p.html``)."""
+    return (
+        page_name(*(str(k) for k in key[1:3]))
+        if len(key) == 3 and key[0] == "run"
+        else (page_name(key[0], "-".join(str(k) for k in key[1:])))
     )
+
+
+def key_label(key: tuple) -> tuple[str, str, str]:
+    """``(scenario, plant, variant)`` of a result key, for the page title and the index."""
+    kind = key[0]
+    if kind == "run":
+        return str(key[1]), str(key[2]), ""
+    if kind == "sweep":
+        return "paper", str(key[2]), f"coupling gain a = {key[1]}"
+    if kind == "law":
+        return str(key[2]), str(key[3]), f"law {key[1]}"
+    return str(key[1]), str(key[2]), f"observers: {key[3]}".replace("_", " ")
+
+
+def reproduce_command(scenario: str, plant: str, variant_set: dict | None = None) -> str:
+    """The command that reruns one page's run alone."""
+    kind, _, aircraft = plant.rpartition(":")
+    sets = "".join(f" --set {k}={v}" for k, v in (variant_set or {}).items())
+    if plant == "ideal":
+        return f"wingman ideal {scenario}{sets} --json"
+    return (
+        f"wingman fly {scenario} --aircraft {aircraft or plant}"
+        + (f" --plant {kind}" if kind else "")
+        + f"{sets} --json"
+    )
+
+
+def _scenario_page(out: Path, key: tuple, res: dict, info: dict) -> dict:
+    """Draw and write the page of one run (any plant, any study); its index entry."""
+    name, plant, variant = key_label(key)
+    flown = res["series"]
+    twin = res.get("ideal_series")
+    ideal_page = twin is None  # a run on the ideal model: no twin beside it
+    twin, jsb = (flown, None) if ideal_page else (twin, flown)
+    fname = key_page(key)
+    folder, tag = out / "figures", fname.removesuffix(".html")
+    fmt = info.get("formats", ("svg",))
+    title = f"{name}{f' ({variant})' if variant else ''}"
+    versus = "" if ideal_page else f", ideal vs {plant}"
+    drawn = {
+        "xy": figures.trajectories(twin, jsb, f"{title}: x-y{versus}"),
+        "3d": figures.trajectories_3d(twin, jsb, f"{title}: 3-D"),
+        "states": figures.states(twin, jsb, f"{title}: states{versus}"),
+        "errors": figures.error_norms(twin, jsb, f"{title}: position errors"),
+    }
+    figs = [figures.embed(f, f"{tag}-{k}", folder, fmt) for k, f in drawn.items()]
+    if np.ptp(twin["tau_s"]) > 0:
+        fig = figures.delay_profile(twin, f"{title}: random delay")
+        figs.append(figures.embed(fig, f"{tag}-delay", folder, fmt))
+    if jsb is not None and "u_mps2" in jsb:
+        fig = figures.acceleration_tracking(jsb, f"{title}, {plant}: UAV1 acceleration")
+        figs.append(figures.embed(fig, f"{tag}-accel", folder, fmt))
+        fig = figures.envelope(jsb, f"{title}, {plant}: inner-loop envelope")
+        figs.append(figures.embed(fig, f"{tag}-envelope", folder, fmt))
     html = (
         _env()
         .get_template("scenario.html.j2")
         .render(
             scenario=name,
             aircraft=plant,
+            variant=variant,
             run=res["summary"],
-            ideal=res["ideal_summary"],
+            ideal=None if ideal_page else res["ideal_summary"],
             figures=figs,
             footer=info["footer"],
             scenario_hash=info["scenario_hashes"].get(name),
             seed=info["seeds"].get(name),
-            reproduce=reproduce,
+            reproduce=reproduce_command(name, plant, info.get("sets", {}).get(key)),
         )
     )
     (out / fname).write_text(html)
     run = res["summary"]
+    crit = run.get("criterion") or {}
     return {
+        "key": "/".join(map(str, key)),
         "scenario": name,
-        "name": run["name"],
+        "name": run.get("name", name),
         "aircraft": plant,
+        "variant": variant,
         "file": fname,
         "status": run["status"],
-        "verdict": (run.get("criterion") or {}).get("verdict"),
-        "residual": (run.get("criterion") or {}).get("residual_max_m"),
+        "verdict": crit.get("verdict"),
+        "residual": crit.get("residual_max_m"),
     }
 
 
-def _front_figures(summary: dict[str, Any], results: dict, vset, out: Path) -> list[str]:
-    """The index page's figures (each also as SVG and PDF under figures/)."""
+def _front_figures(
+    summary: dict[str, Any], results: dict, vset, out: Path, formats: tuple[str, ...]
+) -> list[str]:
+    """The index page's figures (SVG under figures/, PDF too with ``"pdf"``)."""
     folder = out / "figures"
     plants = ["ideal", *vset.aircraft]
     front = []
 
     def add(fig, name: str) -> None:
-        front.append(figures.embed(fig, name, folder))
+        front.append(figures.embed(fig, name, folder, formats))
 
     dm = summary["delay_margins"]
     bars = {
@@ -194,7 +218,9 @@ def _front_figures(summary: dict[str, Any], results: dict, vset, out: Path) -> l
     return front
 
 
-def _analysis_figures(summary: dict[str, Any], out: Path, labels: dict[str, str]) -> dict:
+def _analysis_figures(
+    summary: dict[str, Any], out: Path, labels: dict[str, str], formats: tuple[str, ...]
+) -> dict:
     """The ladder, validity maps and bandwidth figures, by section."""
     folder = out / "figures"
     figs: dict[str, list[str]] = {
@@ -210,10 +236,10 @@ def _analysis_figures(summary: dict[str, Any], out: Path, labels: dict[str, str]
     dm = summary["delay_margins"]
     if dm.get("figures"):
         fig = figures.limit_cycle(dm["figures"], tol, "Residual against delay (limit cycles)")
-        figs["delay"].append(figures.embed(fig, "limit-cycle", folder))
+        figs["delay"].append(figures.embed(fig, "limit-cycle", folder, formats))
     if any(r.get("by_tolerance") for r in summary["margins"]):
         fig = figures.tolerance_curves(summary["margins"], tol, "Margins against the tolerance")
-        figs["tolerance"].append(figures.embed(fig, "tolerance-curves", folder))
+        figs["tolerance"].append(figures.embed(fig, "tolerance-curves", folder, formats))
     for key, variants, title in (
         (
             "beyond_the_paper",
@@ -230,13 +256,14 @@ def _analysis_figures(summary: dict[str, Any], out: Path, labels: dict[str, str]
             name = "beyond" if key == "beyond_the_paper" else key
             tol = (summary.get("tolerance") or {}).get("m")
             fig = figures.error_bars(summary[key], variants, title, tol)
-            figs[name].append(figures.embed(fig, name, folder))
+            figs[name].append(figures.embed(fig, name, folder, formats))
     if summary["gap_decomposition"]:
         figs["ladder"].append(
             figures.embed(
                 figures.ladder(summary["gap_decomposition"], labels, "Fidelity ladder"),
                 "ladder",
                 folder,
+                formats,
             )
         )
     delays = {
@@ -253,6 +280,7 @@ def _analysis_figures(summary: dict[str, Any], out: Path, labels: dict[str, str]
                         figures.validity_map(rows, axis, plant, delays, f"Validity map, {axis}"),
                         f"map-{axis}-{plant}",
                         folder,
+                        formats,
                     )
                 )
     if summary["bandwidth_sweep"]:
@@ -263,6 +291,7 @@ def _analysis_figures(summary: dict[str, Any], out: Path, labels: dict[str, str]
                 ),
                 "bandwidth",
                 folder,
+                formats,
             )
         )
     return figs
@@ -288,38 +317,139 @@ def headline(summary: dict[str, Any]) -> list[dict[str, Any]]:
     return list(rows.values())
 
 
-def build_report(
-    out: Path, summary: dict[str, Any], results: dict, vset, pool: Executor | None = None
-) -> Path:
-    """Write ``index.html`` and the per-scenario pages under ``out``; returns the index path.
+VARIANT_KEYS = {  # the scenario key each study's variant sets (its page's reproduce command)
+    "beyond": "network.observer_messages",
+    "manoeuvre": "observer.leader_model",
+    "law": "controller.law",
+    "sweep": "controller.coupling_gain",
+}
+CLAIM_RUNS = {  # the run each audit claim reads, per plant (a cell links to its page)
+    "convergence": "paper",
+    "delay_aware": "delay-unaware",
+    "gust": "gust",
+    "gust_wind": "gust",
+    "gust_formed": "gust-formed",
+    "random_delay": "random-delay",
+    "turbulence": "turbulence",
+}
 
-    With a process ``pool`` the scenario pages are drawn on it while this process draws the
-    index (matplotlib takes about 0.35 s a figure); without one, everything is drawn here.
+
+def _variant_set(key: tuple) -> dict:
+    kind = key[0]
+    if kind not in VARIANT_KEYS:
+        return {}
+    value = {"beyond": key[-1], "manoeuvre": key[-1], "law": key[1], "sweep": key[1]}[kind]
+    return {VARIANT_KEYS[kind]: value}
+
+
+def audit_links(summary: dict[str, Any], files: dict[str, str]) -> dict[str, dict[str, str]]:
+    """Per audit claim and plant, the page of the run the cell reads (when there is one)."""
+    out: dict[str, dict[str, str]] = {}
+    for row in summary["audit"]:
+        name = CLAIM_RUNS.get(row["claim"])
+        if name is None or row.get("law"):
+            continue
+        for p in row["cells"]:
+            scenario = "gust-wind" if row["claim"] == "gust_wind" and p == "ideal" else name
+            f = files.get(f"run/{scenario}/{p}")
+            if f:
+                out.setdefault(row["claim"], {})[p] = f
+    return out
+
+
+def overview(summary: dict[str, Any], plants: list[str]) -> list[str]:
+    """What holds and what does not, in a few lines (the top of the report)."""
+    by_class: dict[str, list[str]] = {
+        "everywhere": [],
+        "ideal only": [],
+        "nowhere": [],
+        "mixed": [],
+    }
+    for row in summary["audit"]:
+        if row.get("law"):
+            continue
+        held = [p for p in plants if row["cells"][p]["verdict"] == "holds"]
+        tested = [p for p in plants if row["cells"][p]["verdict"] != "not testable"]
+        if not tested:
+            continue
+        label = row["claim"].replace("_", " ")
+        if set(held) == set(tested):
+            by_class["everywhere"].append(label)
+        elif held == ["ideal"]:
+            by_class["ideal only"].append(label)
+        elif not held:
+            by_class["nowhere"].append(label)
+        else:
+            by_class["mixed"].append(f"{label} ({', '.join(held)})")
+    lines = []
+    text = {
+        "everywhere": "Holds on every plant tested",
+        "ideal only": "Holds on the ideal model only",
+        "nowhere": "Holds on no plant",
+        "mixed": "Holds on some plants",
+    }
+    for k, claims in by_class.items():
+        if claims:
+            lines.append(f"{text[k]}: {', '.join(claims)}.")
+    figs = (summary.get("delay_margins") or {}).get("figures") or {}
+    bounds = [
+        f"{p} {b['boundary']['held_up_to']:.3g} s"
+        for p, b in figs.items()
+        if (b.get("boundary") or {}).get("held_up_to") is not None
+    ]
+    if bounds:
+        dm = summary["delay_margins"]
+        lines.append(
+            f"Small errors stay stable up to (the stability boundary): {', '.join(bounds)}; the "
+            f"ideal loop's sampled exact margin is {dm['discrete_delay_margin_s']:.4g} s, the "
+            f"paper's LMI certifies {dm['lmi_max_tau_s']:.4g} s."
+        )
+    return lines
+
+
+def build_report(
+    out: Path,
+    summary: dict[str, Any],
+    results: dict,
+    vset,
+    pool: Executor | None = None,
+    formats: tuple[str, ...] = ("svg",),
+) -> Path:
+    """Write ``index.html`` and a page per run under ``out``; returns the index path.
+
+    Every run with a series (the scenarios, beyond the paper, manoeuvres, laws, the coupling
+    sweep) gets a page; figures are SVG files under ``figures/`` (and PDF with ``"pdf"`` in
+    ``formats``). With a process ``pool`` the pages are drawn on it while this process draws
+    the index; without one, everything is drawn here.
     """
     keys = ("wingman_version", "jsbsim_version", "command", "environment")
     footer = {k: summary.get(k) for k in keys}
     info = {k: summary[k] for k in ("scenario_hashes", "seeds")} | {"footer": footer}
-    jobs = [
-        (out, key[1], key[2], res, info)
-        for key, res in results.items()
-        if key[0] == "run" and key[2] != "ideal" and key[1] in vset.scenarios
-    ]
+    info["formats"] = formats
+    paged = [k for k, res in results.items() if k[0] in PAGE_KINDS and "series" in res]
+    info["sets"] = {k: _variant_set(k) for k in paged}
+    jobs = [(out, key, results[key], info) for key in paged]
     labels = summary.get("ladder_labels", {})
     if pool is None:
         pages = [_scenario_page(*job) for job in jobs]
-        front = _front_figures(summary, results, vset, out)
+        front = _front_figures(summary, results, vset, out, formats)
     else:
         futures = [pool.submit(_scenario_page, *job) for job in jobs]
-        front = _front_figures(summary, results, vset, out)
+        front = _front_figures(summary, results, vset, out, formats)
         pages = [f.result() for f in futures]
-    analysis = _analysis_figures(summary, out, labels)
+    analysis = _analysis_figures(summary, out, labels, formats)
+    files = {p["key"]: p["file"] for p in pages}
+    plants = ["ideal", *vset.aircraft]
     html = (
         _env()
         .get_template("index.html.j2")
         .render(
             summary=summary,
-            plants=["ideal", *vset.aircraft],
-            pages=sorted(pages, key=lambda p: (p["scenario"], p["aircraft"])),
+            plants=plants,
+            pages=sorted(pages, key=lambda p: (p["scenario"], p["variant"], p["aircraft"])),
+            files=files,
+            links=audit_links(summary, files),
+            overview=overview(summary, plants),
             figures=front,
             analysis=analysis,
             headline=headline(summary),

@@ -1,4 +1,4 @@
-"""Figures of the report (matplotlib, Agg), returned as PNG data URIs to embed in the HTML.
+"""Figures of the report (matplotlib, Agg): SVG files the pages show (PDF on request).
 
 Each function takes the decimated series of :mod:`validation.studies.validate` (dicts of arrays) and
 draws both plants on the same axes where both exist. Axes are labelled with units.
@@ -56,14 +56,17 @@ def to_data_uri(fig) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
-def embed(fig, name: str | None = None, folder: Path | None = None) -> str:
-    """The PNG data URI of a figure; with ``folder``, also ``NAME.svg`` and ``NAME.pdf`` there."""
-    uri = to_data_uri(fig)
-    if folder is not None and name is not None:
-        folder.mkdir(parents=True, exist_ok=True)
-        for fmt in ("svg", "pdf"):
-            fig.savefig(folder / f"{name}.{fmt}", format=fmt, bbox_inches="tight")
-    return uri
+def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> str:
+    """Write a figure as ``NAME.svg`` under ``folder`` (and ``NAME.pdf`` with ``"pdf"``).
+
+    Returns the SVG's path relative to the report's pages (``figures/NAME.svg``): the pages
+    show the vector figure itself, the PDF is for papers.
+    """
+    _literal_text(fig)
+    folder.mkdir(parents=True, exist_ok=True)
+    for fmt in dict.fromkeys(("svg", *formats)):
+        fig.savefig(folder / f"{name}.{fmt}", format=fmt, bbox_inches="tight")
+    return f"{folder.name}/{name}.svg"
 
 
 def _both_plants(ax, ideal: dict, jsb: dict | None, series, plot: str = "plot", **kwargs) -> None:

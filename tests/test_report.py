@@ -162,9 +162,9 @@ def report(report_run):
 
 
 def test_pages_drawn_on_the_pool_equal_pages_drawn_in_one_process(report_run, tmp_path):
-    report, (_, summary, results, vset, pool) = report_run
+    report, (_, summary, results, vset, pool, formats) = report_run
     assert pool is not None  # validate drew the pages on its process pool
-    build.build_report(tmp_path, summary, results, vset)
+    build.build_report(tmp_path, summary, results, vset, None, formats)
     pages = sorted(p.name for p in report.glob("*.html"))
     assert pages == sorted(p.name for p in tmp_path.glob("*.html"))
     for name in pages:
@@ -188,16 +188,18 @@ def test_report_builds_with_audit_and_pages(report):
         "How far the guarantees hold",
         "Claims audit",
         "Table 4",
-        "Delay margin four ways",
+        "Delay margins four ways",
         "Fidelity ladder",
         "Predicted against measured",
     ):
         assert section in html, section
     pages = sorted(p.name for p in report.glob("*.html"))
-    assert len(pages) == 3  # index + two scenario pages
-    assert any(report.glob("data/run-observer-zero-c172p.npz"))
+    assert len(pages) == 5  # index + both scenarios on both plants
+    assert not any(report.glob("data/*.npz"))  # the series only with --series
     svgs = {p.stem for p in (report / "figures").glob("*.svg")}
-    assert "delay-margins" in svgs and svgs == {p.stem for p in (report / "figures").glob("*.pdf")}
+    assert "delay-margins" in svgs and not any((report / "figures").glob("*.pdf"))
+    for page in ("observer-zero-ideal.html", "observer-zero-c172p.html"):
+        assert f'href="{page}"' in html  # the runs table links every page
 
 
 def test_user_text_is_escaped(report):
@@ -289,3 +291,12 @@ def test_error_bars_draw_each_variant_the_tolerance_and_failures():
     assert labels == ["tolerance 1.1 m", "A", "B"]
     crosses = [line for line in ax.lines if line.get_marker() == "x"]
     assert len(crosses) == 1  # the failed run
+
+
+def test_no_figure_prints_raw_mathtext(report):
+    # log axes label their ticks as plain numbers; a "$" from a user's name stays literal
+    svgs = list((report / "figures").glob("*.svg"))
+    assert svgs
+    for svg in svgs:
+        text = svg.read_text()
+        assert "mathdefault" not in text and "$10^" not in text, svg.name

@@ -394,7 +394,17 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         ]
     )
     summary = validate(
-        out, args.quick, args.scenarios, args.aircraft, args.workers, command, tuple(args.law)
+        out,
+        args.quick,
+        args.scenarios,
+        args.aircraft,
+        args.workers,
+        command,
+        tuple(args.law),
+        figures=("svg", "pdf") if args.figures == "pdf" else ("svg",),
+        series=args.series,
+        cache_dir=writable_dir(Path(args.cache), "--cache") if args.cache else None,
+        fresh=args.fresh,
     )
     plants = ["ideal", *summary["aircraft"]]
     print(f"{'claim':14s} " + " ".join(f"{p:>26s}" for p in plants))
@@ -530,6 +540,19 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME",
         help="also fly this law (built-in, registered, or module:factory) beside the paper's",
     )
+    val.add_argument(
+        "--figures",
+        choices=("svg", "pdf"),
+        default="svg",
+        help="svg (the pages show them) or pdf (a PDF beside each SVG, for papers)",
+    )
+    val.add_argument("--series", action="store_true", help="write data/*.npz, the runs' series")
+    val.add_argument(
+        "--cache",
+        type=folder,
+        help="where finished runs are kept and reused (default: .wingman-cache beside --out)",
+    )
+    val.add_argument("--fresh", action="store_true", help="recompute what the cache holds")
     val.set_defaults(func=_cmd_validate)
     return parser
 

@@ -558,8 +558,13 @@ def run_jobs(
     scheduler: str | None,
     seeds: int = 5,
     progress: bool = True,
+    cache=None,
 ) -> list[dict[str, Any]]:
-    """Advance every search of ``jobs`` together on one pool or cluster; one row per job."""
+    """Advance every search of ``jobs`` together on one pool or cluster; one row per job.
+
+    With a ``cache`` (:class:`~wingman.validation.studies.cache.ResultCache`) a point already
+    flown with the same inputs is read instead of flown.
+    """
     jobs = [Job(within_airframe(j.axis, j.plant), j.plant, j.overrides) for j in jobs]
     rate = scenario.simulation.rate_hz
     searches = [
@@ -580,34 +585,57 @@ def run_jobs(
         running: dict[Any, tuple[Search, float, int]] = {}
         partial: dict[tuple[int, float], list[dict]] = {}
 
+        keys: dict[Any, str] = {}
+
         def feed() -> None:
-            for job, search in zip(jobs, searches, strict=True):
-                for x in search.ask():
-                    ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
-                    stochastic = search.axis.name in STOCHASTIC
-                    for k in range(seeds if stochastic else 1):
-                        seed = scenario.simulation.seed + k if stochastic else None
-                        fut = pool.submit(run_point, scenario_name, ov, search.plant, seed)
-                        running[fut] = (search, x, seeds if stochastic else 1)
+            again = True
+            while again:  # points read from the cache may settle a search's next batch
+                again = False
+                for job, search in zip(jobs, searches, strict=True):
+                    for x in search.ask():
+                        ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
+                        stochastic = search.axis.name in STOCHASTIC
+                        need = seeds if stochastic else 1
+                        for k in range(need):
+                            seed = scenario.simulation.seed + k if stochastic else None
+                            args = (scenario_name, ov, search.plant, seed)
+                            key = cache.key("run_point", args) if cache is not None else ""
+                            hit = cache.get(key) if cache is not None else None
+                            if hit is not None:
+                                again |= settle(search, x, need, hit)
+                                continue
+                            fut = pool.submit(run_point, *args)
+                            running[fut] = (search, x, need)
+                            keys[fut] = key
+
+        def settle(search: Search, x: float, need: int, verdict: dict) -> bool:
+            """One seed's verdict of a point; True when the point is complete."""
+            nonlocal total
+            got = partial.setdefault((id(search), x), [])
+            got.append(verdict)
+            total += 1
+            if len(got) < need:
+                return False
+            search.tell(x, got)
+            if progress:
+                p = _point(x, got, search._reading)
+                print(
+                    f"[{total} runs, {time.perf_counter() - started:.0f} s] "
+                    f"{search.axis.label} {search.plant}: {x:g} "
+                    f"{search.read if p['reading'] else 'not ' + search.read} "
+                    f"({', '.join(p['verdicts'])})",
+                    file=sys.stderr,
+                )
+            return True
 
         feed()
         while running:
             for fut in pool.wait_any(running):
                 search, x, need = running.pop(fut)
-                got = partial.setdefault((id(search), x), [])
-                got.append(fut.result())
-                total += 1
-                if len(got) == need:
-                    search.tell(x, got)
-                    if progress:
-                        p = _point(x, got, search._reading)
-                        print(
-                            f"[{total} runs, {time.perf_counter() - started:.0f} s] "
-                            f"{search.axis.label} {search.plant}: {x:g} "
-                            f"{search.read if p['reading'] else 'not ' + search.read} "
-                            f"({', '.join(p['verdicts'])})",
-                            file=sys.stderr,
-                        )
+                verdict = fut.result()
+                if cache is not None:
+                    cache.put(keys.pop(fut), verdict)
+                settle(search, x, need, verdict)
             feed()
     rows = [s.result() for s in searches]
     for job, row in zip(jobs, rows, strict=True):

@@ -15,7 +15,6 @@ import dataclasses
 import hashlib
 import math
 import os
-import pickle
 import sys
 import time
 from concurrent.futures import as_completed
@@ -36,6 +35,7 @@ from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import dumps, strict, write_text_atomic
 from wingman.validation.provenance import environment
 from wingman.validation.studies import audit
+from wingman.validation.studies.cache import ResultCache
 from wingman.validation.studies.certify import closed_loop, stability_result
 from wingman.validation.studies.margins import SCAN_POINTS, SMALL_ERRORS
 from wingman.validation.studies.workers import process_pool
@@ -472,20 +472,35 @@ def _run_task(fn, args: tuple) -> tuple[dict, float]:
     return result, time.perf_counter() - start
 
 
-def run_tasks(tasks: list[tuple], workers: int) -> dict:
-    """Run tasks on a process pool with progress and ETA on stderr."""
+def run_tasks(tasks: list[tuple], workers: int, cache: ResultCache | None = None) -> dict:
+    """Run tasks on a process pool with progress and ETA on stderr.
+
+    A task whose result the ``cache`` holds (same function, arguments and fingerprint) is
+    not run again.
+    """
+    cache = cache or ResultCache(None)
     results: dict = {}
+    todo = []
+    for key, fn, args in tasks:
+        got = cache.get(cache.key(fn.__name__, args))
+        if got is None:
+            todo.append((key, fn, args))
+        else:
+            results[key] = got
+    if results:
+        print(f"{len(results)} of {len(tasks)} tasks reused from the cache", file=sys.stderr)
     start = time.perf_counter()
     with process_pool(workers) as pool:
-        futures = {pool.submit(_run_task, fn, args): key for key, fn, args in tasks}
+        futures = {pool.submit(_run_task, fn, args): (key, fn, args) for key, fn, args in todo}
         for i, fut in enumerate(as_completed(futures), 1):
-            key = futures[fut]
+            key, fn, args = futures[fut]
             results[key], took = fut.result()
+            cache.put(cache.key(fn.__name__, args), results[key])
             elapsed = time.perf_counter() - start
-            eta = elapsed / i * (len(tasks) - i)
+            eta = elapsed / i * (len(todo) - i)
             label = " ".join(str(k) for k in key)
             print(
-                f"[{i}/{len(tasks)}] {label} ({took:.1f} s)  elapsed {elapsed:.0f} s, "
+                f"[{i}/{len(todo)}] {label} ({took:.1f} s)  elapsed {elapsed:.0f} s, "
                 f"ETA {eta:.0f} s",
                 file=sys.stderr,
             )
@@ -497,7 +512,9 @@ def scenario_hash(name: str) -> str:
     return hashlib.sha256(repr(load_scenario(name)).encode()).hexdigest()[:12]
 
 
-def margins_and_maps(vset: ValidationSet, workers: int, exact_s: float) -> dict[str, Any]:
+def margins_and_maps(
+    vset: ValidationSet, workers: int, exact_s: float, cache: ResultCache | None = None
+) -> dict[str, Any]:
     """Every axis on every plant, and the validity maps, on one pool (``wingman margins``)."""
     from wingman.validation.studies.margins import Job, parse_axes, run_jobs
 
@@ -524,7 +541,7 @@ def margins_and_maps(vset: ValidationSet, workers: int, exact_s: float) -> dict[
                 # formations up to 64 followers on the ideal model, 16 on JSBSim (17 FDMs)
                 text = "count=1:16" if axis == "count" and p != "ideal" else axis
                 jobs.append(Job(parse_axes([text], s, exact_s)[0], p))
-    rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds)
+    rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds, cache=cache)
     margins = [r for r in rows if "at" not in r]
     maps = [r for r in rows if "at" in r]
     return {"rows": margins, "maps": maps}
@@ -994,11 +1011,19 @@ def validate(
     workers: int | None = None,
     command: str = "wingman validate",
     laws: tuple[str, ...] = (),
+    figures: tuple[str, ...] = ("svg",),
+    series: bool = False,
+    cache_dir: Path | None = None,
+    fresh: bool = False,
 ) -> dict[str, Any]:
     """Run the validation set and write ``summary.json`` and the HTML report under ``out``.
 
     ``laws`` are flown beside the paper's (on the ideal model and the first aircraft), with
-    their rows in the claims audit and Table 4.
+    their rows in the claims audit and Table 4. ``figures`` are the formats written besides
+    the SVG the pages show (``("svg", "pdf")``); ``series`` writes the run data behind every
+    figure (``data/*.npz``). Every finished task and margin run is kept in ``cache_dir``
+    (default: ``.wingman-cache`` beside ``out``) under the hash of its inputs and reused by
+    the next run unless ``fresh``; ``summary.json`` counts what was reused.
     """
     from wingman.aircraft.adapter import jsbsim_version
     from wingman.reports.build import build_report
@@ -1016,14 +1041,14 @@ def validate(
     stability = stability_result(load_scenario("paper"), simulate_checks=not quick)
     theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
-    results = run_tasks(tasks, workers)
-    (out / "data").mkdir(parents=True, exist_ok=True)
-    with open(out / "data" / "results.pickle", "wb") as f:  # the runs survive a later failure
-        pickle.dump(results, f)
+    cache = ResultCache(cache_dir or out.parent / ".wingman-cache", fresh)
+    results = run_tasks(tasks, workers, cache)  # each finished task is in the cache at once
     print("margins of every axis and plant", file=sys.stderr)
     exact_s = stability["exact_delay_margin_s"]
     margins = (
-        margins_and_maps(vset, workers, exact_s) if vset.margin_axes else {"rows": [], "maps": []}
+        margins_and_maps(vset, workers, exact_s, cache)
+        if vset.margin_axes
+        else {"rows": [], "maps": []}
     )
     table4 = {"paper": paper_table4()}
     for plant in ("ideal", *vset.aircraft):
@@ -1107,13 +1132,15 @@ def validate(
             if key[0] in ("run", "sweep", "beyond")
         },
         "elapsed_s": time.perf_counter() - started,
+        "cache": cache.counts(),
     }
     out.mkdir(parents=True, exist_ok=True)
     summary = strict(summary)
     write_text_atomic(out / "summary.json", dumps(summary, indent=2))
-    save_series(out / "data", results)
+    if series:
+        save_series(out / "data", results)
     with process_pool(workers) as pool:
-        build_report(out, summary, results, vset, pool)
+        build_report(out, summary, results, vset, pool, figures)
     return summary
 
 
