@@ -40,7 +40,7 @@ def _literal_text(fig) -> None:
     """
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", None)):
-            if axis is not None and axis.get_scale() == "log":
+            if axis is not None and axis.get_scale() in ("log", "symlog"):
                 base = axis.get_transform().base
                 axis.set_major_formatter(_PlainLog(base))
                 axis.set_minor_formatter(_PlainLog(base, labelOnlyBase=False))
