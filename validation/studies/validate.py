@@ -400,7 +400,7 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
     theory = exact_delay_margin(
         ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
     )[0]
-    return {"scale": scale, "lag_s": lag, "observed": row, "theory_s": theory}
+    return {"aircraft": aircraft, "scale": scale, "lag_s": lag, "observed": row, "theory_s": theory}
 
 
 def primary(vset: ValidationSet) -> str:
