@@ -332,6 +332,29 @@ def task_string(tau_s: float) -> dict[str, Any]:
     }
 
 
+def task_channels(aircraft: str) -> dict[str, Any]:
+    """An airframe's inner-loop channels identified at two step sizes, and what they predict.
+
+    The exact delay margin of ``small-signal``'s loop (Eq. 13) with the identified channels
+    in it (:mod:`wingman.validation.studies.channels`), at each step size: the stability
+    boundary a linear theory of this airframe predicts.
+    """
+    from wingman.validation.studies.channels import AMPLITUDES, channel_margin, identify_channels
+
+    fits = identify_channels(load_aircraft(aircraft))
+    loop = closed_loop(load_scenario("small-signal"))
+    margins = {
+        f"{k:g}": channel_margin(
+            loop.pi,
+            loop.position_gain,
+            loop.velocity_gain,
+            {c: f[f"{k:g}"] for c, f in fits.items()},
+        )
+        for k in AMPLITUDES
+    }
+    return {"aircraft": aircraft, "channels": fits, "margins": margins}
+
+
 def string_margin(name: str) -> dict[str, Any]:
     """A scenario's string-stability entry, as ``wingman stability`` gives it."""
     from wingman.controllers.stability import exact_delay_margin
@@ -400,7 +423,20 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
     theory = exact_delay_margin(
         ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
     )[0]
-    return {"aircraft": aircraft, "scale": scale, "lag_s": lag, "observed": row, "theory_s": theory}
+    from wingman.validation.studies.channels import channel_margin, identify_channels
+
+    fits = identify_channels(dataclasses.replace(config, gains=scaled))
+    channels = channel_margin(
+        base.pi, base.position_gain, base.velocity_gain, {c: f["0.5"] for c, f in fits.items()}
+    )
+    return {
+        "aircraft": aircraft,
+        "scale": scale,
+        "lag_s": lag,
+        "observed": row,
+        "theory_s": theory,
+        "channel_theory_s": channels["margin_s"],
+    }
 
 
 def primary(vset: ValidationSet) -> str:
@@ -418,6 +454,7 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
     for ac in vset.aircraft:
         tasks += [(("ladder", name, ac), task_ladder, (name, ac)) for name in vset.ladder]
     tasks += [(("string", tau), task_string, (tau,)) for tau in vset.string_delays]
+    tasks += [(("channels", ac), task_channels, (ac,)) for ac in vset.aircraft]
     for p in plants:
         n_starts = vset.ensemble if p == "ideal" else vset.ensemble_aircraft
         for variant in COUPLING_CONTROLS if n_starts and (p == "ideal" or p == first) else ():
@@ -1110,8 +1147,14 @@ def validate(
             "observed": {
                 (r["aircraft"] or "ideal"): r for r in margins["rows"] if r["axis"] == "delay"
             },
-            "figures": delay_figures(margins["rows"], stability, theory),
+            "figures": delay_figures(
+                margins["rows"],
+                stability,
+                theory,
+                {k[1]: v for k, v in results.items() if k[0] == "channels"},
+            ),
         },
+        "channels": {k[1]: v for k, v in results.items() if k[0] == "channels"},
         "margins": margins["rows"],
         "margins_scenario": vset.margin_scenario,
         "validity_maps": margins["maps"],
@@ -1144,7 +1187,9 @@ def validate(
     return summary
 
 
-def delay_figures(rows: list[dict], stability: dict, theory: dict) -> dict[str, dict]:
+def delay_figures(
+    rows: list[dict], stability: dict, theory: dict, channels: dict | None = None
+) -> dict[str, dict]:
     """The three delay figures per plant, never merged into one number.
 
     ``boundary``: the stability boundary (the delay at which small errors start to grow) with
