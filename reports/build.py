@@ -9,6 +9,7 @@ open offline; every figure is also written as SVG and PDF under ``figures/`` wit
 
 from __future__ import annotations
 
+import math
 from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
@@ -35,14 +36,34 @@ def short(value: Any) -> str:
     return str(value)
 
 
+def number(value: Any, digits: int = 3) -> str:
+    """One number style for every table: ``digits`` significant figures, plain decimals.
+
+    A dash for a missing value; exponent notation only outside ``1e-4 <= |v| < 1e7``;
+    values below 1e-12 in magnitude (round-off of a fit's bound) print as 0.
+    """
+    if value is None:
+        return "-"
+    if not isinstance(value, float):
+        return str(value)
+    if not math.isfinite(value):
+        return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
+    if abs(value) < 1e-12:
+        return "0"
+    if not 1e-4 <= abs(value) < 1e7:
+        return f"{value:.{digits}g}"
+    rounded = float(f"{value:.{digits}g}")
+    decimals = max(0, digits - 1 - math.floor(math.log10(abs(rounded))))
+    text = f"{rounded:.{decimals}f}"
+    return text.rstrip("0").rstrip(".") if "." in text else text
+
+
 def _env() -> Environment:
     env = Environment(
         loader=PackageLoader("wingman.reports", "templates"),
         autoescape=select_autoescape(default=True, default_for_string=True),
     )
-    env.filters["num"] = lambda v, d=3: (
-        "-" if v is None else (f"{v:.{d}g}" if isinstance(v, float) else str(v))
-    )
+    env.filters["num"] = number
     env.filters["pct"] = lambda v: "-" if v is None else f"{100 * v:.0f} %"
     env.filters["short"] = short
     return env
@@ -358,39 +379,18 @@ def audit_links(summary: dict[str, Any], files: dict[str, str]) -> dict[str, dic
 
 
 def overview(summary: dict[str, Any], plants: list[str]) -> list[str]:
-    """What holds and what does not, in a few lines (the top of the report)."""
-    by_class: dict[str, list[str]] = {
-        "everywhere": [],
-        "ideal only": [],
-        "nowhere": [],
-        "mixed": [],
-    }
+    """What holds and what does not, one line per claim (the top of the report)."""
+    lines = []
     for row in summary["audit"]:
         if row.get("law"):
             continue
-        held = [p for p in plants if row["cells"][p]["verdict"] == "holds"]
-        tested = [p for p in plants if row["cells"][p]["verdict"] != "not testable"]
-        if not tested:
-            continue
-        label = row["claim"].replace("_", " ")
-        if set(held) == set(tested):
-            by_class["everywhere"].append(label)
-        elif held == ["ideal"]:
-            by_class["ideal only"].append(label)
-        elif not held:
-            by_class["nowhere"].append(label)
-        else:
-            by_class["mixed"].append(f"{label} ({', '.join(held)})")
-    lines = []
-    text = {
-        "everywhere": "Holds on every plant tested",
-        "ideal only": "Holds on the ideal model only",
-        "nowhere": "Holds on no plant",
-        "mixed": "Holds on some plants",
-    }
-    for k, claims in by_class.items():
-        if claims:
-            lines.append(f"{text[k]}: {', '.join(claims)}.")
+        by: dict[str, list[str]] = {}
+        for p in plants:
+            by.setdefault(row["cells"][p]["verdict"], []).append(p)
+        by.pop("not testable", None)
+        if by:
+            parts = "; ".join(f"{v} on {', '.join(ps)}" for v, ps in by.items())
+            lines.append(f"{row['claim'].replace('_', ' ')}: {parts}.")
     figs = (summary.get("delay_margins") or {}).get("figures") or {}
     bounds = [
         f"{p} {b['boundary']['held_up_to']:.3g} s"

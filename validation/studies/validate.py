@@ -1195,7 +1195,8 @@ def delay_figures(
     ``boundary``: the stability boundary (the delay at which small errors start to grow) with
     its bracket, beside the theory a linear model predicts (the sampled exact margin of the
     double integrator on the ideal model, the exact margin with the airframe's identified lag
-    on an aircraft); ``limit_cycle``: the residual and stability class at each delay flown by
+    on an aircraft, and with its identified channels, ``channel_theory_s``, at each step
+    size); ``limit_cycle``: the residual and stability class at each delay flown by
     the precision search (where a loop past its boundary settles, saturation bounding it);
     ``precision``: the largest delay held at 0.25-4x the tolerance.
     """
@@ -1216,6 +1217,12 @@ def delay_figures(
                 if p == "ideal"
                 else theory.get(p, {}).get("exact_s")
             )
+            ident = (channels or {}).get(p)
+            if ident:  # the identified channels' prediction, at each step size
+                fig["channel_theory_s"] = {k: m["margin_s"] for k, m in ident["margins"].items()}
+                fig["channel_theory_binding"] = {
+                    k: f"{m['channel']}, mode {m['mode']:g}" for k, m in ident["margins"].items()
+                }
         elif r["axis"] == "delay":
             fig["limit_cycle"] = [
                 {k: q[k] for k in ("value", "residual_max_m", "verdicts", "failure")}
