@@ -43,6 +43,7 @@ MAX_SPEED_MPS = 400.0
 MAX_GAIN = 1.0e4
 MAX_DELAY_S = 600.0
 MAX_GUST_MPS = 100.0
+LAW_TIMEOUT_S = 60.0  # default budget of a law's code per simulation (built-ins: about 0.2 s)
 
 
 class ScenarioError(ValueError):
@@ -203,6 +204,7 @@ class ControllerSpec:
     coupling_form: CouplingForm = "plus_laplacian"
     law: str = "delay_aware"  # built-in, registered in wingman.laws, or package.module:factory
     params: dict = field(default_factory=dict)  # the law's own parameters, checked by the law
+    law_timeout_s: float = LAW_TIMEOUT_S  # the law's code over one simulation, at most
 
 
 @dataclass(frozen=True)
@@ -714,8 +716,12 @@ def _check(s: Scenario, where: str) -> None:
         for axis, value in zip("enu", values, strict=True):
             within(f"navigation.{key} ({axis})", value, 0, hi, unit)
     within("navigation.correlation_s", nav.correlation_s, 0, 86_400, "s")
+    within("controller.law_timeout_s", c.law_timeout_s, 0, 86_400, "s", open_lo=True)
+    from wingman.validation.loop.guest import LawGuard  # guest imports this module
+
     try:
-        build_law(c.law, s.law_setup(1))
+        with LawGuard(f"{where}: controller.law {c.law!r}", c.law_timeout_s) as guard:
+            guard.build(lambda: build_law(c.law, s.law_setup(1)))
     except LawError as exc:
         fail(f"controller.law: {exc}")
 

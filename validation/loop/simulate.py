@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from functools import partial
 
 import numpy as np
 from wingman.aircraft.envelope import EnvelopeExceeded
@@ -34,6 +34,7 @@ from wingman.validation.loop.criterion import (
     judge,
     stiffest_crossing_frequency_rad_s,
 )
+from wingman.validation.loop.guest import LawGuard
 from wingman.validation.loop.metrics import SummaryAccumulator, diverged
 from wingman.validation.loop.navigation import NavigationErrors
 from wingman.validation.loop.plants import IdealPlant, Plant
@@ -365,17 +366,16 @@ def _loop(
     comms = _Comms(scenario, n_runs, seeds)
     plant = plant_factory(scenario, n_runs)
     setup = scenario.law_setup(n_runs, getattr(plant, "limits", None))
-    try:
-        law = build_law(c.law, setup)
-    except LawError as exc:
-        if hasattr(plant, "close"):
-            plant.close()
-        raise ScenarioError(f"{scenario.name}: controller.law: {exc}") from None
     omega = stiffest_crossing_frequency_rad_s(setup.pi, c.position_gain, c.velocity_gain)
     ended = _Ended(scenario, n_runs, omega)
     try:
-        with np.errstate(over="ignore", invalid="ignore"):  # non-finite states end a run
-            _steps(scenario, plant, law, offsets, comms, sink, ended)
+        with LawGuard(f"{scenario.name}: controller.law {c.law!r}", c.law_timeout_s) as guard:
+            try:
+                law = guard.build(lambda: build_law(c.law, setup))
+            except LawError as exc:
+                raise ScenarioError(f"{scenario.name}: controller.law: {exc}") from None
+            with np.errstate(over="ignore", invalid="ignore"):  # non-finite states end a run
+                _steps(scenario, plant, partial(guard.step, law), offsets, comms, sink, ended)
     finally:
         extras = plant.extras() if hasattr(plant, "extras") else {}
         if hasattr(plant, "close"):
@@ -470,14 +470,8 @@ class _Ended:
                 self.verdicts[r] = judge(t[:n], err[:n, r], amp[:n, r], c, True, failure)
 
 
-def _check_command(scenario: Scenario, u: Any, n_runs: int, n: int) -> None:
-    """The law's first command must be a float array ``(R, N, 3)`` (bad input otherwise)."""
-    shape = getattr(u, "shape", None)
-    if shape != (n_runs, n, 3) or not np.issubdtype(np.asarray(u).dtype, np.floating):
-        raise ScenarioError(
-            f"{scenario.name}: controller.law {scenario.controller.law!r} returned "
-            f"{type(u).__name__} of shape {shape}, not a float array of shape ({n_runs}, {n}, 3)"
-        )
+def _check_first_command(scenario: Scenario, u: np.ndarray) -> None:
+    """A non-finite first command comes from the law, not from a diverged loop: bad input."""
     if not np.isfinite(u).all():
         raise ScenarioError(
             f"{scenario.name}: controller.law {scenario.controller.law!r} returned a non-finite "
@@ -486,6 +480,7 @@ def _check_command(scenario: Scenario, u: Any, n_runs: int, n: int) -> None:
 
 
 def _steps(scenario, plant, law, offsets, comms, sink, ended: _Ended) -> None:
+    """Step the loop; ``law(step, n_runs, n)`` is the guarded law (:meth:`LawGuard.step`)."""
     try:
         _step_all(scenario, plant, law, offsets, comms, sink, ended)
     finally:
@@ -510,15 +505,10 @@ def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended)
         known = x if nav is None else nav(x)  # what each follower knows of itself
         rho = formation_errors(known, xhat, offsets)
         messages = comms.exchange(k, known, xhat, rho, x0)
-        try:
-            u = law(LawInput(k, k * dt, known, xhat, rho, messages))
-        except (Exception, SystemExit) as exc:  # the user's law is broken: bad input
-            raise ScenarioError(
-                f"{scenario.name}: controller.law {scenario.controller.law!r} raised "
-                f"{type(exc).__name__} at step {k} ({exc})"
-            ) from None
+        # the law's code runs only inside its guard: checked, read-only, quiet and timed
+        u = law(LawInput(k, k * dt, known, xhat, rho, messages), x.shape[0], n)
         if k == 0:
-            _check_command(scenario, u, x.shape[0], n)
+            _check_first_command(scenario, u)
         ended.bad_command(k, u, x)
         sink(k, x, x0, xhat, u, ended.alive.copy())
         ended.track(k, x, x0)

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 from wingman.validation.loop.flight import parse_plant, plant_key
+from wingman.validation.loop.guest import LawTimeout
 from wingman.validation.loop.scenario import (
     ScenarioError,
     builtin_aircraft,
@@ -370,6 +371,16 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
             growth_rate_per_s=v.growth_rate_per_s,
             end_time_s=v.end_time_s,
             within_tolerance_from_s=v.within_tolerance_from_s,
+        )
+    except LawTimeout as exc:  # a law that hangs fails its run, and the batch goes on
+        row.update(
+            {
+                "status": "failed",
+                "failure_reason": "law_timeout",
+                "failure_detail": str(exc),
+                "held": False,
+                "verdict": "failed",
+            }
         )
     except Exception as exc:  # a run that raises is a row, and the batch goes on
         row.update(
