@@ -17,6 +17,8 @@ import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
 from wingman.reports import figures
 
+from wingman.folders import OutputFolder
+
 
 def page_name(scenario: str, plant: str) -> str:
     """File name of a scenario/plant page (safe for any scenario name)."""
@@ -37,7 +39,7 @@ def short(value: Any) -> str:
 
 def _env() -> Environment:
     env = Environment(
-        loader=PackageLoader("reports", "templates"),
+        loader=PackageLoader("wingman.reports", "templates"),
         autoescape=select_autoescape(default=True, default_for_string=True),
     )
     env.filters["num"] = lambda v, d=3: (
@@ -109,7 +111,7 @@ def _scenario_page(out: Path, name: str, plant: str, res: dict, info: dict) -> d
             reproduce=reproduce,
         )
     )
-    (out / fname).write_text(html)
+    OutputFolder(out).write_text(fname, html)
     run = res["summary"]
     return {
         "scenario": name,
@@ -283,6 +285,7 @@ def build_report(
     With a process ``pool`` the scenario pages are drawn on it while this process draws the
     index (matplotlib takes about 0.35 s a figure); without one, everything is drawn here.
     """
+    OutputFolder(out).folder("figures")  # a real subfolder: never a link leaving ``out``
     footer = {k: summary[k] for k in ("wingman_version", "jsbsim_version", "command")}
     info = {k: summary[k] for k in ("scenario_hashes", "seeds")} | {"footer": footer}
     jobs = [
@@ -313,6 +316,4 @@ def build_report(
             footer=footer,
         )
     )
-    index = out / "index.html"
-    index.write_text(html)
-    return index
+    return OutputFolder(out).write_text("index.html", html)

@@ -14,6 +14,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.text import Text
 
+from wingman.folders import OutputFolder
+
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
 
@@ -39,9 +41,11 @@ def embed(fig, name: str | None = None, folder: Path | None = None) -> str:
     """The PNG data URI of a figure; with ``folder``, also ``NAME.svg`` and ``NAME.pdf`` there."""
     uri = to_data_uri(fig)
     if folder is not None and name is not None:
-        folder.mkdir(parents=True, exist_ok=True)
+        out = OutputFolder(folder)
         for fmt in ("svg", "pdf"):
-            fig.savefig(folder / f"{name}.{fmt}", format=fmt, bbox_inches="tight")
+            buf = io.BytesIO()
+            fig.savefig(buf, format=fmt, bbox_inches="tight")
+            out.write_bytes(f"{name}.{fmt}", buf.getvalue())
     return uri
 
 

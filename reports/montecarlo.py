@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import itertools
 import json
+import shlex
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from jinja2 import Environment, PackageLoader, select_autoescape
 from wingman.reports.figures import COLORS, _new, to_data_uri
+
+from wingman.folders import OutputFolder
 
 
 def _hist(df, column: str, label: str) -> str | None:
@@ -99,16 +102,25 @@ def _failure_curve(df, column: str, wilson) -> str | None:
     return to_data_uri(fig)
 
 
-def reproduce_command(base: str, plant: str, overrides: dict) -> str:
-    """The command that reruns one sample alone."""
-    sets = " ".join(f"--set '{k}={json.dumps(v)}'" for k, v in sorted(overrides.items()))
-    if plant == "ideal":
-        return f"wingman ideal {base} {sets} --json"
-    return f"wingman fly {base} --aircraft {plant} {sets} --json"
+def reproduce_command(base: str, kind: str, aircraft: str, overrides: dict) -> str:
+    """The command that reruns one sample alone, on its plant (``ideal``, JSBSim, point mass).
+
+    ``kind`` is the plant as a row stores it (``ideal``, ``jsbsim``, ``pointmass``); every
+    value is quoted for a POSIX shell.
+    """
+    sets = " ".join(
+        f"--set {shlex.quote(f'{k}={json.dumps(v)}')}" for k, v in sorted(overrides.items())
+    )
+    if kind == "ideal":
+        return f"wingman ideal {shlex.quote(base)} {sets} --json"
+    plant = "" if kind == "jsbsim" else f" --plant {shlex.quote(kind)}"
+    return (
+        f"wingman fly {shlex.quote(base)} --aircraft {shlex.quote(aircraft)}{plant} {sets} --json"
+    )
 
 
 def build_summary(
-    out: Path, spec, df, wilson, overrides_of, footer: dict, criterion: str = ""
+    out: Path | OutputFolder, spec, df, wilson, overrides_of, footer: dict, criterion: str = ""
 ) -> Path:
     """Write ``out/summary.html`` for a batch (``df`` from :func:`read_results`).
 
@@ -134,10 +146,10 @@ def build_summary(
     worst = df.sort_values("final_error_m", ascending=False, na_position="first").head(10)
     rows = []
     for r in worst.to_dict("records"):
-        plant = r["aircraft"] or "ideal"
-        rows.append(
-            {**r, "command": reproduce_command(spec.base, plant, overrides_of(int(r["sample"])))}
+        command = reproduce_command(
+            spec.base, r["plant"], r["aircraft"] or "", overrides_of(int(r["sample"]))
         )
+        rows.append({**r, "command": command})
     counts = []
     for (plant, ac), g in df.groupby(["plant", "aircraft"]):
         fails = int((~g["held"].astype(bool)).sum())
@@ -154,12 +166,11 @@ def build_summary(
             }
         )
     env = Environment(
-        loader=PackageLoader("reports", "templates"),
+        loader=PackageLoader("wingman.reports", "templates"),
         autoescape=select_autoescape(default=True, default_for_string=True),
     )
     html = env.get_template("montecarlo.html.j2").render(
         spec=spec, figures=figs, worst=rows, counts=counts, footer=footer, criterion=criterion
     )
-    path = out / "summary.html"
-    path.write_text(html)
-    return path
+    folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
+    return folder.write_text("summary.html", html)

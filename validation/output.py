@@ -8,16 +8,19 @@ can never leave the output folder.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
-import os
 import re
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from wingman.validation.loop.scenario import ScenarioError
+
+from wingman.folders import FolderError, FolderLock, OutputFolder
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.+-]")
 
@@ -40,6 +43,25 @@ def strict(obj: Any) -> Any:
 def dumps(obj: Any, **kwargs: Any) -> str:
     """Strict JSON text of ``obj`` (no NaN or Infinity tokens: they are ``null``)."""
     return json.dumps(strict(obj), allow_nan=False, **kwargs)
+
+
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+
+
+def printable(text: str, keep_newlines: bool = False) -> str:
+    r"""``text`` for a terminal: control characters escaped as the JSON output escapes them.
+
+    A name from a user's file (``\x1b[2J``, a newline) then shows as ``\u001b[2J``, ``\n``
+    instead of acting on the terminal or splitting a one-line message.
+    """
+
+    def escape(m: re.Match) -> str:
+        c = m.group()
+        if keep_newlines and c == "\n":
+            return c
+        return json.dumps(c)[1:-1] if ord(c) < 0x20 else f"\\u{ord(c):04x}"
+
+    return _CONTROL.sub(escape, text)
 
 
 def safe_name(name: str) -> str:
@@ -68,11 +90,29 @@ def writable_dir(path: Path, option: str) -> Path:
     return path
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder, then rename."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+@contextlib.contextmanager
+def owned_output(
+    path: Path, option: str, command: str, wait: bool = False
+) -> Iterator[OutputFolder]:
+    """An output folder for the length of a command: checked, locked, its own files only.
+
+    The folder is created and proved writable (:func:`writable_dir`), locked against a second
+    writer (:class:`wingman.folders.FolderLock`: refused naming the holder, or waited for with
+    ``wait``), and cleared of Wingman's own temporaries left by a killed writer.
+
+    Raises
+    ------
+    ScenarioError
+        If the folder cannot be created or written, or another command is writing it.
+    """
+    writable_dir(path, option)
+    try:
+        with FolderLock(path, command, wait):
+            folder = OutputFolder(path)
+            folder.remove_stale_temporaries()
+            yield folder
+    except FolderError as exc:
+        raise ScenarioError(f"{option} {exc.strerror}") from None
 
 
 FORMATS = ("table", "json", "csv", "markdown", "latex")

@@ -8,6 +8,7 @@ on the same grid with the same delays and gust. The JSBSim plant differs only in
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,8 @@ from wingman.validation.loop.plants import LimitedIdealPlant
 from wingman.validation.loop.scenario import Scenario, ScenarioError, require_jsbsim_model
 from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import safe_name
+
+from wingman.folders import OutputFolder
 
 FDM_RATE_HZ = 120
 FDM_DT_S = 1.0 / FDM_RATE_HZ
@@ -353,8 +356,11 @@ def fly_result(
 
 
 def save_runs(folder: Path, runs: dict[str, Run]) -> None:
-    """Write each run's time series as CSV (one row per sample) into ``folder``."""
-    folder.mkdir(parents=True, exist_ok=True)
+    """Write each run's time series as CSV (one row per sample) into ``folder``.
+
+    Each file is written whole under a temporary name, then renamed (never through a link).
+    """
+    out = OutputFolder(folder)
     for name, run in runs.items():
         n = run.x.shape[1]
         cols = ["t_s"] + [
@@ -367,7 +373,6 @@ def save_runs(folder: Path, runs: dict[str, Run]) -> None:
         data = np.column_stack(
             [run.t_s, run.x.reshape(len(run.t_s), -1), run.x0, run.u_mps2.reshape(len(run.t_s), -1)]
         )
-        path = folder / f"{safe_name(name)}.csv"
-        tmp = path.with_name(path.name + ".tmp")
-        np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="")
-        tmp.replace(path)
+        text = io.StringIO()
+        np.savetxt(text, data, delimiter=",", header=",".join(cols), comments="")
+        out.write_text(f"{safe_name(name)}.csv", text.getvalue())

@@ -28,6 +28,8 @@ from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import dumps, safe_name
 from wingman.validation.studies.certify import stability_result
 
+from wingman.folders import OutputFolder
+
 DEFAULT_BOUNDS = Path(__file__).parents[1] / "bounds.toml"
 BASELINES = Path(__file__).parents[1] / "baselines"
 LATE_FRACTION = 0.25  # late_max_error_m: the last quarter of the horizon
@@ -408,9 +410,9 @@ def _leave_evidence(out: Path, result: dict, runs: dict) -> None:
     """On failure, the tables and every case's time series under ``out`` for inspection."""
     from wingman.validation.loop.flight import save_runs
 
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "check.json").write_text(dumps(result, indent=2, default=str))
-    (out / "check.txt").write_text(format_tables(result))
+    folder = OutputFolder(out)
+    folder.write_text("check.json", dumps(result, indent=2, default=str))
+    folder.write_text("check.txt", format_tables(result))
     save_runs(out, {"-".join(c for c in case if c): run for case, run in runs.items()})
 
 
