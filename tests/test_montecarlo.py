@@ -159,36 +159,37 @@ def test_malformed_spec_is_exit_2(text, needle, tmp_path, capsys):
     assert needle in err and len(err.strip().splitlines()) == 1
 
 
-REAL_RUN_CHUNK = mc.run_chunk
+REAL_RUN_ONE = mc.run_one
 
 
-def crash_once(spec, pairs):
-    """Stand-in for run_chunk, in the worker: the first call kills its process."""
+def crash_once(spec, k, plant):
+    """Stand-in for run_one, in the worker: the first call kills its process."""
     calls = Path(os.environ["WINGMAN_TEST_CALLS"])
     with calls.open("a") as f:
         f.write("x")
     if len(calls.read_text()) == 1:
         os._exit(1)  # the worker dies: the pool breaks
-    return REAL_RUN_CHUNK(spec, pairs)
+    return REAL_RUN_ONE(spec, k, plant)
 
 
 def test_a_crashed_worker_is_retried_once_then_recorded(tmp_path, monkeypatch):
     spec = mc.load_spec("smoke", n=1)
     calls = tmp_path / "calls"
     monkeypatch.setenv("WINGMAN_TEST_CALLS", str(calls))
-    monkeypatch.setattr(mc, "run_chunk", crash_once)
+    monkeypatch.setattr(mc, "run_one", crash_once)
     mc.run_batch(spec, tmp_path / "o", workers=1, progress=False)
     df = mc.read_results(tmp_path / "o")
     assert len(df) == 2 and set(df.status) == {"ok"}
-    assert len(calls.read_text()) == 2
+    # the first run killed its pool and ran again on a new one, where the second ran once
+    assert len(calls.read_text()) == 3
 
 
-def crash_always(spec, pairs):
+def crash_always(spec, k, plant):
     os._exit(1)
 
 
 def test_a_worker_lost_twice_gives_failed_rows_and_the_batch_ends(tmp_path, monkeypatch):
-    monkeypatch.setattr(mc, "run_chunk", crash_always)
+    monkeypatch.setattr(mc, "run_one", crash_always)
     mc.run_batch(mc.load_spec("smoke", n=1), tmp_path / "o", workers=1, progress=False)
     df = mc.read_results(tmp_path / "o")
     assert len(df) == 2 and set(df.status) == {"error"}

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import traceback
 import warnings
@@ -30,14 +31,22 @@ from wingman.validation.loop.scenario import (
     is_path,
     load_aircraft,
     load_scenario,
+    merge_overrides,
     paper_table4,
     parse_override,
     require_jsbsim_model,
 )
 from wingman.validation.loop.simulate import simulate
-from wingman.validation.output import FORMATS, dumps, format_table, safe_name, writable_dir
+from wingman.validation.output import (
+    FORMATS,
+    dumps,
+    format_table,
+    owned_output,
+    printable,
+    safe_name,
+)
 from wingman.validation.studies.certify import stability_result
-from wingman.validation.studies.workers import parse_scheduler
+from wingman.validation.studies.workers import Interrupted, interrupts, parse_scheduler
 
 EXIT_CODES = {0: "ok", 1: "a check failed", 2: "bad input", 3: "internal error"}
 BAD_INPUT = (ScenarioError, TrimFailureError)
@@ -50,6 +59,14 @@ def folder(text: str) -> str:
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a folder, got an empty path")
     return text
+
+
+def scheduler(text: str) -> str:
+    """A ``--scheduler`` argument: a Dask address (an empty one is not "the local pool")."""
+    try:
+        return parse_scheduler(text)
+    except ScenarioError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--scheduler ")) from None
 
 
 def ideal_result(scenario: Scenario) -> dict[str, Any]:
@@ -103,24 +120,26 @@ def parse_sweep(text: str) -> tuple[str, list[Any]]:
         raise bad from None
     if not all(np.isfinite([start, stop, step])) or step <= 0 or stop < start:
         raise bad
-    count = int(np.floor((stop - start) / step + 1e-9)) + 1
-    if count > MAX_SWEEP_POINTS:
+    points = (stop - start) / step + 1  # a float: a tiny step gives inf, not an overflow
+    if not points <= MAX_SWEEP_POINTS + 1e-9:
         raise ScenarioError(
-            f"--sweep {text}: {count} points, more than the cap of {MAX_SWEEP_POINTS}"
+            f"--sweep {text}: {points:.4g} points, more than the cap of {MAX_SWEEP_POINTS}"
         )
+    count = int(np.floor(points - 1 + 1e-9)) + 1
     return key, [round(start + i * step, 12) for i in range(count)]
 
 
 def _overrides(pairs: Sequence[str]) -> dict[str, Any]:
-    return dict(parse_override(p) for p in pairs)
+    """``--set`` values as one table, merged by :func:`scenario.merge_overrides`'s rule."""
+    return merge_overrides([parse_override(p) for p in pairs])
 
 
 def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
     if isinstance(v, dict):
-        return " ".join(f"{k}={_fmt(x)}" for k, x in v.items())
-    return "-" if v is None else str(v)
+        return " ".join(f"{printable(str(k))}={_fmt(x)}" for k, x in v.items())
+    return "-" if v is None else printable(str(v))
 
 
 def _emit(result: dict[str, Any], as_json: bool) -> None:
@@ -136,7 +155,14 @@ def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[st
     if not args.sweep:
         _emit(fn(load_scenario(args.scenario, overrides)), args.json)
         return 0
-    key, values = parse_sweep(args.sweep)
+    if len(args.sweep) > 1:
+        raise ScenarioError(
+            f"--sweep given {len(args.sweep)} times ({', '.join(args.sweep)}): one sweep per "
+            "command (run a second sweep as its own command, or --set the other key)"
+        )
+    key, values = parse_sweep(args.sweep[0])
+    if key in overrides:
+        raise ScenarioError(f"--sweep {key}: {key} is also given by --set; give it once")
     # every point is checked before the first one runs
     scenarios = [load_scenario(args.scenario, {**overrides, key: value}) for value in values]
     results = []
@@ -149,7 +175,7 @@ def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[st
         )
     else:
         cols = [k for k, v in results[0].items() if not isinstance(v, list | dict)]
-        print("  ".join(f"{c:>14.14s}" for c in [key.split(".")[-1], *cols]))
+        print("  ".join(f"{printable(c):>14.14s}" for c in [key.split(".")[-1], *cols]))
         for value, res in zip(values, results, strict=True):
             print("  ".join(f"{_fmt(v):>14.14s}" for v in [value, *(res[c] for c in cols)]))
     return 0
@@ -173,8 +199,11 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
     config = load_aircraft(args.aircraft)
     scenario = load_scenario(args.scenario, _overrides(args.set))
-    save = writable_dir(Path(args.save), "--save") if args.save else None
-    result = fly_result(scenario, config, save, args.plant)
+    if not args.save:
+        _emit(fly_result(scenario, config, None, args.plant), args.json)
+        return 0
+    with owned_output(Path(args.save), "--save", _command(args), args.wait) as save:
+        result = fly_result(scenario, config, save.root, args.plant)
     _emit(result, args.json)
     return 0
 
@@ -207,22 +236,27 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 def _cmd_check(args: argparse.Namespace) -> int:
     from wingman.validation.studies.check import DEFAULT_BOUNDS, check, format_tables
 
-    writable_dir(Path(args.out), "--out")
-    result = check(
-        Path(args.bounds) if args.bounds else DEFAULT_BOUNDS,
-        args.scenarios,
-        _overrides(args.set),
-        args.aircraft_file,
-        args.write_baseline,
-        Path(args.out),
-    )
+    with owned_output(Path(args.out), "--out", _command(args), args.wait):
+        result = check(
+            Path(args.bounds) if args.bounds else DEFAULT_BOUNDS,
+            args.scenarios,
+            _overrides(args.set),
+            args.aircraft_file,
+            args.write_baseline,
+            Path(args.out),
+        )
     if args.json:
         print(dumps(result, default=str))
     else:
-        print(format_tables(result))
+        print(printable(format_tables(result), keep_newlines=True))
     if not result["ok"]:
         print(f"wingman: check failed; tables and time series in {args.out}", file=sys.stderr)
     return 0 if result["ok"] else 1
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line being run (for a folder's lock, and the resume hint)."""
+    return shlex.join(["wingman", *args.argv])
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
@@ -234,35 +268,45 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         raise ScenarioError("--workers and --scheduler exclude each other")
     _check_workers(args.workers)
     spec = mc.load_spec(args.spec, args.n)
-    out = writable_dir(Path(args.out or f"out/montecarlo/{safe_name(spec.name)}"), "--out")
-    if args.scheduler:
-        parse_scheduler(args.scheduler)
-    where = args.scheduler or f"{args.workers or os.cpu_count()} local processes"
-    print(
-        f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where} -> {out}",
-        file=sys.stderr,
-    )
-    mc.run_batch(spec, out, args.workers, args.scheduler, args.resume)
-    df = mc.read_results(out)
-    from importlib.metadata import version
+    out = Path(args.out or f"out/montecarlo/{safe_name(spec.name)}")
+    with owned_output(out, "--out", _command(args), args.wait) as folder:
+        where = args.scheduler or f"{args.workers or os.cpu_count()} local processes"
+        print(
+            printable(f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where}")
+            + f" -> {out}",
+            file=sys.stderr,
+        )
+        mc.run_batch(spec, folder, args.workers, args.scheduler, args.resume)
+        df = mc.read_results(out)
+        from importlib.metadata import version
 
-    footer = {
-        "wingman_version": version("wingman"),
-        "jsbsim_version": jsbsim_version(),
-        "command": f"wingman montecarlo {args.spec} --n {spec.n} --out {out}",
-    }
-    text = describe(load_scenario(spec.base, spec.overrides).criterion)
-    build_summary(
-        out, spec, df, mc.wilson_interval, lambda k: mc.sample_overrides(spec, k), footer, text
-    )
+        footer = {
+            "wingman_version": version("wingman"),
+            "jsbsim_version": jsbsim_version(),
+            "command": shlex.join(
+                ["wingman", "montecarlo", args.spec, "--n", str(spec.n), "--out", str(out)]
+            ),
+        }
+        text = describe(load_scenario(spec.base, spec.overrides).criterion)
+        build_summary(
+            folder,
+            spec,
+            df,
+            mc.wilson_interval,
+            lambda k: mc.sample_overrides(spec, k),
+            footer,
+            text,
+        )
     frame = mc.held_table(df)
     if args.format:
         print(format_table(frame, args.format))
     else:
         for r in frame.to_dict("records"):
             print(
-                f"{r['plant']} {r['aircraft']}: formation held in "
-                f"{100 * (1 - r['p_not_held']):.1f} % of {r['runs']} runs"
+                printable(
+                    f"{r['plant']} {r['aircraft']}: formation held in "
+                    f"{100 * (1 - r['p_not_held']):.1f} % of {r['runs']} runs"
+                )
             )
     print(f"results: {out} (parquet parts), {out / 'summary.html'}", file=sys.stderr)
     return 0
@@ -294,24 +338,31 @@ def margins_frame(result: dict[str, Any]):
 
 def _cmd_margins(args: argparse.Namespace) -> int:
     from wingman.validation.studies.margins import margins_result
+    from wingman.validation.studies.workers import ResultStore
 
     if args.workers is not None and args.scheduler:
         raise ScenarioError("--workers and --scheduler exclude each other")
     _check_workers(args.workers)
-    if args.scheduler:
-        parse_scheduler(args.scheduler)
     for name in args.aircraft:
         load_aircraft(name)
+    if args.resume and not args.out:
+        raise ScenarioError("--resume takes the runs kept in --out DIR: give --out")
     kinds = args.plant or ["ideal", "jsbsim"]
     plants = (["ideal"] if "ideal" in kinds else []) + (
         (args.aircraft or ["c172p"]) if "jsbsim" in kinds else []
     )
-    out = writable_dir(Path(args.out), "--out") if args.out else None
-    result = margins_result(
-        args.scenario, args.axis, plants, args.workers, args.scheduler, args.seeds
-    )
-    if out is not None:
-        (out / "margins.json").write_text(dumps(result, indent=2))
+
+    def search(store: ResultStore | None) -> dict[str, Any]:
+        return margins_result(
+            args.scenario, args.axis, plants, args.workers, args.scheduler, args.seeds, True, store
+        )
+
+    if args.out:
+        with owned_output(Path(args.out), "--out", _command(args), args.wait) as out:
+            result = search(ResultStore(out.folder("runs"), args.resume))
+            out.write_text("margins.json", dumps(result, indent=2))
+    else:
+        result = search(None)
     if args.json:
         print(dumps(result))
         return 0
@@ -322,7 +373,7 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     print(f"{'axis':16s} {'plant':14s} {'critical':>10s} {'bracket':>22s} {'runs':>5s}")
     for r in result["rows"]:
         label = r["axis"] + (f":{r['direction']}" if r["direction"] else "")
-        plant = r["aircraft"] or r["plant"]
+        plant = printable(r["aircraft"] or r["plant"])
         critical = "-" if r["critical"] is None else f"{r['critical']:.4g}"
         if r["critical"] is None:
             bracket = f"held up to {r['held_up_to']:g}"
@@ -378,19 +429,30 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     _check_workers(args.workers)
     for law in args.law:  # a law that does not exist or cannot be built: exit 2 now
         load_scenario("paper", {"controller.law": law})
-    out = writable_dir(Path(args.out), "--out")
-    command = "wingman validate " + " ".join(
+    out = Path(args.out)
+    command = shlex.join(
         [
+            "wingman",
+            "validate",
             *args.scenarios,
-            *(f"--aircraft {a}" for a in args.aircraft),
-            *(f"--law {law}" for law in args.law),
-            f"--out {args.out}",
+            *(w for a in args.aircraft for w in ("--aircraft", a)),
+            *(w for law in args.law for w in ("--law", law)),
+            "--out",
+            args.out,
             *(["--quick"] if args.quick else []),
         ]
     )
-    summary = validate(
-        out, args.quick, args.scenarios, args.aircraft, args.workers, command, tuple(args.law)
-    )
+    with owned_output(out, "--out", _command(args), args.wait) as folder:
+        summary = validate(
+            folder,
+            args.quick,
+            args.scenarios,
+            args.aircraft,
+            args.workers,
+            command,
+            tuple(args.law),
+            args.resume,
+        )
     plants = ["ideal", *summary["aircraft"]]
     print(f"{'claim':14s} " + " ".join(f"{p:>26s}" for p in plants))
     for row in summary["audit"]:
@@ -421,10 +483,19 @@ def build_parser() -> argparse.ArgumentParser:
         if sweep:
             p.add_argument(
                 "--sweep",
+                action="append",
+                default=[],
                 metavar="KEY=V1,V2|START:STOP:STEP",
-                help="run once per value of a scenario key",
+                help="run once per value of a scenario key (one sweep per command)",
             )
         return p
+
+    def add_wait(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--wait",
+            action="store_true",
+            help="if another command is writing the output folder, wait for it (else exit 2)",
+        )
 
     scenario_cmd("ideal", "ideal-model run of a scenario").set_defaults(func=_cmd_ideal)
     stab = scenario_cmd("stability", "LMI-certified tau, Eq. 26-27 bound, exact delay margin")
@@ -445,6 +516,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="jsbsim",
         help="JSBSim 6-DoF (default) or the airframe's Appendix A point mass",
     )
+    add_wait(fly)
     fly.set_defaults(func=_cmd_fly)
     ident = sub.add_parser("identify", help="measure an aircraft's authority and inner-loop gains")
     ident.add_argument("name", help="aircraft name (aircraft/NAME.toml)")
@@ -470,16 +542,20 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument(
         "--out", type=folder, default="out/check", help="where a failure leaves its evidence"
     )
+    add_wait(chk)
     chk.set_defaults(func=_cmd_check)
     mcp = sub.add_parser("montecarlo", help="Monte Carlo batch over delays, gusts, turbulence")
     specs = ", ".join(builtin_specs())
     mcp.add_argument("spec", help=f"built-in spec ({specs}) or a path")
     mcp.add_argument("--n", type=int, help="number of samples (default: the spec's)")
     mcp.add_argument("--workers", type=int, help="local processes (default: one per core)")
-    mcp.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
+    mcp.add_argument(
+        "--scheduler", type=scheduler, metavar="ADDR", help="dask.distributed scheduler address"
+    )
     mcp.add_argument("--out", type=folder, help="results folder (default out/montecarlo/NAME)")
     mcp.add_argument("--resume", action="store_true", help="skip the runs already stored")
     mcp.add_argument("--format", choices=FORMATS, help="print the summary as table|json|csv|...")
+    add_wait(mcp)
     mcp.set_defaults(func=_cmd_montecarlo)
     mar = sub.add_parser("margins", help="how far the formation holds along each axis")
     mar.add_argument("scenario", help="built-in scenario name or path to a .toml file")
@@ -503,9 +579,17 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument("--seeds", type=int, default=5, help="seeds per point of a stochastic axis")
     mar.add_argument("--json", action="store_true", help="print one JSON object")
     mar.add_argument("--workers", type=int, help="local processes (default: one per core)")
-    mar.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler address")
-    mar.add_argument("--out", type=folder, help="also write margins.json here")
+    mar.add_argument(
+        "--scheduler", type=scheduler, metavar="ADDR", help="dask.distributed scheduler address"
+    )
+    mar.add_argument(
+        "--out", type=folder, help="write margins.json here, and keep every finished run"
+    )
+    mar.add_argument(
+        "--resume", action="store_true", help="take the runs kept in --out by an interrupted run"
+    )
     mar.add_argument("--format", choices=FORMATS, help="print the rows as table|json|csv|...")
+    add_wait(mar)
     mar.set_defaults(func=_cmd_margins)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
@@ -525,6 +609,10 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME",
         help="also fly this law (built-in, registered, or module:factory) beside the paper's",
     )
+    val.add_argument(
+        "--resume", action="store_true", help="take the runs kept in --out by an interrupted run"
+    )
+    add_wait(val)
     val.set_defaults(func=_cmd_validate)
     return parser
 
@@ -549,14 +637,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help, or a usage error already printed in one line
         return int(exc.code or 0)
+    args.argv = argv
     with warnings.catch_warnings(record=not debug) as caught:
         if not debug:
             warnings.simplefilter("always")
         try:
-            code = args.func(args)
+            with interrupts():
+                code = args.func(args)
         except BAD_INPUT as exc:
-            print(f"wingman: error: {exc}", file=sys.stderr)
+            print(f"wingman: error: {printable(str(exc))}", file=sys.stderr)
             code = 2
+        except Interrupted as exc:
+            kept = exc.kept or "nothing to keep"
+            print(
+                f"wingman: interrupted ({exc}): {printable(kept)}{_resume_hint(args)}",
+                file=sys.stderr,
+            )
+            code = exc.exit_code
         except KeyboardInterrupt:
             print("wingman: interrupted", file=sys.stderr)
             code = 130
@@ -565,7 +662,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 traceback.print_exc()
             first = str(exc).splitlines()[0] if str(exc) else ""
             print(
-                f"wingman: internal error: {type(exc).__name__}: {first} "
+                f"wingman: internal error: {type(exc).__name__}: {printable(first)} "
                 "(rerun with --debug for the traceback)",
                 file=sys.stderr,
             )
@@ -578,6 +675,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
     return code
+
+
+def _resume_hint(args: argparse.Namespace) -> str:
+    """How to go on after an interrupt: the same command with ``--resume``, where there is one."""
+    resumable = args.command in ("montecarlo", "validate") or (
+        args.command == "margins" and args.out
+    )
+    if resumable:
+        argv = args.argv if "--resume" in args.argv else [*args.argv, "--resume"]
+        return f"; resume with: {shlex.join(['wingman', *argv])}"
+    if args.command == "margins":
+        return "; give --out DIR to keep finished runs across an interrupt"
+    return ""
 
 
 def console() -> None:

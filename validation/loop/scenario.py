@@ -1013,6 +1013,42 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, table["v"]
 
 
+def merge_overrides(pairs: list[tuple[str, Any]], option: str = "--set") -> dict[str, Any]:
+    """Overrides given one by one (``--set``, ``--sweep``) as one table, by one rule.
+
+    A value that is a table for a whole section (``simulation={seed = 1}``) stands for its
+    keys (``simulation.seed = 1``), so it merges key by key with the section's other keys and
+    with the file's, as a ``base`` file's tables do. A key given twice, directly or inside a
+    table, is a conflict: bad input naming it (no silent last-one-wins).
+
+    Raises
+    ------
+    ScenarioError
+        On a key given twice.
+    """
+    merged: dict[str, Any] = {}
+    given: dict[str, str] = {}
+    for key, value in pairs:
+        leaves = (
+            [(f"{key}.{k}", v) for k, v in value.items()]
+            if isinstance(value, dict) and "." not in key and _is_section(key)
+            else [(key, value)]
+        )
+        for leaf, v in leaves:
+            if leaf in merged:
+                raise ScenarioError(
+                    f"{option} {key}: {leaf} is already set (by {given[leaf]}); give each key once"
+                )
+            merged[leaf], given[leaf] = v, f"{option} {key}"
+    return merged
+
+
+def _is_section(key: str) -> bool:
+    """Whether ``key`` names a table of the scenario (``simulation``, ``delay``, ...)."""
+    field_type = typing.get_type_hints(Scenario).get(key)
+    return field_type is not None and dataclasses.is_dataclass(field_type)
+
+
 def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:
     """Load a built-in scenario by name, or a TOML file by path, applying overrides.
 
@@ -1039,7 +1075,10 @@ def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) ->
         target = table.setdefault(section, {}) if section else table
         if not isinstance(target, dict):
             raise ScenarioError(f"--set {dotted}: {section} is not a table")
-        target[key] = value
+        if isinstance(value, dict) and isinstance(target.get(key), dict) and _is_section(dotted):
+            target[key] = {**target[key], **value}  # a section's table merges key by key
+        else:
+            target[key] = value
 
     def fail(msg: str) -> None:
         raise ScenarioError(f"{where}: {msg}")

@@ -46,7 +46,7 @@ from wingman.validation.loop.scenario import (
     load_aircraft,
     load_scenario,
 )
-from wingman.validation.studies.workers import runner
+from wingman.validation.studies.workers import Store, runner
 
 GUST_DIRECTIONS = ("head", "tail", "left", "right", "up", "down")
 AXES = (
@@ -367,14 +367,16 @@ def search_all(
     seeds: int = 5,
     progress: bool = True,
     overrides: dict | None = None,
+    store: Store | None = None,
 ) -> list[dict[str, Any]]:
     """Run every (axis, plant) search on one pool or cluster; returns one row per search.
 
-    ``overrides`` are scenario keys set under every point (``--set``).
+    ``overrides`` are scenario keys set under every point (``--set``); ``store`` keeps the
+    finished runs (:func:`run_jobs`).
     """
     base = tuple(sorted((overrides or {}).items()))
     jobs = [Job(a, p, base) for a in axes for p in plants if applies(a, p)]
-    return run_jobs(scenario_name, scenario, jobs, workers, scheduler, seeds, progress)
+    return run_jobs(scenario_name, scenario, jobs, workers, scheduler, seeds, progress, store)
 
 
 def run_jobs(
@@ -385,8 +387,13 @@ def run_jobs(
     scheduler: str | None,
     seeds: int = 5,
     progress: bool = True,
+    store: Store | None = None,
 ) -> list[dict[str, Any]]:
-    """Advance every search of ``jobs`` together on one pool or cluster; one row per job."""
+    """Advance every search of ``jobs`` together on one pool or cluster; one row per job.
+
+    With a ``store`` every finished run is kept as it ends, and a run already kept is not
+    run again: a search interrupted and resumed takes the same path to the same rows.
+    """
     jobs = [Job(within_airframe(j.axis, j.plant), j.plant, j.overrides) for j in jobs]
     rate = scenario.simulation.rate_hz
     searches = [
@@ -399,7 +406,7 @@ def run_jobs(
     ]
     started = time.perf_counter()
     total = 0
-    with runner(workers, scheduler) as pool:
+    with runner(workers, scheduler, store) as pool:
         running: dict[Any, tuple[Search, float, int]] = {}
         partial: dict[tuple[int, float], list[dict]] = {}
 
@@ -464,8 +471,11 @@ def margins_result(
     scheduler: str | None = None,
     seeds: int = 5,
     progress: bool = True,
+    store: Store | None = None,
 ) -> dict[str, Any]:
     """``wingman margins`` as a JSON-ready dict: the criterion, the predictions and the rows.
+
+    ``store`` keeps every finished run (``--out``), for ``--resume`` after an interrupt.
 
     Raises
     ------
@@ -492,7 +502,9 @@ def margins_result(
             )
     if not 1 <= seeds <= 100:
         raise ScenarioError(f"--seeds must be in [1, 100], got {seeds}")
-    rows = search_all(scenario_name, scenario, axes, plants, workers, scheduler, seeds, progress)
+    rows = search_all(
+        scenario_name, scenario, axes, plants, workers, scheduler, seeds, progress, store=store
+    )
     for row in rows:
         if row["axis"] == "delay":
             row["predicted"] = {"exact_delay_margin_s": exact_s}

@@ -15,6 +15,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import sys
 import time
 import traceback
@@ -35,9 +36,11 @@ from wingman.validation.loop.scenario import (
     read_toml,
 )
 from wingman.validation.output import dumps
-from wingman.validation.studies.workers import connect
+from wingman.validation.studies.workers import Interrupted, deferred_interrupts, runner
 
-CHUNK = 4  # runs per task: keeps scheduling overhead small against a run's own time
+from wingman.folders import OutputFolder
+
+CHUNK = 4  # rows per part: few files, and a killed (SIGKILL) batch loses at most this many
 GRID_KEYS = ("delay.tau_s", "network.broadcast_period_s", "network.jitter_s", "network.timeout_s")
 DISTRIBUTIONS = ("uniform", "choice", "normal_perturbation", "horizontal_direction")
 TURBULENCE_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
@@ -395,9 +398,12 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
     return row
 
 
-def run_chunk(spec: Spec, pairs: list[tuple[int, str]]) -> list[dict[str, Any]]:
-    """A task: several runs in one worker (FDMs are built in the worker, never pickled)."""
-    return [run_one(spec, k, p) for k, p in pairs]
+PART = re.compile(r"part-(\d{6,})-(\d+)\.parquet")  # part-INDEX-PID.parquet: Wingman's names
+
+
+def _parts(out: Path) -> list[Path]:
+    """The files of ``out`` named as Wingman names its parts (any other file is not one)."""
+    return sorted(p for p in out.glob("part-*.parquet") if PART.fullmatch(p.name) and p.is_file())
 
 
 def _readable_parts(out: Path) -> list[Path]:
@@ -408,7 +414,7 @@ def _readable_parts(out: Path) -> list[Path]:
     import pyarrow.parquet as pq
 
     good = []
-    for part in sorted(out.glob("part-*.parquet")):
+    for part in _parts(out):
         try:
             names = set(pq.read_schema(part).names)
             if not {"sample", "plant", "aircraft"} <= names:
@@ -435,15 +441,55 @@ def done_pairs(out: Path) -> set[tuple[int, str]]:
     return done
 
 
-def write_part(out: Path, rows: list[dict], index: int) -> Path:
-    """Write one chunk's rows as a parquet part, atomically."""
+def write_part(out: OutputFolder, rows: list[dict], index: int) -> Path:
+    """Write one part's rows as a parquet file, atomically (under a temporary of its own)."""
+    import io
+
     import pandas as pd
 
-    path = out / f"part-{index:06d}-{os.getpid()}.parquet"
-    tmp = path.with_suffix(".tmp")
-    pd.DataFrame(rows).to_parquet(tmp, index=False)
-    os.replace(tmp, path)
-    return path
+    buf = io.BytesIO()
+    pd.DataFrame(rows).to_parquet(buf, index=False)
+    return out.write_bytes(f"part-{index:06d}-{os.getpid()}.parquet", buf.getvalue())
+
+
+class PartStore:
+    """The batch's parts as the runner's store: each run's row kept once, CHUNK rows a part.
+
+    Rows are unique by construction: this is the folder's one writer (it holds the lock), it
+    knows every stored (sample, plant) pair, and a pair already stored is never written again.
+    A part is written as soon as it holds CHUNK rows, and whatever is left when the batch ends
+    or is interrupted.
+    """
+
+    def __init__(self, out: OutputFolder, done: set[tuple[int, str]]) -> None:
+        self.out, self.done = out, done
+        self.index = max((int(PART.fullmatch(p.name)[1]) for p in _parts(out.root)), default=-1)
+        self.stored = 0
+        self._rows: list[dict] = []
+
+    def get(self, key: tuple[int, str]) -> tuple[bool, Any]:
+        """Stored pairs are never submitted (the batch leaves them out): nothing to take."""
+        return False, None
+
+    def put(self, task) -> None:
+        """Keep a finished run's row (a run whose worker was lost twice: a failed row)."""
+        if task.key in self.done:
+            return
+        row = task.value if task.error is None else lost_rows([task.key], task.error)[0]
+        self.done.add(task.key)
+        self._rows.append(row)
+        if len(self._rows) >= CHUNK:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the rows held as one part (a signal waits until the part is whole)."""
+        if not self._rows:
+            return
+        with deferred_interrupts():
+            self.index += 1
+            write_part(self.out, self._rows, self.index)
+            self.stored += len(self._rows)
+            self._rows = []
 
 
 def read_results(out: Path):
@@ -534,11 +580,6 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
     return None
 
 
-def _next_index(out: Path) -> int:
-    indices = [int(p.name.split("-")[1]) for p in out.glob("part-*.parquet")]
-    return max(indices, default=-1) + 1
-
-
 def lost_rows(pairs: list[tuple[int, str]], exc: BaseException) -> list[dict[str, Any]]:
     """Rows for runs whose worker was lost twice: failed, with the reason."""
     return [
@@ -556,75 +597,44 @@ def lost_rows(pairs: list[tuple[int, str]], exc: BaseException) -> list[dict[str
 
 def run_batch(
     spec: Spec,
-    out: Path,
+    out: OutputFolder | Path,
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
     progress: bool = True,
 ) -> Path:
-    """Run (or resume) a batch into ``out``; returns the folder."""
+    """Run (or resume) a batch into ``out``; returns the folder.
+
+    Runs go one per task to the runner (:func:`workers.runner`), a few per worker in flight,
+    and each finished run is kept in a part (:class:`PartStore`). On SIGINT or SIGTERM
+    (:class:`workers.Interrupted`) every finished run is stored before the interrupt goes on,
+    with what was kept said on it.
+    """
     from tqdm import tqdm
 
-    out.mkdir(parents=True, exist_ok=True)
-    note = check_resume(out, spec, resume)
+    folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
+    root = folder.root
+    note = check_resume(root, spec, resume)
     if note:
         print(f"wingman: {note}", file=sys.stderr)
-    client = connect(scheduler) if scheduler else None
-    for tmp in out.glob("*.tmp"):  # half-written parts of a killed batch never count
-        tmp.unlink()
-    (out / MANIFEST).write_text(dumps(manifest(spec), indent=2))
-    done = done_pairs(out)
-    todo = [(k, p) for k in range(spec.n) for p in spec.plants if (k, p) not in done]
-    chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
-    start = _next_index(out)
+    folder.write_text(MANIFEST, dumps(manifest(spec), indent=2))
+    store = PartStore(folder, done_pairs(root))
+    todo = [(k, p) for k in range(spec.n) for p in spec.plants if (k, p) not in store.done]
+    total = spec.n * len(spec.plants)
     bar = tqdm(total=len(todo), disable=not progress, unit="run", file=None)
-    failures = 0
-
-    def record(i: int, rows: list[dict]) -> None:
-        nonlocal failures
-        write_part(out, rows, start + i)
-        failures += sum(not r.get("held", False) for r in rows)
-        bar.update(len(rows))
-        bar.set_postfix(not_held=failures)
-
-    if client is not None:
-        from distributed import as_completed
-
-        with client:
-            futures = {
-                client.submit(run_chunk, spec, c, retries=1, pure=False): i
-                for i, c in enumerate(chunks)
-            }
-            for fut in as_completed(futures):
-                i = futures[fut]
-                try:
-                    rows = fut.result()
-                except Exception as exc:  # a lost worker, twice: the runs are failed rows
-                    rows = lost_rows(chunks[i], exc)
-                record(i, rows)
-    else:
-        from concurrent.futures import as_completed
-
-        from wingman.validation.studies.workers import process_pool
-
-        pending = dict(enumerate(chunks))
-        for attempt in range(2):  # a crashed worker process breaks the pool: retry once
-            with process_pool(workers or os.cpu_count()) as pool:
-                futures = {pool.submit(run_chunk, spec, c): i for i, c in pending.items()}
-                for fut in as_completed(futures):
-                    i = futures[fut]
-                    try:
-                        rows = fut.result()
-                    except Exception as exc:
-                        if attempt == 0:
-                            continue
-                        rows = lost_rows(pending[i], exc)
-                    record(i, rows)
-                    del pending[i]
-            if not pending:
-                break
-    bar.close()
-    return out
+    not_held = 0
+    try:
+        with runner(workers, scheduler, store) as pool:
+            for task in pool.imap(run_one, [(spec, k, p) for k, p in todo], todo):
+                not_held += task.error is not None or not task.value.get("held", False)
+                bar.update(1)
+                bar.set_postfix(not_held=not_held)
+    except Interrupted as exc:
+        exc.kept = f"{len(store.done)} of {total} runs stored in {root}"
+        raise
+    finally:
+        bar.close()
+    return root
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:

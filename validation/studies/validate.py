@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import os
 import pickle
 import sys
 import time
-from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,10 +32,12 @@ from wingman.validation.loop.scenario import (
     paper_table4,
 )
 from wingman.validation.loop.simulate import Run, simulate
-from wingman.validation.output import dumps, strict, write_text_atomic
+from wingman.validation.output import dumps, strict
 from wingman.validation.studies import audit
 from wingman.validation.studies.certify import closed_loop, stability_result
-from wingman.validation.studies.workers import process_pool
+from wingman.validation.studies.workers import ResultStore, owned_pool, runner
+
+from wingman.folders import OutputFolder
 
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
 LADDER = ("ideal", "limits", "lag", "pointmass", "jsbsim_calm", "jsbsim")
@@ -47,6 +49,7 @@ LADDER_LABELS = {
     "jsbsim_calm": "JSBSim 6-DoF, calm air",
     "jsbsim": "JSBSim with the scenario's gust or turbulence",
 }
+RUNS = "data/runs"  # every finished task and margin run, kept as it ends (--resume)
 PERTURB_M = 5.0  # initial positions of the paired ensembles: normal, this standard deviation
 LAW_SCENARIOS = ("paper", "traditional", "gust", "random-delay", "small-signal")
 BEYOND = ("lossy", "bursty", "broadcast", "switching", "mixed-fleet", "scale", "gnss")
@@ -375,15 +378,19 @@ def _run_task(fn, args: tuple) -> tuple[dict, float]:
     return result, time.perf_counter() - start
 
 
-def run_tasks(tasks: list[tuple], workers: int) -> dict:
-    """Run tasks on a process pool with progress and ETA on stderr."""
+def run_tasks(tasks: list[tuple], workers: int, store: ResultStore | None = None) -> dict:
+    """Run tasks on the runner's process pool, with progress and ETA on stderr.
+
+    With a ``store`` each finished task is kept as it ends (and, on ``--resume``, taken from
+    it instead of run again).
+    """
     results: dict = {}
     start = time.perf_counter()
-    with process_pool(workers) as pool:
-        futures = {pool.submit(_run_task, fn, args): key for key, fn, args in tasks}
-        for i, fut in enumerate(as_completed(futures), 1):
-            key = futures[fut]
-            results[key], took = fut.result()
+    calls = [(fn, args) for _, fn, args in tasks]
+    with runner(workers, None, store) as pool:
+        for i, task in enumerate(pool.imap(_run_task, calls), 1):
+            key = tasks[task.index][0]
+            results[key], took = task.result()
             elapsed = time.perf_counter() - start
             eta = elapsed / i * (len(tasks) - i)
             label = " ".join(str(k) for k in key)
@@ -400,7 +407,9 @@ def scenario_hash(name: str) -> str:
     return hashlib.sha256(repr(load_scenario(name)).encode()).hexdigest()[:12]
 
 
-def margins_and_maps(vset: ValidationSet, workers: int, exact_s: float) -> dict[str, Any]:
+def margins_and_maps(
+    vset: ValidationSet, workers: int, exact_s: float, store: ResultStore | None = None
+) -> dict[str, Any]:
     """Every axis on every plant, and the validity maps, on one pool (``wingman margins``)."""
     from wingman.validation.studies.margins import Job, parse_axes, run_jobs
 
@@ -427,7 +436,7 @@ def margins_and_maps(vset: ValidationSet, workers: int, exact_s: float) -> dict[
                 # formations up to 64 followers on the ideal model, 16 on JSBSim (17 FDMs)
                 text = "count=1:16" if axis == "count" and p != "ideal" else axis
                 jobs.append(Job(parse_axes([text], s, exact_s)[0], p))
-    rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds)
+    rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds, store=store)
     margins = [r for r in rows if "at" not in r]
     maps = [r for r in rows if "at" in r]
     return {"rows": margins, "maps": maps}
@@ -752,19 +761,25 @@ def ladder_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
 
 
 def validate(
-    out: Path,
+    out: Path | OutputFolder,
     quick: bool = False,
     scenarios: list[str] | None = None,
     aircraft: list[str] | None = None,
     workers: int | None = None,
     command: str = "wingman validate",
     laws: tuple[str, ...] = (),
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Run the validation set and write ``summary.json`` and the HTML report under ``out``.
 
     ``laws`` are flown beside the paper's (on the ideal model and the first aircraft), with
-    their rows in the claims audit and Table 4.
+    their rows in the claims audit and Table 4. Every finished task and margin run is kept in
+    ``out/data/runs/`` as it ends; ``resume`` takes them from there instead of running them
+    again (after an interrupt).
     """
+    folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
+    out = folder.root
+    store = ResultStore(folder.folder(RUNS), resume)
     from wingman.aircraft.adapter import jsbsim_version
     from wingman.reports.build import build_report
 
@@ -781,14 +796,14 @@ def validate(
     stability = stability_result(load_scenario("paper"), simulate_checks=not quick)
     theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
-    results = run_tasks(tasks, workers)
-    (out / "data").mkdir(parents=True, exist_ok=True)
-    with open(out / "data" / "results.pickle", "wb") as f:  # the runs survive a later failure
-        pickle.dump(results, f)
+    results = run_tasks(tasks, workers, store)
+    folder.write_bytes("data/results.pickle", pickle.dumps(results))  # for a later failure
     print("margins of every axis and plant", file=sys.stderr)
     exact_s = stability["exact_delay_margin_s"]
     margins = (
-        margins_and_maps(vset, workers, exact_s) if vset.margin_axes else {"rows": [], "maps": []}
+        margins_and_maps(vset, workers, exact_s, store)
+        if vset.margin_axes
+        else {"rows": [], "maps": []}
     )
     table4 = {"paper": paper_table4()}
     for plant in ("ideal", *vset.aircraft):
@@ -861,11 +876,10 @@ def validate(
         },
         "elapsed_s": time.perf_counter() - started,
     }
-    out.mkdir(parents=True, exist_ok=True)
     summary = strict(summary)
-    write_text_atomic(out / "summary.json", dumps(summary, indent=2))
-    save_series(out / "data", results)
-    with process_pool(workers) as pool:
+    folder.write_text("summary.json", dumps(summary, indent=2))
+    save_series(folder, results)
+    with owned_pool(workers) as pool:
         build_report(out, summary, results, vset, pool)
     return summary
 
@@ -964,12 +978,13 @@ def version_of(package: str) -> str:
     return version(package)
 
 
-def save_series(folder: Path, results: dict) -> None:
-    """The run data behind the figures: one compressed ``.npz`` of series per run."""
-    folder.mkdir(parents=True, exist_ok=True)
+def save_series(folder: OutputFolder, results: dict) -> None:
+    """The run data behind the figures: one compressed ``data/NAME.npz`` of series per run."""
     for key, res in results.items():
         name = "".join(c if c.isalnum() or c in "-_." else "_" for c in "-".join(map(str, key)))
         for label in ("series", "ideal_series"):
             if label in res:
                 suffix = "" if label == "series" else "-ideal"
-                np.savez_compressed(folder / f"{name}{suffix}.npz", **res[label])
+                buf = io.BytesIO()
+                np.savez_compressed(buf, **res[label])
+                folder.write_bytes(f"data/{name}{suffix}.npz", buf.getvalue())
