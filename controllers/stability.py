@@ -625,6 +625,11 @@ def _block_diagonal(mats: Sequence[np.ndarray]) -> np.ndarray:
     return out
 
 
+def _block_key(m: np.ndarray, n: np.ndarray) -> tuple[bytes, bytes]:
+    """What makes two blocks the same LMI (to 12 decimals; certificates are checked anyway)."""
+    return np.round(m, 12).tobytes(), np.round(n, 12).tobytes()
+
+
 @dataclass(frozen=True)
 class DelaySystem:
     """``rho' = M rho - N rho(t - tau)`` with a block-diagonal form used to solve LMIs.
@@ -654,6 +659,11 @@ class DelaySystem:
     transform: np.ndarray
     block_margins_s: tuple[float, ...] = ()
     triangular: bool = False
+
+    @property
+    def distinct_blocks(self) -> int:
+        """How many of the blocks differ (equal blocks share one LMI: :class:`_BlockLmi`)."""
+        return len({_block_key(m, n) for m, n in self.blocks})
 
     @property
     def critical_block(self) -> int | None:
@@ -770,9 +780,17 @@ class _BlockLmi:
         self._params = {name: cp.Parameter(nonneg=True) for name in parameters}
         self._t = cp.Variable()
         self._vars: list[dict[str, cp.Variable]] = []
+        # Equal blocks (a chain's Schur form has N equal ones) share one set of variables: the
+        # problem grows with the distinct blocks only (the traces of those sum to 1, so N
+        # copies do not shrink the margin t to nothing), and the assembled certificate is
+        # still checked on the full system.
+        keys = [_block_key(m, n) for m, n in system.blocks]
+        distinct = list(dict.fromkeys(keys))
+        self._block_vars = [distinct.index(k) for k in keys]
         constraints = []
         trace = 0
-        for m_i, n_i in system.blocks:
+        for key in distinct:
+            m_i, n_i = system.blocks[keys.index(key)]
             d = m_i.shape[0]
             v = {
                 name: cp.Variable((c * d, c * d), symmetric=sym)
@@ -797,9 +815,9 @@ class _BlockLmi:
         out = {}
         for name, (c, _) in self._layout.items():
             full = np.zeros((c * total, c * total))
-            for v, d, o in zip(self._vars, dims, offsets[:-1], strict=True):
+            for j, d, o in zip(self._block_vars, dims, offsets[:-1], strict=True):
                 idx = np.concatenate([k * total + o + np.arange(d) for k in range(c)])
-                full[np.ix_(idx, idx)] = v[name].value
+                full[np.ix_(idx, idx)] = self._vars[j][name].value
             k_inv = np.kron(np.eye(c), t_inv)
             out[name] = k_inv.T @ full @ k_inv
         return out
@@ -810,6 +828,21 @@ class _BlockLmi:
         return all(_negative_definite(e) for e in negative) and all(
             _positive_definite(e) for e in positive
         )
+
+    def _check_blocks(self, values: dict[str, float]) -> bool:
+        """:meth:`check` for a block-diagonal system (the Schur blocks of a defective Pi).
+
+        The same eigenvalues, block by distinct block, without forming the full matrices.
+        """
+        for j, v in enumerate(self._vars):
+            m_i, n_i = self.system.blocks[self._block_vars.index(j)]
+            mats = {name: x.value for name, x in v.items()}
+            negative, positive = self._builder(m_i, n_i, mats, values, np.block)
+            if not all(_negative_definite(e) for e in negative):
+                return False
+            if not all(_positive_definite(e) for e in positive):
+                return False
+        return True
 
     def _solve(self, tau_s: float, values: dict[str, float]) -> LmiResult:
         for name, value in values.items():
@@ -831,7 +864,7 @@ class _BlockLmi:
         if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or margin <= STRICTNESS:
             return LmiResult(tau_s, False, margin, status, solver, elapsed)
         mats = self._assemble()
-        ok = self.check(mats, values)
+        ok = self._check_blocks(values) if self.system.triangular else self.check(mats, values)
         p, q, r = (mats[name] for name in self._roles)
         return LmiResult(tau_s, ok, margin, status, solver, elapsed, p, q, r, mats)
 
@@ -1335,7 +1368,7 @@ def _mode_radius(c: np.ndarray, n_poly: np.ndarray, lam: complex, steps: int) ->
     return float(np.abs(roots).max()) if roots.size else 0.0
 
 
-def _distinct_eigenvalues(pi: np.ndarray) -> list[complex]:
+def distinct_eigenvalues(pi: np.ndarray) -> list[complex]:
     """Eigenvalues of Pi that give distinct mode radii.
 
     Repeated ones (to 1e-12 relative) are listed once, and of a conjugate pair of a real Pi only
@@ -1382,7 +1415,7 @@ def discrete_spectral_radius(loop: ClosedLoop, dt_s: float, delay_steps: int) ->
         raise ValueError(f"delay_steps must be >= 0, got {delay_steps}")
     ad, bd, f = discrete_axis_model(loop, dt_s)
     c, n_poly = _mode_polynomials(ad, bd @ f)
-    return max(_mode_radius(c, n_poly, lam, delay_steps) for lam in _distinct_eigenvalues(loop.pi))
+    return max(_mode_radius(c, n_poly, lam, delay_steps) for lam in distinct_eigenvalues(loop.pi))
 
 
 @dataclass(frozen=True)
@@ -1447,7 +1480,7 @@ def discrete_delay_margin(
         max_steps = math.ceil(2.0 * margin_s / dt_s) + 10
     ad, bd, f = discrete_axis_model(loop, dt_s)
     c, n_poly = _mode_polynomials(ad, bd @ f)
-    lams = _distinct_eigenvalues(loop.pi)
+    lams = distinct_eigenvalues(loop.pi)
     radii = []
     first = None
     for d in range(max_steps + 1):

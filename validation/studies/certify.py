@@ -25,6 +25,7 @@ from wingman.controllers.stability import (
     LegendreDelayLmi,
     discrete_delay_margin,
     discrete_spectral_radius,
+    distinct_eigenvalues,
     exact_delay_margin,
     lmi_bessel_max_tau,
     lmi_interval_max_tau,
@@ -44,7 +45,14 @@ GROWTH_PERIODS = 24  # simulated horizon, in periods of the crossing frequency
 # polynomial, and the margin scan solves one polynomial per step up to the first unstable one
 # (600 steps: 10 s at 60 Hz, about 30 s of roots; the paper's margin is 110 steps).
 MAX_DISCRETE_STEPS = 600
+# Root searches of the sampled check (distinct modes of Pi x delay steps scanned): a chain has
+# one mode whatever its length; a 256-follower ring has 129, 95 s of roots.
+MAX_DISCRETE_ROOTS = 4000
 MAX_NETWORK_STATES = 4000  # states of the network loop (latency + broadcast steps of history)
+# Distinct blocks of Pi's decomposition the LMIs are solved over (equal blocks count once: a
+# chain of any length has one). A 32-follower ring has 17 and its interval LMI alone took
+# 125 s; a 256-follower ring, 129, past 5 min and 5 GB.
+MAX_LMI_BLOCKS = 16
 
 
 def closed_loop(scenario: Scenario) -> ClosedLoop:
@@ -98,13 +106,26 @@ def _discrete_checks(
     """
     dt = scenario.dt_s
     scan = min(math.ceil(2.0 * exact_margin_s / dt) + 10, MAX_DISCRETE_STEPS)
-    margin = discrete_delay_margin(loop, dt, max_steps=scan)
-    capped = margin.first_unstable_step is None and scan == MAX_DISCRETE_STEPS
+    modes = len(distinct_eigenvalues(loop.pi))
     steps = round(tau_s / dt)
-    radius = discrete_spectral_radius(loop, dt, steps) if steps <= MAX_DISCRETE_STEPS else None
     observer = observer_spectral_radius(
         scenario.build_topology(), observer_correction(scenario), dt
     )
+    if modes * scan > MAX_DISCRETE_ROOTS:  # not computed: stability_result says so
+        return {
+            "discrete_delay_margin_s": None,
+            "discrete_delay_margin_steps": None,
+            "discrete_first_unstable_step": None,
+            "discrete_tau_steps": steps,
+            "discrete_spectral_radius_at_tau": None,
+            "observer_spectral_radius": observer,
+            "sampled_loop_stable_at_tau": None,
+            "discrete_steps_examined": None,
+            "discrete_modes_skipped": modes,
+        }
+    margin = discrete_delay_margin(loop, dt, max_steps=scan)
+    capped = margin.first_unstable_step is None and scan == MAX_DISCRETE_STEPS
+    radius = discrete_spectral_radius(loop, dt, steps) if steps <= MAX_DISCRETE_STEPS else None
     return {
         "discrete_delay_margin_s": None if capped else margin.margin_s,
         "discrete_delay_margin_steps": None if capped else margin.margin_steps,
@@ -198,18 +219,28 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         )
 
     start = time.perf_counter()
-    lmi_tau, cert, solves = (0.0, None, []) if margin == 0 else lmi_max_tau(loop, margin)
-    if margin > 0 and cert is None:
+    system = DelaySystem.from_loop(loop)
+    lmis = margin > 0 and system.distinct_blocks <= MAX_LMI_BLOCKS
+    if margin > 0 and not lmis:
+        notes.append(
+            f"the LMIs would be solved over {system.distinct_blocks} distinct blocks of Pi "
+            f"(its modes or Schur blocks), more than the cap of {MAX_LMI_BLOCKS}: not computed "
+            "(the exact margin is, mode by mode)"
+        )
+    lmi_tau, cert, solves = lmi_max_tau(loop, margin) if lmis else (0.0, None, [])
+    if lmis and cert is None:
         notes.append("the LMI is infeasible even as tau -> 0: it certifies no delay")
-    triangular = DelaySystem.from_loop(loop).triangular
+    triangular = system.triangular
     blockwise = loop.m.shape[0] > MAX_WHOLE_LMI_STATES or triangular
     at_tau = None
-    if tau > 0 and margin > 0:
-        lmi = LegendreDelayLmi(DelaySystem.from_loop(loop), 0) if blockwise else None
+    if tau > 0 and lmis:
+        lmi = LegendreDelayLmi(system, 0) if blockwise else None
         at_tau = lmi.solve(tau) if lmi else DelayLmi(loop.m, loop.n).solve(tau)
     timing["lmi_bisection"] = time.perf_counter() - start
     source = at_tau if at_tau is not None and at_tau.feasible else cert
     norm_tau = norm_bound_max_tau(loop, source.q, source.r) if source is not None else 0.0
+    if margin > 0 and not lmis:
+        lmi_tau = norm_tau = None
     if triangular:
         norm_tau = None
         notes.append(
@@ -222,16 +253,19 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         "Eq. 25, for the Q and R it is given; it is not a stability guarantee"
     )
 
+    skipped = None if margin > 0 and not lmis else 0.0  # not computed, or none certified
     start = time.perf_counter()
-    wirtinger_tau = lmi_wirtinger_max_tau(loop, margin)[0] if margin > 0 else 0.0
+    wirtinger_tau = lmi_wirtinger_max_tau(loop, margin)[0] if lmis else skipped
     timing["lmi_wirtinger"] = time.perf_counter() - start
     start = time.perf_counter()
-    bessel_tau = lmi_bessel_max_tau(loop, margin)[0] if margin > 0 else 0.0
+    bessel_tau = lmi_bessel_max_tau(loop, margin)[0] if lmis else skipped
     timing["lmi_bessel"] = time.perf_counter() - start
     start = time.perf_counter()
     interval_min, interval_max = _interval_range(scenario)
     interval_tau = (
-        lmi_interval_max_tau(loop, interval_min, margin)[0] if margin > interval_min else 0.0
+        lmi_interval_max_tau(loop, interval_min, margin)[0]
+        if lmis and margin > interval_min
+        else skipped
     )
     timing["lmi_interval"] = time.perf_counter() - start
 
@@ -275,7 +309,14 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
             f"the sampled loop is stable at every delay step up to the cap of "
             f"{MAX_DISCRETE_STEPS}; its margin beyond is not computed"
         )
-    if discrete["discrete_spectral_radius_at_tau"] is None:
+    skipped_modes = discrete.pop("discrete_modes_skipped", None)
+    if skipped_modes:
+        notes.append(
+            f"the sampled loop's exact check would find the roots of {skipped_modes} distinct "
+            f"modes of Pi at each of up to {MAX_DISCRETE_STEPS} delay steps, more than the cap "
+            f"of {MAX_DISCRETE_ROOTS} root searches: not computed"
+        )
+    elif discrete["discrete_spectral_radius_at_tau"] is None:
         notes.append(
             f"the scenario's delay is {discrete['discrete_tau_steps']} control steps, more than "
             f"the {MAX_DISCRETE_STEPS} the sampled loop's exact check examines: not computed"
@@ -299,13 +340,17 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         "lmi_bessel_max_tau_s": bessel_tau,
         "lmi_interval_min_tau_s": interval_min,
         "lmi_interval_max_tau_s": interval_tau,
-        "lmi_interval_certifies_range": bool(interval_tau >= interval_max > 0),
+        "lmi_interval_certifies_range": None
+        if interval_tau is None
+        else bool(interval_tau >= interval_max > 0),
         "norm_bound_max_tau_s": norm_tau,
         "norm_bound_identity_max_tau_s": norm_bound_max_tau(loop, eye, eye),
         "spectral_abscissa": abscissa,
         "decay_rate_per_s": abscissa,
         "stable_at_tau": bool(margin > 0 and tau < margin and abscissa < 0),
-        "lmi_certifies_tau": bool(at_tau.feasible if at_tau is not None else lmi_tau > 0),
+        "lmi_certifies_tau": None
+        if lmi_tau is None
+        else bool(at_tau.feasible if at_tau is not None else lmi_tau > 0),
         **discrete,
         "network": network,
         "modes": [
