@@ -613,7 +613,7 @@ def test_an_unknown_airframe_in_a_fleet_is_refused_on_the_ideal_model_too(capsys
     fleet = '["c172p","nonexistent","c172p","c172p","c172p"]'
     code, out, err, took = run(capsys, "ideal", "paper", "--set", f"formation.aircraft={fleet}")
     one_line_refusal(code, out, err, took)
-    assert "no aircraft 'nonexistent'" in err
+    assert "formation.aircraft[1]: unknown aircraft 'nonexistent'" in err
 
 
 def test_a_switching_time_off_the_control_grid_is_refused(capsys):

@@ -270,12 +270,6 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     spec = mc.load_spec(args.spec, args.n)
     out = Path(args.out or f"out/montecarlo/{safe_name(spec.name)}")
     with owned_output(out, "--out", _command(args), args.wait) as folder:
-        where = args.scheduler or f"{args.workers or os.cpu_count()} local processes"
-        print(
-            printable(f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where}")
-            + f" -> {out}",
-            file=sys.stderr,
-        )
         mc.run_batch(spec, folder, args.workers, args.scheduler, args.resume)
         df = mc.read_results(out)
         from importlib.metadata import version

@@ -14,6 +14,7 @@ import math
 import os
 import re
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field
 from importlib import resources
@@ -419,6 +420,10 @@ class Scenario:
 
 def _type_name(tp: Any) -> str:
     origin = typing.get_origin(tp)
+    if _optional(tp) is not None:
+        return _type_name(_optional(tp))
+    if origin is dict:
+        return f"a table (of {_type_name(typing.get_args(tp)[1])} each)"
     if origin is Literal:
         return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
     if origin is tuple:
@@ -435,10 +440,30 @@ def _type_name(tp: Any) -> str:
     }.get(tp, str(tp))
 
 
+def _optional(tp: Any) -> Any:
+    """``T`` of an annotation ``T | None`` (a key that may be left out), else None."""
+    args = typing.get_args(tp)
+    if isinstance(tp, types.UnionType) and len(args) == 2 and type(None) in args:
+        return next(a for a in args if a is not type(None))
+    return None
+
+
 def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
-    """Check ``value`` against the annotation ``tp`` and convert it (lists become tuples)."""
+    """Check ``value`` against the annotation ``tp`` and convert it (lists become tuples).
+
+    Annotations: the scalars, ``Literal``, fixed and variable tuples, dataclasses (tables),
+    ``dict`` (any table) and ``dict[str, T]`` (a table of ``T``), ``T | None`` (``T`` when
+    given; TOML and JSON files leave such a key out).
+    """
     bad = ScenarioError(f"{where}: {key}: expected {_type_name(tp)}, got {value!r}")
     origin = typing.get_origin(tp)
+    if _optional(tp) is not None:
+        return None if value is None else _convert(value, _optional(tp), key, where)
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{where}: [{key}] must be {_type_name(tp)}, got {value!r}")
+        item = typing.get_args(tp)[1]
+        return {str(k): _convert(v, item, f"{key}.{k}", where) for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ScenarioError(f"{where}: [{key}] must be a table, got {value!r}")
@@ -482,6 +507,18 @@ def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
             raise ScenarioError(f"{where}: [{key}] must be a table, got {value!r}")
         return dict(value)
     raise TypeError(f"unsupported annotation {tp!r}")  # pragma: no cover - programming error
+
+
+def typed(cls: type, table: Any, where: str, section: str = "") -> Any:
+    """Build the dataclass ``cls`` from a table read from a file, every key checked.
+
+    The one way Wingman types what it reads (scenarios, aircraft, bounds, baselines, Monte
+    Carlo manifests): an unknown key, a missing one, a wrong type or a number that is not
+    finite is a :class:`ScenarioError` naming ``where`` and the key.
+    """
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where}: {section or 'the file'} must be a table, got {table!r}")
+    return _build(cls, table, section, where)
 
 
 def _build(cls: type, table: dict[str, Any], section: str, where: str) -> Any:
@@ -546,8 +583,12 @@ def _check(s: Scenario, where: str) -> None:
     ):
         within(f"safety.{key}", getattr(s.safety, key), 0, 1e3, open_lo=True)
     cr = s.criterion
-    within("criterion.tolerance_m", cr.tolerance_m, 0, 1e4, "m", open_lo=True)
-    within("criterion.window_s", cr.window_s, 0, 86_400, "s", open_lo=True)
+    from wingman.validation.loop.criterion import BLOCKS, FLOOR_M, TRACK_HZ  # imports this
+
+    # Below these nothing can be decided: errors under FLOOR_M are round-off, and the growth
+    # rate is fitted to BLOCKS block means of the envelope kept at TRACK_HZ (2 samples a block).
+    within("criterion.tolerance_m", cr.tolerance_m, 10 * FLOOR_M, 1e4, "m")
+    within("criterion.window_s", cr.window_s, 2 * BLOCKS / TRACK_HZ, 86_400, "s")
     within("criterion.growth_tol_per_s", cr.growth_tol_per_s, 0, 1, "1/s")
     within("criterion.cap_s", cr.cap_s, 0, 86_400, "s", open_lo=True)
     if s.max_steps + 1 > MAX_SAMPLES:
@@ -574,9 +615,11 @@ def _check(s: Scenario, where: str) -> None:
     fleet = s.formation.aircraft
     if fleet and len(fleet) != n + 1:
         fail(f"formation.aircraft needs {n + 1} airframes (the leader first), got {len(fleet)}")
-    for name in fleet:  # checked on every plant: a typo must not pass on the ideal model
-        if not (Path(name).is_file() if is_path(name) else aircraft_path(name).is_file()):
-            fail(f"formation.aircraft: no aircraft {name!r} (built-in names or .toml files)")
+    for i, name in enumerate(fleet):  # on every plant: a typo must not pass on the ideal model
+        try:
+            load_aircraft(name)
+        except ScenarioError as exc:
+            fail(f"formation.aircraft[{i}]: {exc}")
     each("formation.initial_position_m", s.formation.initial_position_m, MAX_POSITION_M, "m")
     each("formation.initial_velocity_mps", s.formation.initial_velocity_mps, MAX_SPEED_MPS, "m/s")
     c = s.controller
@@ -716,6 +759,8 @@ def _check(s: Scenario, where: str) -> None:
         for axis, value in zip("enu", values, strict=True):
             within(f"navigation.{key} ({axis})", value, 0, hi, unit)
     within("navigation.correlation_s", nav.correlation_s, 0, 86_400, "s")
+    if o.design == "lqr":  # after the graph's own checks
+        _check_lqr(s, fail)
     within("controller.law_timeout_s", c.law_timeout_s, 0, 86_400, "s", open_lo=True)
     from wingman.validation.loop.guest import LawGuard  # guest imports this module
 
@@ -724,6 +769,26 @@ def _check(s: Scenario, where: str) -> None:
             guard.build(lambda: build_law(c.law, s.law_setup(1)))
     except LawError as exc:
         fail(f"controller.law: {exc}")
+
+
+def _check_lqr(s: Scenario, fail) -> None:
+    """The Appendix B design must exist for the weights (the Riccati solve fails for some)."""
+    from wingman.controllers.observer import lqr_correction
+
+    o = s.observer
+    keys = "observer.lqr_q_position, lqr_q_velocity, lqr_r and lqr_c_factor"
+    try:
+        adjacency = np.array(s.topology.adjacency, dtype=float)
+        topology = Topology(adjacency, np.array(s.topology.pinning, dtype=float))
+        gain, _ = lqr_correction(
+            topology, o.lqr_q_position, o.lqr_q_velocity, o.lqr_r, o.lqr_c_factor
+        )
+    except TopologyError:
+        return  # the graph's own check names it
+    except Exception as exc:  # scipy's and python-control's errors: the weights are the cause
+        fail(f"{keys}: the Riccati equation of Appendix B cannot be solved ({type(exc).__name__})")
+    if not np.isfinite(gain).all():
+        fail(f"{keys}: the Appendix B correction gain is not finite for these weights")
 
 
 def _check_manoeuvres(s: Scenario, fail, within) -> None:
@@ -970,7 +1035,10 @@ def _read_table(name_or_path: str, chain: tuple[str, ...] = ()) -> tuple[dict[st
     A ``base`` that is a path is read relative to the folder of the file that names it.
     """
     folder = resources.files("wingman.validation") / "scenarios"
-    identity = str(Path(name_or_path).resolve()) if is_path(name_or_path) else name_or_path
+    try:
+        identity = str(Path(name_or_path).resolve()) if is_path(name_or_path) else name_or_path
+    except (OSError, RuntimeError) as exc:  # a loop of symbolic links
+        raise ScenarioError(f"{name_or_path}: cannot read scenario file ({exc})") from None
     if identity in chain:
         raise ScenarioError(
             f"{name_or_path}: base includes itself ({' -> '.join([*chain, identity])})"

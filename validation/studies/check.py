@@ -9,9 +9,10 @@ sample. Runs are deterministic, which is what allows tight bounds. A missing bas
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ from wingman.validation.loop.scenario import (
     load_aircraft,
     load_scenario,
     read_file_bytes,
+    typed,
 )
 from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import dumps, safe_name
@@ -40,13 +42,16 @@ CERTIFIED = ("exact_delay_margin_s", "lmi_max_tau_s")
 
 @dataclass(frozen=True)
 class Bound:
-    """One bound: ``min <= metric <= max`` for a case, and why."""
+    """One bound: ``min <= metric <= max`` for a case, and why.
+
+    ``aircraft`` names the airframe of a plant that flies one (``jsbsim``, ``pointmass``).
+    """
 
     scenario: str
     plant: str
-    aircraft: str
     metric: str
     why: str
+    aircraft: str = ""
     max: float | None = None
     min: float | None = None
 
@@ -79,7 +84,6 @@ PLANT_METRICS = {
     ),
 }
 PLANT_METRICS["pointmass"] = PLANT_METRICS["jsbsim"]
-BOUND_KEYS = {"scenario", "plant", "aircraft", "metric", "why", "max", "min"}
 
 
 def _finite(value: Any) -> bool:
@@ -88,68 +92,82 @@ def _finite(value: Any) -> bool:
 
 def _bound(row: Any, where: str) -> Bound:
     """One ``[[bound]]`` table, typed and checked against the known scenarios and metrics."""
-    if not isinstance(row, dict):
-        raise ScenarioError(f"{where}: must be a table")
-    unknown, missing = set(row) - BOUND_KEYS, {"scenario", "plant", "metric", "why"} - set(row)
-    if unknown or missing:
+    b = typed(Bound, {"aircraft": "", **row} if isinstance(row, dict) else row, where, "bound")
+    for key in ("scenario", "plant", "metric", "why"):
+        if not getattr(b, key).strip():
+            raise ScenarioError(f"{where}: {key} must be a non-empty string")
+    if b.plant not in PLANT_METRICS:
         raise ScenarioError(
-            f"{where}: needs scenario, plant, metric, why and a max or min "
-            f"(unknown: {sorted(unknown)}, missing: {sorted(missing)})"
+            f"{where}: plant must be one of {', '.join(PLANT_METRICS)}, got {b.plant!r}"
         )
-    for key in ("scenario", "plant", "metric", "why", "aircraft"):
-        if key in row and (not isinstance(row[key], str) or not row[key].strip()):
-            raise ScenarioError(f"{where}: {key} must be a non-empty string, got {row[key]!r}")
-    plant = row["plant"]
-    if plant not in PLANT_METRICS:
-        raise ScenarioError(
-            f"{where}: plant must be one of {', '.join(PLANT_METRICS)}, got {plant!r}"
-        )
-    if plant != "ideal":
-        if "aircraft" not in row:
-            raise ScenarioError(f"{where}: a {plant} bound needs aircraft")
-        load_aircraft(row["aircraft"])
-    if row["metric"].startswith(MARGIN_PREFIX):
-        from wingman.validation.studies.margins import parse_axes
-
-        label = row["metric"].removeprefix(MARGIN_PREFIX)
-        parse_axes([label], load_scenario(row["scenario"]), 1.0)  # unknown axis: exit 2
-    elif row["metric"] not in PLANT_METRICS[plant]:
-        raise ScenarioError(
-            f"{where}: unknown metric {row['metric']!r} for plant {plant} "
-            f"(known: {', '.join(PLANT_METRICS[plant])})"
-        )
-    if "max" not in row and "min" not in row:
-        raise ScenarioError(f"{where}: needs a max or a min")
-    for key in ("max", "min"):
-        if key in row and not _finite(row[key]):
-            raise ScenarioError(f"{where}: {key} must be a finite number, got {row[key]!r}")
-    if "max" in row and "min" in row and row["min"] > row["max"]:
-        raise ScenarioError(f"{where}: min {row['min']} exceeds max {row['max']}")
+    if b.plant == "ideal" and b.aircraft:
+        raise ScenarioError(f"{where}: an ideal bound flies no aircraft, got {b.aircraft!r}")
+    if b.plant != "ideal":
+        if not b.aircraft.strip():
+            raise ScenarioError(f"{where}: a {b.plant} bound needs aircraft")
+        try:
+            load_aircraft(b.aircraft)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}: aircraft: {exc}") from None
     try:
-        load_scenario(row["scenario"])
+        scenario = load_scenario(b.scenario)
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: scenario: {exc}") from None
-    return Bound(**{"aircraft": "", **row})
+    if b.metric.startswith(MARGIN_PREFIX):
+        from wingman.validation.studies.margins import parse_axes
+
+        label = b.metric.removeprefix(MARGIN_PREFIX)
+        try:
+            parse_axes([label], scenario, 1.0)
+        except ScenarioError as exc:
+            problem = str(exc).removeprefix(f"--axis {label}: ")
+            raise ScenarioError(f"{where}: metric {b.metric!r}: {problem}") from None
+    elif b.metric not in PLANT_METRICS[b.plant]:
+        raise ScenarioError(
+            f"{where}: unknown metric {b.metric!r} for plant {b.plant} "
+            f"(known: {', '.join(PLANT_METRICS[b.plant])})"
+        )
+    if b.max is None and b.min is None:
+        raise ScenarioError(f"{where}: needs a max or a min")
+    if b.max is not None and b.min is not None and b.min > b.max:
+        raise ScenarioError(f"{where}: min {b.min} exceeds max {b.max}")
+    return b
+
+
+@dataclass(frozen=True)
+class BaselineSpec:
+    """The ``[baseline]`` table: sample rate of the stored series and the tolerances (m).
+
+    ``tolerance_m`` per plant (``ideal`` and ``jsbsim`` required, ``pointmass`` optional);
+    ``channel_tolerance_m`` per plant, a tolerance per channel-name prefix.
+    """
+
+    rate_hz: int
+    tolerance_m: dict[str, float]
+    channel_tolerance_m: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def _baseline_table(table: Any, where: str) -> dict[str, Any]:
-    """The ``[baseline]`` table: sample rate and the per-plant tolerances, all present."""
-    if not isinstance(table, dict):
-        raise ScenarioError(f"{where}: [baseline] must be a table")
-    rate, tol = table.get("rate_hz"), table.get("tolerance_m")
-    if isinstance(rate, bool) or not isinstance(rate, int) or not 1 <= rate <= 1000:
+    """The ``[baseline]`` table, typed: sample rate and the per-plant tolerances, all present."""
+    b = typed(BaselineSpec, table, where, "baseline")
+    if not 1 <= b.rate_hz <= 1000:
         raise ScenarioError(f"{where}: baseline.rate_hz must be an integer in [1, 1000]")
-    if not isinstance(tol, dict) or not {"ideal", "jsbsim"} <= set(tol) <= set(PLANT_METRICS):
+    if not {"ideal", "jsbsim"} <= set(b.tolerance_m) <= set(PLANT_METRICS):
         raise ScenarioError(
             f"{where}: baseline.tolerance_m needs ideal and jsbsim (and may give pointmass)"
         )
-    channel = table.get("channel_tolerance_m", {})
-    if not isinstance(channel, dict) or not set(channel) <= set(PLANT_METRICS):
-        raise ScenarioError(f"{where}: baseline.channel_tolerance_m: tables per plant")
-    values = [*tol.values(), *(v for t in channel.values() for v in dict(t).values())]
-    if not all(_finite(v) and v >= 0 for v in values):
+    if not set(b.channel_tolerance_m) <= set(PLANT_METRICS):
+        raise ScenarioError(
+            f"{where}: baseline.channel_tolerance_m: tables per plant "
+            f"({', '.join(PLANT_METRICS)}), got {sorted(b.channel_tolerance_m)}"
+        )
+    values = [
+        *b.tolerance_m.values(),
+        *(v for t in b.channel_tolerance_m.values() for v in t.values()),
+    ]
+    if not all(v >= 0 for v in values):
         raise ScenarioError(f"{where}: baseline tolerances must be finite numbers >= 0 (m)")
-    return table
+    return dataclasses.asdict(b)
 
 
 def load_bounds(path: Path) -> tuple[list[Bound], dict[str, Any]]:
@@ -225,8 +243,30 @@ def baseline_series(run: Run, rate_hz: int) -> dict[str, list[float]]:
     series = {"t_s": run.t_s[:k:step].round(6).tolist()}
     for i in range(sigma.shape[1]):
         for j, axis in enumerate("xyz"):
-            series[f"sigma_{axis}_uav{i + 1}_m"] = sigma[:, i, j].round(6).tolist()
+            series[_channel(axis, i)] = sigma[:, i, j].round(6).tolist()
     return series
+
+
+def _channel(axis: str, follower: int) -> str:
+    return f"sigma_{axis}_uav{follower + 1}_m"
+
+
+def check_baseline_channels(path: Path, n_followers: int) -> None:
+    """A stored baseline must hold exactly the channels a run of its case gives (else exit 2).
+
+    Checked before any case runs: a channel added or missing is a baseline that does not
+    belong to the case (rewrite it with ``--write-baseline``), not a failed check.
+    """
+    stored = set(read_baseline(path))
+    expected = {"t_s"} | {_channel(a, i) for i in range(n_followers) for a in "xyz"}
+    if stored != expected:
+        extra, missing = sorted(stored - expected), sorted(expected - stored)
+        raise ScenarioError(
+            f"{path}: the baseline's channels are not those of its case "
+            f"({n_followers} followers): {f'extra {extra}' if extra else ''}"
+            f"{'; ' if extra and missing else ''}{f'missing {missing}' if missing else ''}; "
+            "rewrite it with --write-baseline"
+        )
 
 
 def baseline_path(case: tuple[str, str, str]) -> Path:
@@ -350,8 +390,13 @@ def check(
             f"--aircraft-file: no case of {bounds_file} flies {', '.join(sorted(unused))} "
             f"(its aircraft: {flown})"
         )
+    cases = list(dict.fromkeys(b.case for b in bounds))
+    for case in cases if not write_baseline else []:  # before any work: exit 2, not a fail
+        if baseline_path(case).exists():
+            n = load_scenario(case[0], overrides or {}).n_followers
+            check_baseline_channels(baseline_path(case), n)
     rows, diffs, runs = [], [], {}
-    for case in dict.fromkeys(b.case for b in bounds):
+    for case in cases:
         wanted = {b.metric for b in bounds if b.case == case}
         run, values = run_case(case, overrides or {}, configs, wanted)
         runs[case] = run

@@ -11,6 +11,7 @@ or on a ``dask.distributed`` cluster; each finished chunk is written as its own 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -34,8 +35,9 @@ from wingman.validation.loop.scenario import (
     load_scenario,
     read_file_bytes,
     read_toml,
+    typed,
 )
-from wingman.validation.output import dumps
+from wingman.validation.output import dumps, printable
 from wingman.validation.studies.workers import Interrupted, deferred_interrupts, runner
 
 from wingman.folders import OutputFolder
@@ -185,9 +187,12 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
     fixed = t.get("set", {})
     if not isinstance(fixed, dict):
         raise ScenarioError(f"{where}: set must be a table of scenario keys")
+    base = t.get("base", "paper")
+    if is_path(base) and is_path(name_or_path) and not Path(base).is_absolute():
+        base = str(Path(name_or_path).parent / base)  # as a scenario's base: from its folder
     spec = Spec(
         t.get("name", Path(where).stem),
-        t.get("base", "paper"),
+        base,
         tuple(plants),
         count,
         seed,
@@ -507,6 +512,18 @@ def read_results(out: Path):
 MANIFEST = "manifest.json"
 
 
+@dataclass(frozen=True)
+class Manifest:
+    """What ``manifest.json`` holds (:func:`manifest`), typed when it is read back."""
+
+    spec: str
+    spec_sha256: str
+    base_scenario_sha256: str
+    n: int
+    wingman_version: str
+    spec_text: str
+
+
 def manifest(spec: Spec) -> dict[str, Any]:
     """What identifies a batch: the spec (text and hash), its base scenario, N, the version."""
     from importlib.metadata import version
@@ -545,8 +562,9 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
         ) from None
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise ScenarioError(f"{path}: corrupt (not JSON); use another --out") from None
-    if not isinstance(stored, dict):
-        raise ScenarioError(f"{path}: not a Wingman manifest (a JSON object); use another --out")
+    stored = dataclasses.asdict(typed(Manifest, stored, str(path)))
+    if stored["n"] < 1:
+        raise ScenarioError(f"{path}: n must be a positive integer, got {stored['n']}")
     now = manifest(spec)
     differs = [
         what
@@ -570,7 +588,7 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
             f"--resume {out}: {'; '.join(differs)} differ from the stored batch's; "
             "use another --out"
         )
-    if not isinstance(stored.get("n"), int) or spec.n < stored["n"]:
+    if spec.n < stored["n"]:
         raise ScenarioError(
             f"--resume {out}: --n {spec.n} is smaller than the stored batch's n = "
             f"{stored.get('n')}; give --n {stored.get('n')} or more"
@@ -615,6 +633,13 @@ def run_batch(
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
     root = folder.root
     note = check_resume(root, spec, resume)
+    if progress:
+        where = scheduler or f"{workers or os.cpu_count()} local processes"
+        print(
+            printable(f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where}")
+            + f" -> {root}",
+            file=sys.stderr,
+        )
     if note:
         print(f"wingman: {note}", file=sys.stderr)
     folder.write_text(MANIFEST, dumps(manifest(spec), indent=2))
