@@ -548,7 +548,7 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
         If ``out`` holds runs and ``resume`` is off, or they come from another spec, base
         scenario or Wingman version, or from a larger N (a larger N extends the batch).
     """
-    if not any(out.glob("part-*.parquet")):
+    if not _parts(out):
         return None
     if not resume:
         raise ScenarioError(f"{out} already holds results: use --resume, or another --out")
