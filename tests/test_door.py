@@ -7,6 +7,7 @@ regression test for each defect the door was built against.
 import json
 import math
 import re
+import shlex
 import time
 from pathlib import Path
 
@@ -580,6 +581,37 @@ def test_stability_caps_what_it_cannot_compute_and_says_so(capsys):
     assert "more than the cap of 4000" in res["network"]["why"]
 
 
+def test_stability_at_the_follower_cap_finishes_in_under_a_minute(capsys):
+    """It ran 5 min 39 s: 256 equal Schur blocks of a chain, each its own LMI variables."""
+    start = time.perf_counter()
+    code, out, _, _ = run(
+        capsys, "stability", "scale", "--no-simulate", "--json", "--set", "formation.count=256"
+    )
+    took = time.perf_counter() - start
+    capped = strict_json(out)
+    code16, out16, _, _ = run(capsys, "stability", "scale", "--no-simulate", "--json")
+    small = strict_json(out16)
+    assert code == code16 == 0 and took < 60
+    for key in ("lmi_max_tau_s", "lmi_wirtinger_max_tau_s", "lmi_interval_max_tau_s"):
+        assert capped[key] == pytest.approx(small[key], abs=2e-3), key  # a chain: N-free
+    assert capped["exact_delay_margin_s"] == pytest.approx(small["exact_delay_margin_s"])
+
+
+@pytest.mark.slow
+def test_stability_of_a_ring_at_the_cap_says_what_it_does_not_compute(capsys):
+    start = time.perf_counter()
+    code, out, _, _ = run(
+        capsys, "stability", "scale", "--no-simulate", "--json",
+        "--set", "formation.count=256", "--set", "topology.graph=ring",
+    )  # fmt: skip
+    res = strict_json(out)
+    assert code == 0 and time.perf_counter() - start < 60
+    assert res["lmi_max_tau_s"] is None and res["discrete_delay_margin_steps"] is None
+    notes = " ".join(res["notes"])
+    assert "more than the cap of 16: not computed" in notes
+    assert "more than the cap of 4000 root searches: not computed" in notes
+
+
 @pytest.mark.parametrize(
     "axis, needle",
     [
@@ -624,3 +656,262 @@ def test_a_switching_time_off_the_control_grid_is_refused(capsys):
     code, out, err, took = run(capsys, "ideal", "paper", "--set", f"topology.schedule={schedule}")
     one_line_refusal(code, out, err, took)
     assert "start_s = 10.00001 s is not on the control grid" in err
+
+
+# ---- the second corpus: what slipped past the door -------------------------------------------
+
+SET_KEYS = {  # leaf keys and values that load, to combine as dotted keys or section tables
+    ("simulation", "horizon_s"): st.sampled_from([1.0, 2.0, 3.0]),
+    ("simulation", "seed"): st.integers(0, 9),
+    ("delay", "tau_s"): st.sampled_from([0.0, 0.1, 0.2]),
+    ("delay", "kind"): st.sampled_from(["fixed", "none"]),
+    ("controller", "coupling_gain"): st.sampled_from([0.0, 0.3, 0.5]),
+    ("criterion", "tolerance_m"): st.sampled_from([0.5, 1.1]),
+}
+SET_ITEMS = st.lists(
+    st.tuples(st.sampled_from(sorted(SET_KEYS)), st.booleans()), min_size=1, max_size=7
+).flatmap(lambda picks: st.tuples(st.just(picks), st.tuples(*(SET_KEYS[key] for key, _ in picks))))
+
+
+@settings(max_examples=80, deadline=None)
+@given(items=SET_ITEMS)
+def test_any_set_combination_merges_by_the_rule_or_is_refused_naming_the_key(items):
+    """Section tables stand for their keys; every leaf lands; a leaf given twice is exit 2."""
+    from wingman.validation.loop.scenario import load_scenario, merge_overrides, parse_override
+
+    picks, values = items
+    texts, leaves = [], []
+    groups: dict[str, list[tuple[str, object]]] = {}
+    for ((section, key), as_table), value in zip(picks, values, strict=True):
+        leaves.append((f"{section}.{key}", value))
+        if as_table:
+            groups.setdefault(section, []).append((key, value))
+        else:
+            texts.append(f"{section}.{key}={toml_value(value)}")
+    for section, pairs in groups.items():
+        if len({k for k, _ in pairs}) < len(pairs):  # a table cannot hold a key twice
+            return
+        inner = ", ".join(f"{k} = {toml_value(v)}" for k, v in pairs)
+        texts.append(f"{section}={{{inner}}}")
+    repeated = len({k for k, _ in leaves}) < len(leaves)
+    try:
+        merged = merge_overrides([parse_override(t) for t in texts])
+    except ScenarioError as exc:
+        assert repeated and "is already set" in str(exc)
+        assert len(str(exc).splitlines()) == 1
+        return
+    assert not repeated
+    s = load_scenario("small-signal", merged)
+    for dotted, value in leaves:
+        section, key = dotted.split(".")
+        assert getattr(getattr(s, section), key) == value, dotted
+    base = load_scenario("small-signal")
+    untouched = {f.name for f in dataclasses_fields(s.simulation)} - {
+        k.split(".")[1] for k, _ in leaves if k.startswith("simulation.")
+    }
+    for key in untouched:  # a section table keeps the file's other keys
+        assert getattr(s.simulation, key) == getattr(base.simulation, key), key
+
+
+def dataclasses_fields(obj):
+    import dataclasses
+
+    return dataclasses.fields(obj)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    start=st.floats(allow_nan=True, allow_infinity=True),
+    stop=st.floats(allow_nan=True, allow_infinity=True),
+    step=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([1e-320])),
+)
+def test_any_sweep_range_is_capped_or_refused_never_an_internal_error(start, stop, step):
+    text = f"controller.coupling_gain={start!r}:{stop!r}:{step!r}"
+    try:
+        key, values = cli.parse_sweep(text)
+    except ScenarioError as exc:
+        assert len(str(exc).splitlines()) == 1
+        return
+    assert key == "controller.coupling_gain" and 1 <= len(values) <= cli.MAX_SWEEP_POINTS
+    assert all(math.isfinite(v) for v in values)
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (
+            ["--sweep", "simulation.seed=1,2", "--sweep", "delay.tau_s=0,0.1"],
+            "--sweep given 2 times",
+        ),
+        (["--set", "simulation.seed=3", "--sweep", "simulation.seed=1,2"], "also given by --set"),
+        (["--set", "simulation.seed=3", "--set", "simulation={seed = 4}"], "is already set"),
+        (["--set", "criterion.window_s=1e-9"], "criterion.window_s must be in [1.6"),
+        (["--set", "criterion.tolerance_m=1e-12"], "criterion.tolerance_m must be in"),
+        (
+            ["--set", "observer.design=lqr", "--set", "observer.lqr_r=1e-300"],
+            "Riccati equation of Appendix B cannot be solved",
+        ),
+        (["--sweep", "simulation.horizon_s=1:2:1e-320"], "more than the cap of 1000"),
+    ],
+)
+def test_the_second_corpus_of_bad_inputs_is_refused_in_one_line(capsys, argv, needle):
+    code, out, err, took = run(capsys, "ideal", "small-signal", *FAST, *argv)
+    one_line_refusal(code, out, err, took)
+    assert needle in err, err
+
+
+def test_an_empty_or_garbage_answering_scheduler_is_exit_2(tmp_path, capsys):
+    import socket
+    import threading
+
+    code, out, err, took = run(
+        capsys, "montecarlo", "smoke", "--scheduler", "", "--out", str(tmp_path / "a")
+    )
+    one_line_refusal(code, out, err, took)
+    assert "--scheduler" in err and not (tmp_path / "a").exists()
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+
+    def answer():
+        for _ in range(3):
+            conn, _ = server.accept()
+            conn.sendall(b"\x00\x00\x00\x00\xff\xff\xff\xff" * 8 + b"not dask")
+            conn.close()
+
+    threading.Thread(target=answer, daemon=True).start()
+    with pytest.raises(ScenarioError, match="what answered is not a Dask scheduler"):
+        workers.connect(f"tcp://127.0.0.1:{port}")
+    server.close()
+
+
+def test_a_file_that_is_not_an_aircraft_in_a_fleet_is_refused(tmp_path, capsys):
+    other = tmp_path / "notes.toml"
+    other.write_text("x = 1\n")
+    fleet = f'["c172p","{other}","c172p","c172p","c172p"]'
+    code, out, err, took = run(capsys, "ideal", "paper", "--set", f"formation.aircraft={fleet}")
+    one_line_refusal(code, out, err, took)
+    assert "formation.aircraft[1]" in err and "unknown key x" in err
+
+
+def test_a_loop_of_links_as_a_scenario_or_its_base_is_exit_2(tmp_path, capsys):
+    (tmp_path / "a.toml").symlink_to(tmp_path / "b.toml")
+    (tmp_path / "b.toml").symlink_to(tmp_path / "a.toml")
+    (tmp_path / "uses.toml").write_text('base = "a.toml"\n')
+    for name in ("a.toml", "uses.toml"):
+        code, out, err, took = run(capsys, "ideal", str(tmp_path / name))
+        one_line_refusal(code, out, err, took)
+        assert "cannot read scenario file" in err
+
+
+def test_text_output_escapes_control_characters_as_json_does(tmp_path, capsys):
+    path = tmp_path / "odd.toml"
+    path.write_text('base = "small-signal"\nname = "odd\\u001b[2J\\nname"\n')
+    code = main(["ideal", str(path), *FAST])
+    out, err = capsys.readouterr()
+    assert code == 0 and "\x1b" not in out and "odd\\u001b[2J\\nname" in out
+    bad = tmp_path / "bad.toml"
+    bad.write_text('base = "small-signal"\n[delay]\n"k\\u001b[2Jey" = 1\n')
+    code, out, err, took = run(capsys, "ideal", str(bad))
+    one_line_refusal(code, out, err, took)
+    assert "\x1b" not in err and "\\u001b" in err
+
+
+def test_bound_and_baseline_tables_are_typed_and_named(tmp_path, capsys):
+    cases = {
+        'scenario = "papr"\nplant = "ideal"\nmetric = "margin.delay"\nmin = 1.0\n': (
+            "bound[0]: scenario: unknown scenario 'papr'"
+        ),
+        'scenario = "paper"\nplant = "ideal"\nmetric = "margin.warp"\nmin = 1.0\n': (
+            "bound[0]: metric 'margin.warp': unknown axis 'warp'"
+        ),
+        'scenario = "paper"\nplant = "ideal"\naircraft = "c172p"\nmetric = "held"\nmin = 1\n': (
+            "an ideal bound flies no aircraft"
+        ),
+        'scenario = "paper"\nplant = "ideal"\nmetric = "held"\nmin = "1"\n': (
+            "bound[0]: min: expected a number, got '1'"
+        ),
+    }
+    for row, needle in cases.items():
+        path = tmp_path / "b.toml"
+        path.write_text(f'[[bound]]\nwhy = "x"\n{row}')
+        code, out, err, took = run(capsys, "check", "--bounds", str(path), "--out", str(tmp_path))
+        one_line_refusal(code, out, err, took)
+        assert f"{path}: " in err and needle in err, err
+    path.write_text(
+        "[baseline]\nrate_hz = 2\ntolerance_m = {ideal = 1e-6, jsbsim = 0.5}\n"
+        "channel_tolerance_m = {jsbsim = 3}\n"
+        '[[bound]]\nscenario = "paper"\nplant = "ideal"\nmetric = "held"\nmin = 1\nwhy = "x"\n'
+    )
+    code, out, err, took = run(capsys, "check", "--bounds", str(path), "--out", str(tmp_path))
+    one_line_refusal(code, out, err, took)
+    assert "baseline.channel_tolerance_m.jsbsim" in err
+
+
+def test_a_baseline_whose_channels_are_not_its_cases_is_exit_2_before_any_run(
+    tmp_path, capsys, monkeypatch
+):
+    case = ("paper", "ideal", "")
+    stored = json.loads(chk.baseline_path(case).read_text())
+    for change in ("extra", "missing"):
+        series = dict(stored)
+        if change == "extra":
+            series["sigma_x_uav9_m"] = series["t_s"]
+        else:
+            series.pop("sigma_z_uav4_m")
+        folder = tmp_path / change
+        folder.mkdir()
+        (folder / chk.baseline_path(case).name).write_text(json.dumps(series))
+        monkeypatch.setattr(chk, "BASELINES", folder)
+        ran: list = []
+        monkeypatch.setattr(chk, "run_case", lambda *a, ran=ran, **k: ran.append(a))
+        bounds = tmp_path / "b.toml"
+        bounds.write_text(
+            '[[bound]]\nscenario = "paper"\nplant = "ideal"\nmetric = "held"\nmin = 1\nwhy = "x"\n'
+        )
+        code, out, err, took = run(capsys, "check", "--bounds", str(bounds), "--out", str(folder))
+        one_line_refusal(code, out, err, took)
+        assert "channels are not those of its case" in err and change in err and not ran
+
+
+def test_a_hand_edited_manifest_and_a_foreign_part_name_are_handled(tmp_path, capsys):
+    spec, out = tmp_path / "s.toml", tmp_path / "o"
+    spec.write_text(RESUME_SPEC)
+    assert main(["montecarlo", str(spec), "--workers", "1", "--out", str(out)]) == 0
+    (out / "part-notmine.parquet").write_bytes(b"the user's")
+    (out / "part-000007-abc.parquet").write_bytes(b"not Wingman's name either")
+    capsys.readouterr()
+    assert main(["montecarlo", str(spec), "--workers", "1", "--out", str(out), "--resume"]) == 0
+    assert (out / "part-notmine.parquet").read_bytes() == b"the user's"
+    manifest = json.loads((out / "manifest.json").read_text())
+    (out / "manifest.json").write_text(json.dumps({**manifest, "n": "2"}))
+    capsys.readouterr()
+    code, out_text, err, took = run(
+        capsys, "montecarlo", str(spec), "--workers", "1", "--out", str(out), "--resume"
+    )
+    one_line_refusal(code, out_text, err, took)
+    assert "manifest.json: n: expected an integer, got '2'" in err
+
+
+def test_a_spec_reads_its_relative_base_from_its_own_folder(tmp_path, monkeypatch):
+    folder = tmp_path / "specs"
+    (folder / "sub").mkdir(parents=True)
+    (folder / "sub" / "mine.toml").write_text('base = "small-signal"\nname = "mine"\n')
+    (folder / "s.toml").write_text(
+        RESUME_SPEC.replace('base = "small-signal"', 'base = "sub/mine.toml"')
+    )
+    monkeypatch.chdir(tmp_path)  # not the spec's folder
+    spec = mc.load_spec(str(folder / "s.toml"))
+    assert Path(spec.base) == folder / "sub" / "mine.toml"
+
+
+def test_reproduce_alone_commands_name_the_plant_they_ran_on():
+    from wingman.reports.montecarlo import reproduce_command
+
+    ov = {"delay.tau_s": 0.25, "formation.initial_position_m": [[1.0, 2.0, 3.0]]}
+    assert reproduce_command("small-signal", "ideal", "", ov).startswith("wingman ideal ")
+    jsb = reproduce_command("small-signal", "jsbsim", "c172p", ov)
+    assert "--aircraft c172p" in jsb and "--plant" not in jsb
+    pm = reproduce_command("small-signal", "pointmass", "c172p", ov)
+    args = cli.build_parser().parse_args(shlex.split(pm)[1:])  # what a shell would pass
+    assert (args.command, args.plant, args.aircraft) == ("fly", "pointmass", "c172p")
+    assert cli._overrides(args.set) == ov

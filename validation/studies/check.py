@@ -92,7 +92,7 @@ def _finite(value: Any) -> bool:
 
 def _bound(row: Any, where: str) -> Bound:
     """One ``[[bound]]`` table, typed and checked against the known scenarios and metrics."""
-    b = typed(Bound, {"aircraft": "", **row} if isinstance(row, dict) else row, where, "bound")
+    b = typed(Bound, row, where)
     for key in ("scenario", "plant", "metric", "why"):
         if not getattr(b, key).strip():
             raise ScenarioError(f"{where}: {key} must be a non-empty string")
