@@ -353,8 +353,10 @@ def _cmd_margins(args: argparse.Namespace) -> int:
 
     if args.out:
         with owned_output(Path(args.out), "--out", _command(args), args.wait) as out:
-            result = search(ResultStore(out.folder("runs"), args.resume))
+            store = ResultStore(out.folder("runs"), args.resume)
+            result = search(store)
             out.write_text("margins.json", dumps(result, indent=2))
+            store.clear()  # finished: the kept runs were for a resume
     else:
         result = search(None)
     if args.json:

@@ -774,8 +774,8 @@ def validate(
 
     ``laws`` are flown beside the paper's (on the ideal model and the first aircraft), with
     their rows in the claims audit and Table 4. Every finished task and margin run is kept in
-    ``out/data/runs/`` as it ends; ``resume`` takes them from there instead of running them
-    again (after an interrupt).
+    ``out/data/runs/`` as it ends, until the report is written; after an interrupt, ``resume``
+    takes them from there instead of running them again.
     """
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
     out = folder.root
@@ -881,6 +881,7 @@ def validate(
     save_series(folder, results)
     with owned_pool(workers) as pool:
         build_report(out, summary, results, vset, pool)
+    store.clear()  # finished: the kept runs were for a resume (results.pickle has them all)
     return summary
 
 

@@ -147,6 +147,7 @@ def worker_init() -> None:
     """
     warnings.simplefilter("ignore")
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: just end
     one_blas_thread()
 
 
@@ -313,6 +314,14 @@ class ResultStore:
 
     def flush(self) -> None:
         """Every result is written when it is put."""
+
+    def clear(self) -> None:
+        """Remove the stored results (Wingman's own names only), once the command is done."""
+        for path in self.folder.root.glob("*.pickle"):
+            if re.fullmatch(r"[0-9a-f]{64}\.pickle", path.name) and not path.is_symlink():
+                path.unlink()
+        with contextlib.suppress(OSError):
+            self.folder.root.rmdir()  # only if nothing else is in it
 
 
 class _Serial:
