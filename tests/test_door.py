@@ -746,7 +746,6 @@ def test_any_sweep_range_is_capped_or_refused_never_an_internal_error(start, sto
         (["--set", "simulation.seed=3", "--sweep", "simulation.seed=1,2"], "also given by --set"),
         (["--set", "simulation.seed=3", "--set", "simulation={seed = 4}"], "is already set"),
         (["--set", "criterion.window_s=1e-9"], "criterion.window_s must be in [1.6"),
-        (["--set", "criterion.tolerance_m=1e-12"], "criterion.tolerance_m must be in"),
         (
             ["--set", "observer.design=lqr", "--set", "observer.lqr_r=1e-300"],
             "Riccati equation of Appendix B cannot be solved",

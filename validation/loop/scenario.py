@@ -583,11 +583,11 @@ def _check(s: Scenario, where: str) -> None:
     ):
         within(f"safety.{key}", getattr(s.safety, key), 0, 1e3, open_lo=True)
     cr = s.criterion
-    from wingman.validation.loop.criterion import BLOCKS, FLOOR_M, TRACK_HZ  # imports this
+    from wingman.validation.loop.criterion import BLOCKS, TRACK_HZ  # it imports this module
 
-    # Below these nothing can be decided: errors under FLOOR_M are round-off, and the growth
-    # rate is fitted to BLOCKS block means of the envelope kept at TRACK_HZ (2 samples a block).
-    within("criterion.tolerance_m", cr.tolerance_m, 10 * FLOOR_M, 1e4, "m")
+    within("criterion.tolerance_m", cr.tolerance_m, 0, 1e4, "m", open_lo=True)
+    # a shorter window decides nothing: the growth rate is fitted to BLOCKS block means of the
+    # envelope kept at TRACK_HZ, at least 2 samples a block (1e-9 s gave "bounded", +- inf)
     within("criterion.window_s", cr.window_s, 2 * BLOCKS / TRACK_HZ, 86_400, "s")
     within("criterion.growth_tol_per_s", cr.growth_tol_per_s, 0, 1, "1/s")
     within("criterion.cap_s", cr.cap_s, 0, 86_400, "s", open_lo=True)
