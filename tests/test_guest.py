@@ -88,7 +88,7 @@ FAST = [
     "--set",
     "criterion.cap_s=2",
     "--set",
-    "criterion.window_s=1.6",
+    "criterion.window_s=2",
     "--set",
     f"controller.law_timeout_s={BUDGET_S}",
 ]
@@ -182,7 +182,7 @@ def fast() -> dict:
     return {
         "simulation.horizon_s": 2.0,
         "criterion.cap_s": 2.0,
-        "criterion.window_s": 1.6,
+        "criterion.window_s": 2.0,
         "controller.law_timeout_s": BUDGET_S,
         "controller.params": {"kind": "none", "at": STEPS + 1},
     }
@@ -239,7 +239,7 @@ def test_a_monte_carlo_run_whose_law_hangs_is_a_failed_row_and_the_batch_goes_on
             horizon_s = 2.0
             [criterion]
             cap_s = 2.0
-            window_s = 1.6
+            window_s = 2.0
             [controller]
             law = "hostile:factory"
             law_timeout_s = {BUDGET_S}
@@ -286,7 +286,7 @@ def test_a_laws_prints_in_monte_carlo_workers_stay_off_stdout(hostile, tmp_path,
     scenario = tmp_path / "loud.toml"
     scenario.write_text(
         'base = "small-signal"\n[simulation]\nhorizon_s = 2.0\n[criterion]\ncap_s = 2.0\n'
-        'window_s = 1.6\n[controller]\nlaw = "hostile:factory"\n'
+        'window_s = 2.0\n[controller]\nlaw = "hostile:factory"\n'
         'params = {kind = "print", at = 119}\n'
     )
     spec = tmp_path / "spec.toml"

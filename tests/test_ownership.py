@@ -37,7 +37,7 @@ seed = 5
 [set]
 "simulation.horizon_s" = {horizon}
 "criterion.cap_s" = {horizon}
-"criterion.window_s" = 1.6
+"criterion.window_s" = 2.0
 [[vary]]
 key = "delay.tau_s"
 dist = "uniform"

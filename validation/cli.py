@@ -44,6 +44,7 @@ from wingman.validation.output import (
     owned_output,
     printable,
     safe_name,
+    writable_dir,
 )
 from wingman.validation.studies.certify import stability_result
 from wingman.validation.studies.workers import Interrupted, interrupts, parse_scheduler
@@ -52,6 +53,7 @@ EXIT_CODES = {0: "ok", 1: "a check failed", 2: "bad input", 3: "internal error"}
 BAD_INPUT = (ScenarioError, TrimFailureError)
 MAX_SWEEP_POINTS = 1000
 MAX_WORKERS = 256
+MARGIN_RUNS = "runs"  # under margins' --out: the cache of its finished runs
 
 
 def folder(text: str) -> str:
@@ -262,6 +264,8 @@ def _command(args: argparse.Namespace) -> str:
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from wingman.aircraft.adapter import jsbsim_version
     from wingman.reports.montecarlo import build_summary
+    from wingman.validation.loop.flight import parse_plant
+    from wingman.validation.provenance import environment
     from wingman.validation.studies import montecarlo as mc
 
     if args.workers is not None and args.scheduler:
@@ -279,6 +283,9 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
             "jsbsim_version": jsbsim_version(),
             "command": shlex.join(
                 ["wingman", "montecarlo", args.spec, "--n", str(spec.n), "--out", str(out)]
+            ),
+            "environment": environment(
+                [load_aircraft(a).model for p in spec.plants if (a := parse_plant(p)[1])]
             ),
         }
         text = describe(load_scenario(spec.base, spec.overrides).criterion)
@@ -307,56 +314,63 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def margins_frame(result: dict[str, Any]):
-    """The rows of ``wingman margins`` as a DataFrame (one row per axis and plant)."""
+    """The rows of ``wingman margins`` as a DataFrame (one row per axis and plant).
+
+    ``critical`` and the bracket are the first crossing from the bottom of the range;
+    ``held_set`` lists every interval of held points and ``monotone`` says whether there is
+    more than that one crossing; a gain axis (turn) has its gain instead.
+    """
     import pandas as pd
 
     rows = []
     for r in result["rows"]:
-        lo, hi = r["bracket"] or (None, None)
-        rows.append(
-            {
-                "axis": r["axis"],
-                "direction": r["direction"],
-                "plant": r["plant"],
-                "aircraft": r["aircraft"],
-                "critical": r["critical"],
-                "held_up_to": r["held_up_to"],
-                "bracket_lo": lo,
-                "bracket_hi": hi,
-                "tolerance": r["tolerance"],
-                "runs": r["runs"],
-            }
-        )
+        lo, hi = r.get("bracket") or (None, None)
+        row = {
+            "axis": r["axis"] + (f":{r['direction']}" if r["direction"] else ""),
+            "plant": r["aircraft"] or r["plant"],
+            "reading": r["reading"],
+            "critical": r.get("critical"),
+            "held_up_to": r.get("held_up_to"),
+            "bracket_lo": lo,
+            "bracket_hi": hi,
+            "held_set": r.get("held_set_text"),
+            "monotone": r.get("monotone"),
+            "runs": r["runs"],
+        }
+        if "gain_m_per_deg_s" in r:
+            row.update(
+                reading="gain (m per deg/s)",
+                critical=r["gain_m_per_deg_s"],
+                held_set=f"r2 {r['gain_r2']:.4f}" if r["gain_r2"] is not None else None,
+                held_up_to=r["protection_from_deg_s"],
+            )
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
 def _cmd_margins(args: argparse.Namespace) -> int:
+    from wingman.validation.studies.cache import ResultCache
     from wingman.validation.studies.margins import margins_result
-    from wingman.validation.studies.workers import ResultStore
 
     if args.workers is not None and args.scheduler:
         raise ScenarioError("--workers and --scheduler exclude each other")
     _check_workers(args.workers)
     for name in args.aircraft:
         load_aircraft(name)
-    if args.resume and not args.out:
-        raise ScenarioError("--resume takes the runs kept in --out DIR: give --out")
     kinds = args.plant or ["ideal", "jsbsim"]
     plants = (["ideal"] if "ideal" in kinds else []) + (
         (args.aircraft or ["c172p"]) if "jsbsim" in kinds else []
     )
 
-    def search(store: ResultStore | None) -> dict[str, Any]:
+    def search(cache: ResultCache | None) -> dict[str, Any]:
         return margins_result(
-            args.scenario, args.axis, plants, args.workers, args.scheduler, args.seeds, True, store
+            args.scenario, args.axis, plants, args.workers, args.scheduler, args.seeds, True, cache
         )
 
-    if args.out:
+    if args.out:  # every finished run is kept there, and reused by the same command
         with owned_output(Path(args.out), "--out", _command(args), args.wait) as out:
-            store = ResultStore(out.folder("runs"), args.resume)
-            result = search(store)
+            result = search(ResultCache(out.folder(MARGIN_RUNS)))
             out.write_text("margins.json", dumps(result, indent=2))
-            store.clear()  # finished: the kept runs were for a resume
     else:
         result = search(None)
     if args.json:
@@ -366,18 +380,7 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         print(format_table(margins_frame(result), args.format))
         return 0
     print(f"criterion: {result['criterion']}")
-    print(f"{'axis':16s} {'plant':14s} {'critical':>10s} {'bracket':>22s} {'runs':>5s}")
-    for r in result["rows"]:
-        label = r["axis"] + (f":{r['direction']}" if r["direction"] else "")
-        plant = printable(r["aircraft"] or r["plant"])
-        critical = "-" if r["critical"] is None else f"{r['critical']:.4g}"
-        if r["critical"] is None:
-            bracket = f"held up to {r['held_up_to']:g}"
-        elif r["bracket"] is None:
-            bracket = r.get("note", "")
-        else:
-            bracket = f"[{r['bracket'][0]:.4g}, {r['bracket'][1]:.4g}]"
-        print(f"{label:16s} {plant:14s} {critical:>10s} {bracket:>22s} {r['runs']:5d}")
+    print(printable(format_table(margins_frame(result), "table"), keep_newlines=True))
     return 0
 
 
@@ -447,7 +450,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             args.workers,
             command,
             tuple(args.law),
-            args.resume,
+            figures=("svg", "pdf") if args.figures == "pdf" else ("svg",),
+            series=args.series,
+            cache_dir=writable_dir(Path(args.cache), "--cache") if args.cache else None,
+            fresh=args.fresh,
         )
     plants = ["ideal", *summary["aircraft"]]
     print(f"{'claim':14s} " + " ".join(f"{p:>26s}" for p in plants))
@@ -581,9 +587,6 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument(
         "--out", type=folder, help="write margins.json here, and keep every finished run"
     )
-    mar.add_argument(
-        "--resume", action="store_true", help="take the runs kept in --out by an interrupted run"
-    )
     mar.add_argument("--format", choices=FORMATS, help="print the rows as table|json|csv|...")
     add_wait(mar)
     mar.set_defaults(func=_cmd_margins)
@@ -606,8 +609,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="also fly this law (built-in, registered, or module:factory) beside the paper's",
     )
     val.add_argument(
-        "--resume", action="store_true", help="take the runs kept in --out by an interrupted run"
+        "--figures",
+        choices=("svg", "pdf"),
+        default="svg",
+        help="svg (the pages show them) or pdf (a PDF beside each SVG, for papers)",
     )
+    val.add_argument("--series", action="store_true", help="write data/*.npz, the runs' series")
+    val.add_argument(
+        "--cache",
+        type=folder,
+        help="where finished runs are kept and reused (default: .wingman-cache beside --out)",
+    )
+    val.add_argument("--fresh", action="store_true", help="recompute what the cache holds")
     add_wait(val)
     val.set_defaults(func=_cmd_validate)
     return parser
@@ -644,11 +657,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"wingman: error: {printable(str(exc))}", file=sys.stderr)
             code = 2
         except Interrupted as exc:
-            kept = exc.kept or "nothing to keep"
-            print(
-                f"wingman: interrupted ({exc}): {printable(kept)}{_resume_hint(args)}",
-                file=sys.stderr,
-            )
+            print(f"wingman: interrupted ({exc}){_kept(args, exc)}", file=sys.stderr)
             code = exc.exit_code
         except KeyboardInterrupt:
             print("wingman: interrupted", file=sys.stderr)
@@ -673,16 +682,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     return code
 
 
-def _resume_hint(args: argparse.Namespace) -> str:
-    """How to go on after an interrupt: the same command with ``--resume``, where there is one."""
-    resumable = args.command in ("montecarlo", "validate") or (
-        args.command == "margins" and args.out
-    )
-    if resumable:
+def _kept(args: argparse.Namespace, exc: Interrupted) -> str:
+    """What an interrupted command kept, and the command that goes on from there."""
+    again = shlex.join(["wingman", *args.argv])
+    if args.command == "montecarlo":
         argv = args.argv if "--resume" in args.argv else [*args.argv, "--resume"]
-        return f"; resume with: {shlex.join(['wingman', *argv])}"
+        return f": {printable(exc.kept or '')}; resume with: {shlex.join(['wingman', *argv])}"
+    if args.command == "validate":
+        cache = Path(args.cache) if args.cache else Path(args.out).parent / ".wingman-cache"
+        return f": finished runs are kept in {cache}; the same command reuses them: {again}"
+    if args.command == "margins" and args.out:
+        cache = Path(args.out) / MARGIN_RUNS
+        return f": finished runs are kept in {cache}; the same command reuses them: {again}"
     if args.command == "margins":
-        return "; give --out DIR to keep finished runs across an interrupt"
+        return ": nothing kept (give --out DIR to keep finished runs across an interrupt)"
     return ""
 
 

@@ -17,41 +17,75 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy import stats
+from wingman.validation.loop.criterion import held_at
 
 SLOWER_SLACK_S = 5.0  # a plant is "slower than the ideal model" beyond this much later
-SPREAD_SIGMAS = 2.0  # a paired difference below this many standard errors is not resolved
+EQUIVALENCE = 0.01  # a paired IAE difference within +- this x the IAE is "no effect"
 LAG_EXPLAINS = 0.10  # the lag model explains an observed margin within this fraction
+LEGEND = {  # every verdict word of the audit, defined once (the report prints this)
+    "holds": "the claim's rule is met on that plant",
+    "slower": "the formation converges, later than on the ideal model by more than 5 s",
+    "eroded": "the stability boundary lies below the LMI-certified delay, above the paper's 0.2 s",
+    "no effect": "the paired difference's interval lies within +-1 % of the IAE",
+    "unresolved": "the paired difference's interval straddles the +-1 % equivalence margin",
+    "fails": "the rule is not met; the cause says why",
+    "not testable": "the plant has no run that tests the claim (turbulence on the ideal model)",
+}
 VERDICT_CLASS = {
     "holds": "ok",
     "slower": "warn",
     "eroded": "warn",
     "no effect": "na",
+    "unresolved": "na",
     "fails": "bad",
     "not testable": "na",
 }
+TOLERANCE_CLAIMS = (
+    "convergence",
+    "delay_aware",
+    "gust",
+    "gust_wind",
+    "gust_formed",
+    "random_delay",
+    "turbulence",
+)
 RULES = {
     "observer": "holds if every observer error stays below 1 % of its start within 3 s "
     "(observers started at zero); fails otherwise, with the time it takes",
-    "convergence": "the held criterion on the paper's joins (runs go on to the cap): holds if "
-    "held and within the tolerance no more than 5 s after the ideal model; 'slower' if held "
-    "later, with the airframe's minimum join time and its binding limit; fails otherwise, "
-    "with the verdict's reason",
-    "coupling": "coupling (a = 0.3) against the gain-matched baseline (a = 0 with each K_i "
-    "raised to the same modes of Pi), paired over perturbed starts: holds if coupling lowers "
-    "the summed IAE by more than 2 standard errors of the paired difference; 'no effect' "
-    "within that; fails if the baseline does better",
+    "convergence": "the criterion on the paper's joins (runs go on to the cap until their "
+    "stability is decided): holds if held (stable, residual within the tolerance) and within "
+    "the tolerance no more than 5 s after the ideal model; 'slower' if held later, with the "
+    "airframe's minimum join time and its binding limit; fails otherwise, with the stability "
+    "class and the residual",
+    "coupling": "coupling (a = 0.3) against the paper's own control (a = 0, the same K), "
+    "paired over random starts from two distributions about the slots (near: 20 m per axis; "
+    "far: 100 m horizontally, 50 m vertically): per distribution, holds if the 95 % interval "
+    "of the summed-IAE difference lies below -1 % of the control's IAE, fails if above +1 %, "
+    "'no effect' if inside +-1 % (practically equivalent), 'unresolved' otherwise; the cell "
+    "is the weaker of the two",
+    "coupling_matched": "the same against the gain-matched baseline (a = 0 with each K_i "
+    "raised to the diagonal of Pi: the same modes, so what is left is the coupling itself)",
     "delay_aware": "at tau = 0.2 s on a horizon long enough for both (the criterion's cap): "
     "holds if the delay-aware law is held and the delay-unaware one is not",
-    "gust": "the paper's gust [15, 10, 8] m/s on each plant (the held criterion), and the "
-    "largest held 1-cosine gust per direction from `wingman margins`",
-    "random_delay": "over the seeds: holds if every seed is held; the median and 90th "
-    "percentile of the final error are given",
+    "gust": "the paper's gust [15, 10, 8] m/s as it writes it, added to the velocity states: "
+    "the ideal model only (an airframe has no such input; its rows are the wind's)",
+    "gust_wind": "the same gust as a wind (the ideal model carried by it, the aircraft flying "
+    "through it), during the join: held by the criterion; with the largest held 1-cosine "
+    "gust per direction from `wingman margins`",
+    "gust_formed": "the same gust as a wind on a formation that starts formed up, so the gust "
+    "is the only excitation: held by the criterion",
+    "random_delay": "over the seeds: holds if every seed is held, with the Wilson 95 % "
+    "interval of the fraction held and the residual's median and 90th percentile",
     "turbulence": "over the seeds (each aircraft's Dryden turbulence seeded from the scenario "
-    "seed; the ideal model has none): holds if every seed is held",
-    "delay_margin": "the observed delay margin (largest held fixed delay) against the paper's "
-    "LMI (Eq. 25, Jensen): holds if at least the delay it certifies; eroded if below it but at "
-    "least the paper's 0.2 s; fails below 0.2 s. The lag theory is the double integrator with "
-    "the airframe's identified lag (exact margin)",
+    "seed; the ideal model has none): holds if every seed is held, with the Wilson 95 % "
+    "interval of the fraction held",
+    "delay_margin": "the stability boundary (the largest fixed delay at which small errors do "
+    "not grow: converging or flat, whatever the residual) against the paper's LMI (Eq. 25, "
+    "Jensen), a stability certificate: holds if at least the delay it certifies; eroded if "
+    "below it but at least the paper's 0.2 s; fails below 0.2 s. The precision margin (the "
+    "largest delay held at the tolerance) is given beside it; the lag theory is the double "
+    "integrator with the airframe's identified lag (exact margin)",
 }
 
 
@@ -60,9 +94,30 @@ def _g(value: float | None, fmt: str = ".3g") -> str:
     return "-" if value is None else format(value, fmt)
 
 
-def verdict_text(kind: str, cause: str = "") -> dict[str, str]:
-    """A cell: the verdict, its CSS class and its cause."""
-    return {"verdict": kind, "class": VERDICT_CLASS[kind], "cause": cause}
+def verdict_text(kind: str, cause: str = "", crit: dict | None = None) -> dict[str, Any]:
+    """A cell: the verdict, its CSS class and its cause.
+
+    With ``crit`` (a run's criterion) the cell also carries the run's stability class and
+    residual, shown beside the verdict.
+    """
+    cell: dict[str, Any] = {"verdict": kind, "class": VERDICT_CLASS[kind], "cause": cause}
+    if crit and crit.get("verdict") != "failed":  # a failed run's residual is no figure
+        cell["stability"] = crit.get("verdict")
+        cell["residual_m"] = crit.get("residual_max_m")
+    return cell
+
+
+def _held(crit: dict, k: float) -> bool:
+    """The held reading of a run's criterion at ``k`` x its mission tolerance."""
+    return held_at(crit, k * crit.get("tolerance_m", math.inf))
+
+
+def _state(crit: dict) -> str:
+    """A run's stability class and residual, as a cell's cause says them."""
+    res = crit.get("residual_max_m")
+    return (
+        f"{crit.get('verdict')}, residual {_g(res)} m" if res is not None else crit.get("verdict")
+    )
 
 
 def _failed(summary: dict) -> str:
@@ -154,26 +209,28 @@ def join_limits(config) -> dict[str, float]:
     }
 
 
-def convergence(summary: dict | None, ideal: dict | None, join: dict | None) -> dict:
-    """The convergence cell of one plant (see ``RULES["convergence"]``)."""
+def convergence(
+    summary: dict | None, ideal: dict | None, join: dict | None, k: float = 1.0
+) -> dict:
+    """The convergence cell of one plant at ``k`` x the tolerance (see ``RULES["convergence"]``)."""
     if summary is None:
         return verdict_text("not testable")
     crit = summary.get("criterion") or {}
     if summary["status"] == "failed":
-        return verdict_text("fails", _failed(summary))
-    if not crit.get("held"):
-        return verdict_text("fails", f"{crit.get('verdict')}: {crit.get('reason')}")
-    t = crit.get("within_tolerance_from_s") or crit.get("predicted_within_tolerance_s")
-    t_ideal = ((ideal or {}).get("criterion") or {}).get("within_tolerance_from_s")
+        return verdict_text("fails", _failed(summary), crit)
+    if not _held(crit, k):
+        return verdict_text("fails", f"{_state(crit)}: {crit.get('reason')}", crit)
+    t = (crit.get("within_from_s") or {}).get(f"{k:g}")
+    t_ideal = (((ideal or {}).get("criterion") or {}).get("within_from_s") or {}).get(f"{k:g}")
     if t is None or t_ideal is None or t <= t_ideal + SLOWER_SLACK_S:
-        return verdict_text("holds", f"within tolerance from {t:.0f} s" if t else "")
+        return verdict_text("holds", f"within tolerance from {t:.0f} s" if t else "", crit)
     cause = f"within tolerance from {t:.0f} s against {t_ideal:.0f} s ideal"
     if join is not None and join["binding"]:
         cause += (
             f"; the airframe needs at least {join['time_s']:.0f} s ({join['binding']}-limited: "
             f"{join['distance_m']:.0f} m for {join['follower']})"
         )
-    return verdict_text("slower", cause)
+    return verdict_text("slower", cause, crit)
 
 
 def observer(summary: dict | None) -> dict:
@@ -195,62 +252,114 @@ def paired(a: list[float], b: list[float]) -> dict[str, float]:
     return {"mean": float(d.mean()), "se": se, "n": len(d)}
 
 
-def coupling(coupled: list[dict] | None, matched: list[dict] | None) -> dict:
-    """The coupling cell: coupled against the gain-matched baseline (see RULES)."""
-    if not coupled or not matched:
+def coupling(
+    coupled: dict[str, list[dict]] | None, control: dict[str, list[dict]] | None, name: str
+) -> dict:
+    """A coupling cell: coupled against one control over paired random starts (see RULES).
+
+    ``coupled`` and ``control`` map each start distribution to its runs (start k the same in
+    both). Per distribution: the mean paired difference of the summed IAE, its t interval
+    (95 %) and the fraction of starts where coupling does better; the verdict from the
+    interval against the practical-equivalence margin of :data:`EQUIVALENCE` x the control's
+    mean IAE, each distribution judged alone and the cell's verdict the weaker of the two.
+    """
+    if not coupled or not control:
         return verdict_text("not testable")
-    if any(r["status"] != "ok" for r in coupled + matched):
-        bad = next(r for r in coupled + matched if r["status"] != "ok")
-        return verdict_text("fails", _failed(bad) if bad.get("failure") else bad["status"])
-    d = paired([r["iae"] for r in coupled], [r["iae"] for r in matched])
-    cause = (
-        f"summed IAE coupled minus gain-matched: {d['mean']:+.1f} +- {d['se']:.1f} m s "
-        f"(paired, {d['n']} starts)"
-    )
-    if abs(d["mean"]) <= SPREAD_SIGMAS * d["se"]:
-        return verdict_text("no effect", cause)
-    return verdict_text("holds" if d["mean"] < 0 else "fails", cause)
+    parts, verdicts = [], []
+    for spread, runs in coupled.items():
+        base = control[spread]
+        if any(r["status"] != "ok" for r in runs + base):
+            bad = next(r for r in runs + base if r["status"] != "ok")
+            return verdict_text("fails", f"{spread} starts: " + _failed(bad))
+        d = np.array([a["iae"] for a in runs]) - np.array([b["iae"] for b in base])
+        se = float(d.std(ddof=1) / math.sqrt(len(d))) if len(d) > 1 else math.inf
+        lo, hi = (
+            (d.mean(), d.mean()) if se == 0 else stats.t.interval(0.95, len(d) - 1, d.mean(), se)
+        )
+        if not math.isfinite(se):
+            lo, hi = -math.inf, math.inf
+        margin = EQUIVALENCE * float(np.mean([b["iae"] for b in base]))
+        if hi < -margin:
+            verdicts.append("holds")
+        elif lo > margin:
+            verdicts.append("fails")
+        elif -margin < lo and hi < margin:
+            verdicts.append("no effect")
+        else:
+            verdicts.append("unresolved")
+        better = int((d < 0).sum())
+        parts.append(
+            f"{spread} starts: coupled minus {name} {d.mean():+.1f} m s [{lo:+.1f}, {hi:+.1f}] "
+            f"(95 %, {len(d)} paired; {100 * d.mean() / (margin / EQUIVALENCE):+.2f} % of the "
+            f"IAE; coupling better in {better} of {len(d)})"
+        )
+    order = ("fails", "unresolved", "no effect", "holds")
+    return verdict_text(min(verdicts, key=order.index), "; ".join(parts))
 
 
-def delay_aware(aware: dict | None, unaware: dict | None) -> dict:
-    """The delay-aware cell (Fig. 14)."""
+def delay_aware(aware: dict | None, unaware: dict | None, k: float = 1.0) -> dict:
+    """The delay-aware cell (Fig. 14) at ``k`` x the tolerance."""
     if aware is None or unaware is None:
         return verdict_text("not testable")
     a, u = aware.get("criterion") or {}, unaware.get("criterion") or {}
     if aware["status"] == "failed":
-        return verdict_text("fails", f"delay-aware {_failed(aware)}")
-    cause = f"aware: {a.get('verdict')}; unaware: {u.get('verdict')} ({u.get('reason')})"
-    return verdict_text("holds" if a.get("held") and not u.get("held") else "fails", cause)
+        return verdict_text("fails", f"delay-aware {_failed(aware)}", a)
+    cause = f"aware: {_state(a)}; unaware: {_state(u)}"
+    return verdict_text("holds" if _held(a, k) and not _held(u, k) else "fails", cause, a)
 
 
-def seeded(rows: list[dict] | None, span_m: float) -> dict:
-    """A stochastic claim over seeds: held by all, with median and 90th percentile errors."""
+def seeded(rows: list[dict] | None, span_m: float, k: float = 1.0) -> dict:
+    """A stochastic claim over seeds at ``k`` x the tolerance: held by all, with intervals.
+
+    The fraction held carries its Wilson 95 % interval (10 of 10 held still allows up to
+    28 % of seeds not held); the residual its median and 90th percentile.
+    """
+    from wingman.validation.studies.montecarlo import wilson_interval
+
     if not rows:
         return verdict_text("not testable")
-    finals = np.array([r.get("final_error_m") or math.inf for r in rows])
-    held = sum(bool((r.get("criterion") or {}).get("held")) for r in rows)
-    med, p90 = float(np.median(finals)), float(np.percentile(finals, 90))
-    joins = [
-        t
-        for r in rows
-        if (t := (r.get("criterion") or {}).get("within_tolerance_from_s")) is not None
-    ]
+    crits = [r.get("criterion") or {} for r in rows]
+    res = np.array([c.get("residual_max_m") or math.inf for c in crits])
+    held = sum(_held(c, k) for c in crits)
+    lo, hi = wilson_interval(held, len(rows))
+    med, p90 = float(np.median(res)), float(np.percentile(res, 90))
+    classes = sorted({str(c.get("verdict")) for c in crits})
+    joins = [t for c in crits if (t := (c.get("within_from_s") or {}).get(f"{k:g}")) is not None]
     joined = f", within the tolerance from {np.median(joins):.0f} s (median)" if joins else ""
     cause = (
-        f"held in {held} of {len(rows)} seeds{joined}; error at the horizon median {med:.3g} m "
-        f"({med / span_m:.2g} spans), 90th percentile {p90:.3g} m ({p90 / span_m:.2g} spans)"
+        f"held in {held} of {len(rows)} seeds, P(held) in [{lo:.2f}, {hi:.2f}] (Wilson 95 %) "
+        f"({', '.join(classes)}){joined}; residual median {med:.3g} m ({med / span_m:.2g} "
+        f"spans), 90th percentile {p90:.3g} m ({p90 / span_m:.2g} spans)"
     )
     return verdict_text("holds" if held == len(rows) else "fails", cause)
 
 
-def delay_margin(observed: dict | None, lmi_s: float, theory: dict | None) -> dict:
-    """The delay-margin cell: the observed margin against the LMI and the lag-augmented theory."""
-    if observed is None:
+def delay_margin(
+    boundary: dict | None, precision: dict | None, lmi_s: float, theory: dict | None
+) -> dict:
+    """The delay-margin cell: the stability boundary against the LMI.
+
+    The precision margin (held at the tolerance) and the lag-augmented theory are given beside.
+    """
+    if boundary is None:
         return verdict_text("not testable")
-    m = observed["critical"] if observed["critical"] is not None else observed["held_up_to"]
-    if observed["held_up_to"] is None:
-        return verdict_text("fails", f"not held even at {_g(observed['critical'])} s")
-    cause = f"held up to {_g(observed['held_up_to'])} s (critical {_g(m)} s)"
+    if boundary["held_up_to"] is None:
+        return verdict_text("fails", f"small errors grow even at {_g(boundary['critical'])} s")
+    m = boundary["critical"] if boundary["critical"] is not None else boundary["held_up_to"]
+    cause = f"stability boundary {_g(m)} s"
+    if boundary["bracket"]:
+        cause += f" [{_g(boundary['bracket'][0])}, {_g(boundary['bracket'][1])}]"
+    else:
+        cause += " (stable over the whole range)"
+    if not boundary.get("monotone", True):
+        cause += f" ({boundary['held_set_text']})"
+    if precision is not None:
+        held = precision["held_up_to"]
+        cause += "; precision margin " + (
+            f"{_g(held)} s"
+            if held is not None
+            else f"none (not held even at {_g(precision['critical'])} s)"
+        )
     if theory:
         cause += f"; theory with the airframe's lag: {_g(theory['exact_s'])} s"
         if abs(m - theory["exact_s"]) <= LAG_EXPLAINS * theory["exact_s"]:
@@ -260,37 +369,70 @@ def delay_margin(observed: dict | None, lmi_s: float, theory: dict | None) -> di
     return verdict_text("holds" if m >= lmi_s else "eroded", cause)
 
 
-def gust(summary: dict | None, margin_rows: list[dict]) -> dict:
-    """The gust cell: the paper's gust, and in which directions it holds up to what."""
+def gust(summary: dict | None, margin_rows: list[dict], k: float = 1.0, when: str = "") -> dict:
+    """A gust cell: the run's verdict, in which directions it holds up to what, and when."""
     if summary is None and not margin_rows:
         return verdict_text("not testable")
     parts = []
     if margin_rows:
         per = [
-            f"{r['direction']} "
-            + (f">{_g(r['held_up_to'])}" if r["critical"] is None else _g(r["critical"]))
+            f"{r['direction']} " + _held_up_to(r, k)
             for r in sorted(margin_rows, key=lambda r: r["direction"])
         ]
         parts.append("held up to (m/s): " + ", ".join(per))
+    crit = None
     if summary is not None:
         crit = summary.get("criterion") or {}
-        state = _failed(summary) if summary["status"] == "failed" else crit.get("verdict")
-        parts.insert(0, f"paper's gust: {state}")
-        ok = crit.get("held") and summary["status"] != "failed"
+        state = _failed(summary) if summary["status"] == "failed" else _state(crit)
+        parts.insert(0, state)
+        ok = _held(crit, k) and summary["status"] != "failed"
     else:
-        ok = all(r["critical"] is None for r in margin_rows)
-    return verdict_text("holds" if ok else "fails", "; ".join(parts))
+        ok = all(_reading(r, k)["critical"] is None for r in margin_rows)
+    if when:
+        parts.append(when)
+    return verdict_text("holds" if ok else "fails", "; ".join(parts), crit)
 
 
-def ladder_row(rungs: dict[str, dict], names: tuple[str, ...]) -> dict[str, Any]:
-    """One row of the fidelity ladder: each rung's summed IAE increment and share of the gap.
+def _reading(row: dict, k: float) -> dict:
+    """A margins row read at ``k`` x the tolerance (its own first crossing at 1)."""
+    return row if k == 1.0 or "by_tolerance" not in row else row["by_tolerance"][f"{k:g}"]
+
+
+def _held_up_to(row: dict, k: float = 1.0) -> str:
+    """``>30``, ``20.6`` or ``none`` for a margins row read at ``k`` x the tolerance."""
+    r = _reading(row, k)
+    if r["critical"] is None:
+        return f">{_g(r['held_up_to'])}"
+    text = "none" if r["held_up_to"] is None else _g(r["held_up_to"])
+    return text + ("" if r.get("monotone", True) else " (not monotone)")
+
+
+COMMUTING = ("limits", "lag")  # rungs that switch on independently (the ideal model's plant)
+
+
+def ladder_row(
+    rungs: dict[str, dict], names: tuple[str, ...], lag_alone: dict | None = None
+) -> dict[str, Any]:
+    """One row of the fidelity ladder: summed IAE per rung, shares only where they are defined.
 
     ``rungs`` maps a rung name to ``{"iae", "status", "failure"}``; ``names`` orders them,
-    cheapest first. Where a rung fails the row names the first one that does, with reason
-    and time, and gives no shares (a share of a failed run is not a number).
+    cheapest first (each rung holds the ones below it). The acceleration limits and the
+    inner-loop lag switch on independently on the ideal model's plant: with ``lag_alone`` (the
+    lag without the limits) each gets its order-averaged (Shapley) share of the gap, and their
+    interaction ``IAE(both) - IAE(limits) - IAE(lag) + IAE(ideal)`` is shown (split evenly
+    between them by the Shapley value). The point mass, 6-DoF and the disturbance contain the
+    rungs below them: they do not commute with them, so their cumulative increments are given
+    and no share. Where a rung fails the row names the first one that does and gives no shares.
     """
     first_failed = next((n for n in names if rungs[n]["status"] == "failed"), None)
-    row: dict[str, Any] = {"iae": {n: rungs[n]["iae"] for n in names}, "first_failed": None}
+    row: dict[str, Any] = {
+        "iae": {n: rungs[n]["iae"] for n in names},
+        "first_failed": None,
+        "shares": None,
+        "shapley": None,
+    }
+    if lag_alone is not None:
+        row["iae"]["lag_alone"] = lag_alone["iae"]
     if first_failed is not None:
         f = rungs[first_failed].get("failure") or {}
         row["first_failed"] = {
@@ -299,10 +441,18 @@ def ladder_row(rungs: dict[str, dict], names: tuple[str, ...]) -> dict[str, Any]
             "time_s": f.get("time_s"),
             "aircraft": f.get("aircraft"),
         }
-        row["shares"] = None
         return row
     total = rungs[names[-1]]["iae"] - rungs[names[0]]["iae"]
-    incs = {b: rungs[b]["iae"] - rungs[a]["iae"] for a, b in itertools.pairwise(names)}
-    row["increments"] = incs
-    row["shares"] = None if abs(total) < 1e-9 else {k: v / total for k, v in incs.items()}
+    row["increments"] = {b: rungs[b]["iae"] - rungs[a]["iae"] for a, b in itertools.pairwise(names)}
+    ok = lag_alone is not None and lag_alone.get("status") != "failed"
+    if ok and all(n in rungs for n in ("ideal", *COMMUTING)):
+        base, lim, both = rungs["ideal"]["iae"], rungs["limits"]["iae"], rungs["lag"]["iae"]
+        lag = lag_alone["iae"]
+        row["shapley"] = {
+            "limits": 0.5 * ((lim - base) + (both - lag)),
+            "lag": 0.5 * ((lag - base) + (both - lim)),
+            "interaction": both - lim - lag + base,
+        }
+        if abs(total) > 1e-9:
+            row["shares"] = {k: v / total for k, v in row["shapley"].items()}
     return row

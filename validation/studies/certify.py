@@ -17,6 +17,7 @@ import time
 from typing import Any
 
 import numpy as np
+from wingman.controllers.norm_bound import norm_bound_range
 from wingman.controllers.stability import (
     MAX_WHOLE_LMI_STATES,
     ClosedLoop,
@@ -36,6 +37,7 @@ from wingman.controllers.stability import (
     observer_spectral_radius,
     spectral_abscissa,
 )
+from wingman.controllers.string_stability import string_result
 from wingman.validation.loop.scenario import MAX_SAMPLES, DelaySpec, Scenario
 from wingman.validation.loop.simulate import observer_correction, simulate
 
@@ -241,6 +243,15 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
     norm_tau = norm_bound_max_tau(loop, source.q, source.r) if source is not None else 0.0
     if margin > 0 and not lmis:
         lmi_tau = norm_tau = None
+    norm_range = None  # the bound over every certificate feasible at tau (Eq. 26-27)
+    if loop.m.shape[0] <= MAX_WHOLE_LMI_STATES and tau > 0:
+        norm_range = norm_bound_range(loop, tau)
+        if norm_range["max_s"] is not None and norm_range["max_s"] > margin > 0:
+            notes.append(
+                f"Eq. 26-27 is no stability test: over the certificates feasible at tau it "
+                f"ranges from {norm_range['min_s']:.3g} to {norm_range['max_s']:.4g} s, above the "
+                f"exact margin {margin:.4g} s"
+            )
     if triangular:
         norm_tau = None
         notes.append(
@@ -344,6 +355,7 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         if interval_tau is None
         else bool(interval_tau >= interval_max > 0),
         "norm_bound_max_tau_s": norm_tau,
+        "norm_bound_range_s": norm_range,
         "norm_bound_identity_max_tau_s": norm_bound_max_tau(loop, eye, eye),
         "spectral_abscissa": abscissa,
         "decay_rate_per_s": abscissa,
@@ -353,6 +365,7 @@ def stability_result(scenario: Scenario, simulate_checks: bool = True) -> dict[s
         else bool(at_tau.feasible if at_tau is not None else lmi_tau > 0),
         **discrete,
         "network": network,
+        "string_stability": string_result(loop, tau, margin),
         "modes": [
             {
                 "eigenvalue": {"re": m.eigenvalue.real, "im": m.eigenvalue.imag},

@@ -372,13 +372,18 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
         row["wake_time_s"] = safe["wake"]["total_s"]
         row["status"] = "failed" if run.failure else "ok"
         row["failure_reason"] = run.failure["reason"] if run.failure else ""
-        v = run.verdict
+        v = run.verdict.as_dict()
+        lo, hi = v["growth_rate_ci_per_s"] or (None, None)
         row.update(
-            held=v.held,
-            verdict=v.verdict,
-            growth_rate_per_s=v.growth_rate_per_s,
-            end_time_s=v.end_time_s,
-            within_tolerance_from_s=v.within_tolerance_from_s,
+            held=v["held"],
+            verdict=v["verdict"],
+            growth_rate_per_s=v["growth_rate_per_s"],
+            growth_rate_lo_per_s=lo,
+            growth_rate_hi_per_s=hi,
+            residual_max_m=v["residual_max_m"],
+            residual_rms_m=v["residual_rms_m"],
+            end_time_s=v["end_time_s"],
+            within_tolerance_from_s=v["within_tolerance_from_s"],
         )
     except LawTimeout as exc:  # a law that hangs fails its run, and the batch goes on
         row.update(
@@ -662,18 +667,18 @@ def run_batch(
     return root
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion (95 % by default), inside [0, 1].
 
-    The interval always holds the estimate ``k / n``; round-off at 0 % and 100 % cells (a lower
-    end of 2.8e-17 above 0) is clamped to it.
+    scipy's ``binomtest(...).proportion_ci(method="wilson")``; ``(0, 1)`` for no trials.
     """
+    from scipy.stats import binomtest
+
     if n == 0:
         return 0.0, 1.0
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return min(max(0.0, centre - half), p), max(min(1.0, centre + half), p)
+    ci = binomtest(successes, n).proportion_ci(confidence, method="wilson")
+    p = successes / n  # round-off at 0 % and 100 % (a lower end of 2.8e-17): clamp to k / n
+    return min(float(ci.low), p), max(float(ci.high), p)
 
 
 def held_table(df):

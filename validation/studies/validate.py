@@ -14,8 +14,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import io
+import math
 import os
-import pickle
 import sys
 import time
 from dataclasses import dataclass
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 from wingman.validation.loop import metrics
-from wingman.validation.loop.criterion import describe
+from wingman.validation.loop.criterion import TOLERANCE_FACTORS, describe
 from wingman.validation.loop.scenario import (
     builtin_aircraft,
     load_aircraft,
@@ -33,9 +33,12 @@ from wingman.validation.loop.scenario import (
 )
 from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import dumps, strict
+from wingman.validation.provenance import environment
 from wingman.validation.studies import audit
+from wingman.validation.studies.cache import ResultCache
 from wingman.validation.studies.certify import closed_loop, stability_result
-from wingman.validation.studies.workers import ResultStore, owned_pool, runner
+from wingman.validation.studies.margins import SCAN_POINTS, SMALL_ERRORS
+from wingman.validation.studies.workers import deferred_interrupts, owned_pool, runner
 
 from wingman.folders import OutputFolder
 
@@ -49,8 +52,6 @@ LADDER_LABELS = {
     "jsbsim_calm": "JSBSim 6-DoF, calm air",
     "jsbsim": "JSBSim with the scenario's gust or turbulence",
 }
-RUNS = "data/runs"  # every finished task and margin run, kept as it ends (--resume)
-PERTURB_M = 5.0  # initial positions of the paired ensembles: normal, this standard deviation
 LAW_SCENARIOS = ("paper", "traditional", "gust", "random-delay", "small-signal")
 BEYOND = ("lossy", "bursty", "broadcast", "switching", "mixed-fleet", "scale", "gnss")
 MANOEUVRES = ("turn", "climb", "speed-change")
@@ -74,9 +75,11 @@ class ValidationSet:
     aircraft: tuple[str, ...]
     ladder: tuple[str, ...] = ("paper", "small-signal")
     seeds: int = 10
-    ensemble: int = 6
+    ensemble: int = 20  # random starts per distribution of the coupling claim, ideal model
+    ensemble_aircraft: int = 10  # the same on the first aircraft (JSBSim)
     margin_axes: tuple[str, ...] = (
         "delay",
+        "stability",
         "gust",
         "initial-error",
         "coupling",
@@ -91,6 +94,7 @@ class ValidationSet:
     bandwidth: tuple[float, ...] = (0.5, 1.0, 2.0)
     sweep: bool = True  # the coupling sweep of Figs 12-13
     laws: tuple[str, ...] = ()  # laws flown beside the paper's (``--law``)
+    string_delays: tuple[float, ...] = (1.8, 1.9, 2.0)  # scale's chain: below, near, past
 
 
 def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> ValidationSet:
@@ -115,12 +119,14 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             ladder=(),
             seeds=3,
             ensemble=0,
+            ensemble_aircraft=0,
             margin_axes=(),
             beyond=(),
             manoeuvres=(),
             maps=False,
             bandwidth=(),
             sweep=False,
+            string_delays=(),
         )
     if quick:
         return ValidationSet(
@@ -128,12 +134,14 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             fleet,
             ladder=("paper",),
             seeds=3,
-            ensemble=3,
-            margin_axes=("delay", "gust:tail", "gust:head"),
+            ensemble=4,
+            ensemble_aircraft=3,
+            margin_axes=("delay", "stability", "gust:tail", "gust:head"),
             beyond=(),
             manoeuvres=(),
             maps=False,
             bandwidth=(),
+            string_delays=(),
         )
     return ValidationSet(chosen, fleet)
 
@@ -212,10 +220,16 @@ def task_ladder(name: str, aircraft: str) -> dict[str, Any]:
     )
     adapted = adapt_to_aircraft(calm, config)
     auth, lag = config.authority, config.gains.lag_s
+    unlimited = dataclasses.replace(
+        auth,
+        **{f.name: math.inf for f in dataclasses.fields(auth) if f.name.endswith("_mps2")},
+    )
+    unlimited = dataclasses.replace(unlimited, along_track_min_mps2=-math.inf)
     rungs = {
         "ideal": simulate(adapted)[0],
         "limits": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, auth, 0.0))[0],
         "lag": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, auth, lag))[0],
+        "lag_alone": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, unlimited, lag))[0],
         "pointmass": fly_alone(calm, config, "pointmass"),
     }
     disturbed = np.any(s.gust.peak_vector_mps()) or s.turbulence.kind != "none"
@@ -224,25 +238,43 @@ def task_ladder(name: str, aircraft: str) -> dict[str, Any]:
     return {"rungs": {k: _brief(r) for k, r in rungs.items()}, "disturbed": bool(disturbed)}
 
 
-def task_ensemble(variant: str, plant: str, n: int) -> dict[str, Any]:
-    """Paired starts for the coupling control: ``coupled`` (a = 0.3) or ``matched``.
+START_SPREAD_M = {  # the random starts of the coupling claim: normal about the Table 2 slots
+    "near": (20.0, 20.0, 20.0),
+    "far": (100.0, 100.0, 50.0),
+}
+COUPLING_CONTROLS = ("coupled", "traditional", "matched")
 
-    ``matched`` is a = 0 with each K_i raised to the diagonal of Pi = Theta + a L, which on the
-    paper's graph (no cycle among the followers) gives Pi's modes exactly; start k perturbs
-    every follower's initial position by a normal draw of ``PERTURB_M`` (seed k), the same for
-    both variants.
+
+def ensemble_start(base, spread: str, k: int) -> list[list[float]]:
+    """Start ``k`` of a distribution of :data:`START_SPREAD_M`: the slots plus a normal draw.
+
+    The same start for every variant (paired), seeded by the distribution and ``k``.
+    """
+    seed = (list(START_SPREAD_M).index(spread), k)
+    rng = np.random.default_rng(np.random.SeedSequence([2000, *seed]))
+    slots = base.leader_initial()[:3] + base.offsets()[:, :3]
+    return (slots + rng.normal(0.0, START_SPREAD_M[spread], slots.shape)).tolist()
+
+
+def task_ensemble(variant: str, plant: str, n: int, spread: str = "near") -> dict[str, Any]:
+    """Paired random starts for the coupling claim under one control.
+
+    ``coupled`` is the paper's a = 0.3; ``traditional`` the paper's own control, a = 0 with the
+    same K (Eq. 9); ``matched`` a = 0 with each K_i raised to the diagonal of Pi = Theta + a L,
+    which on the paper's graph (no cycle among the followers) gives Pi's modes exactly. Start
+    ``k`` is :func:`ensemble_start` of ``spread``, the same for every variant.
     """
     base = load_scenario("paper")
     pi = closed_loop(base).pi
     rows = []
     for k in range(n):
-        rng = np.random.default_rng(np.random.SeedSequence(1000 + k))
-        start = np.array(base.formation.initial_position_m) + rng.normal(0, PERTURB_M, (4, 3))
-        ov: dict[str, Any] = {"formation.initial_position_m": start.tolist()}
+        ov: dict[str, Any] = {"formation.initial_position_m": ensemble_start(base, spread, k)}
         if variant == "matched":
             ov.update(
                 {"controller.coupling_gain": 0.0, "controller.feedback_gains": np.diag(pi).tolist()}
             )
+        elif variant == "traditional":
+            ov["controller.coupling_gain"] = 0.0
         s = load_scenario("paper", ov)
         kind, aircraft = _plant(plant)
         if kind == "ideal":
@@ -253,6 +285,86 @@ def task_ensemble(variant: str, plant: str, n: int) -> dict[str, Any]:
             run = fly_alone(s, load_aircraft(aircraft), kind)
         rows.append(_brief(run))
     return {"rows": rows}
+
+
+def task_string(tau_s: float) -> dict[str, Any]:
+    """String stability on ``scale`` (16 followers, a chain): one transient passed down it.
+
+    Only the first follower starts off its slot (20 m per axis), on the ideal model, for 300 s;
+    the amplification of its error to the last follower's (L2 over the run) against the
+    chain's linear prediction (its cascade applied to the first follower's measured error) and
+    the cascade's peak gain, which bounds it.
+    """
+    from wingman.controllers.string_stability import (
+        cascade_peak,
+        chain_amplification,
+        chain_path,
+        predicted_chain_response,
+    )
+
+    base = load_scenario(
+        "scale",
+        {
+            "formation.initial_error_m": 0.0,
+            "delay.tau_s": tau_s,
+            "simulation.horizon_s": 300.0,
+            "criterion.cap_s": 300.0,
+        },
+    )
+    start = np.array(base.formation.initial_position_m)
+    start[0] += 20.0
+    s = dataclasses.replace(
+        base, formation=dataclasses.replace(base.formation, initial_position_m=start.tolist())
+    )
+    run = simulate(s)[0]
+    loop = closed_loop(s)
+    path = chain_path(loop)
+    err = run.sigma[..., :3]
+    predicted = predicted_chain_response(loop, tau_s, path, err[:, path[0]], s.dt_s)
+    l2 = float(np.sqrt(np.sum(predicted**2) * s.dt_s))
+    first = float(np.sqrt(np.sum(err[:, path[0]] ** 2) * s.dt_s))
+    peak, w = cascade_peak(loop, tau_s, path)
+    return {
+        "tau_s": tau_s,
+        "measured_l2_gain": chain_amplification(err, path, s.dt_s),
+        "predicted_l2_gain": l2 / first,
+        "peak_gain_bound": peak,
+        "peak_rad_s": w,
+        "followers": len(path),
+    }
+
+
+def task_channels(aircraft: str) -> dict[str, Any]:
+    """An airframe's inner-loop channels identified at two step sizes, and what they predict.
+
+    The exact delay margin of ``small-signal``'s loop (Eq. 13) with the identified channels
+    in it (:mod:`wingman.validation.studies.channels`), at each step size: the stability
+    boundary a linear theory of this airframe predicts.
+    """
+    from wingman.validation.studies.channels import AMPLITUDES, channel_margin, identify_channels
+
+    fits = identify_channels(load_aircraft(aircraft))
+    loop = closed_loop(load_scenario("small-signal"))
+    margins = {
+        f"{k:g}": channel_margin(
+            loop.pi,
+            loop.position_gain,
+            loop.velocity_gain,
+            {c: f[f"{k:g}"] for c, f in fits.items()},
+        )
+        for k in AMPLITUDES
+    }
+    return {"aircraft": aircraft, "channels": fits, "margins": margins}
+
+
+def string_margin(name: str) -> dict[str, Any]:
+    """A scenario's string-stability entry, as ``wingman stability`` gives it."""
+    from wingman.controllers.stability import exact_delay_margin
+    from wingman.controllers.string_stability import string_result
+
+    s = load_scenario(name)
+    loop = closed_loop(s)
+    return string_result(loop, s.delay.tau_s, exact_delay_margin(loop)[0])
 
 
 def task_seeds(name: str, plant: str, n: int) -> dict[str, Any]:
@@ -267,8 +379,9 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
     """The inner loops' bandwidth scaled by ``scale`` (the identification rules): lag and margin.
 
     The gains of every loop are multiplied by ``scale`` (each loop's bandwidth with it), the
-    lag re-measured by the identification's acceleration steps, and the JSBSim delay margin
-    found by the margins search; the theory's margin is the double integrator's with that lag.
+    lag re-measured by the identification's acceleration steps, and the JSBSim stability
+    boundary (the delay at which small errors grow) found by the margins search; the theory's
+    margin is the double integrator's with that lag, a stability prediction.
     """
     import shutil
     import tempfile
@@ -305,14 +418,27 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
         shutil.copyfile(aircraft_path(aircraft), path)
         write_tables(path, dataclasses.replace(config, gains=scaled), ("gains",))
         row = {
-            **axis_margin("small-signal", {}, str(path), "delay", workers=0),
+            **axis_margin("small-signal", {}, str(path), "stability", workers=0),
             "aircraft": aircraft,
         }
     base = closed_loop(load_scenario("small-signal"))
     theory = exact_delay_margin(
         ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag_s=lag)
     )[0]
-    return {"scale": scale, "lag_s": lag, "observed": row, "theory_s": theory}
+    from wingman.validation.studies.channels import channel_margin, identify_channels
+
+    fits = identify_channels(dataclasses.replace(config, gains=scaled))
+    channels = channel_margin(
+        base.pi, base.position_gain, base.velocity_gain, {c: f["0.5"] for c, f in fits.items()}
+    )
+    return {
+        "aircraft": aircraft,
+        "scale": scale,
+        "lag_s": lag,
+        "observed": row,
+        "theory_s": theory,
+        "channel_theory_s": channels["margin_s"],
+    }
 
 
 def primary(vset: ValidationSet) -> str:
@@ -329,9 +455,14 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
     ]
     for ac in vset.aircraft:
         tasks += [(("ladder", name, ac), task_ladder, (name, ac)) for name in vset.ladder]
+    tasks += [(("string", tau), task_string, (tau,)) for tau in vset.string_delays]
+    tasks += [(("channels", ac), task_channels, (ac,)) for ac in vset.aircraft]
     for p in plants:
-        for variant in ("coupled", "matched") if vset.ensemble else ():
-            tasks.append((("ensemble", variant, p), task_ensemble, (variant, p, vset.ensemble)))
+        n_starts = vset.ensemble if p == "ideal" else vset.ensemble_aircraft
+        for variant in COUPLING_CONTROLS if n_starts and (p == "ideal" or p == first) else ():
+            for spread in START_SPREAD_M:
+                key = ("ensemble", variant, p, spread)
+                tasks.append((key, task_ensemble, (variant, p, n_starts, spread)))
         for name in ("random-delay", "turbulence"):
             if name in vset.scenarios and not (name == "turbulence" and p == "ideal"):
                 tasks.append((("seeds", name, p), task_seeds, (name, p, vset.seeds)))
@@ -348,6 +479,8 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
                 if name == "mixed-fleet" and obs == "delayed":
                     continue
                 tasks.append((("beyond", name, p, obs), task_run, (name, p, ov)))
+    if "gust" in vset.scenarios:  # the gust as a wind on the ideal model (an aircraft's gust)
+        tasks.append((("run", "gust-wind", "ideal"), task_run, ("gust-wind", "ideal", {})))
     pm = f"pointmass:{first}"
     for name in vset.beyond:  # the point mass of the same airframe, where it applies
         if name != "mixed-fleet":
@@ -378,24 +511,56 @@ def _run_task(fn, args: tuple) -> tuple[dict, float]:
     return result, time.perf_counter() - start
 
 
-def run_tasks(tasks: list[tuple], workers: int, store: ResultStore | None = None) -> dict:
+class _CacheStore:
+    """The result cache as the runner's store: a task is put in it when it is collected."""
+
+    def __init__(self, cache: ResultCache) -> None:
+        self.cache = cache
+
+    def get(self, key: str) -> tuple[bool, Any]:
+        """Cached tasks are never submitted (:func:`run_tasks` reads them first)."""
+        return False, None
+
+    def put(self, task) -> None:
+        """Keep a finished task's result (its value is ``(result, seconds)``)."""
+        if task.error is None:
+            with deferred_interrupts():
+                self.cache.put(task.key, task.value[0])
+
+    def flush(self) -> None:
+        """Each result is written when it is put."""
+
+
+def run_tasks(tasks: list[tuple], workers: int, cache: ResultCache | None = None) -> dict:
     """Run tasks on the runner's process pool, with progress and ETA on stderr.
 
-    With a ``store`` each finished task is kept as it ends (and, on ``--resume``, taken from
-    it instead of run again).
+    A task whose result the ``cache`` holds (same function, arguments and fingerprint) is
+    not run again; every other one is put in it as soon as it finishes, an interrupted run's
+    too (the runner keeps what has finished before it ends its workers).
     """
+    cache = cache or ResultCache(None)
     results: dict = {}
+    todo = []
+    for key, fn, args in tasks:
+        got = cache.get(cache.key(fn.__name__, args))
+        if got is None:
+            todo.append((key, fn, args))
+        else:
+            results[key] = got
+    if results:
+        print(f"{len(results)} of {len(tasks)} tasks reused from the cache", file=sys.stderr)
     start = time.perf_counter()
-    calls = [(fn, args) for _, fn, args in tasks]
-    with runner(workers, None, store) as pool:
-        for i, task in enumerate(pool.imap(_run_task, calls), 1):
-            key = tasks[task.index][0]
+    calls = [(fn, args) for _, fn, args in todo]
+    keys = [cache.key(fn.__name__, args) for _, fn, args in todo]
+    with runner(workers, None, _CacheStore(cache)) as pool:
+        for i, task in enumerate(pool.imap(_run_task, calls, keys), 1):
+            key = todo[task.index][0]
             results[key], took = task.result()
             elapsed = time.perf_counter() - start
-            eta = elapsed / i * (len(tasks) - i)
+            eta = elapsed / i * (len(todo) - i)
             label = " ".join(str(k) for k in key)
             print(
-                f"[{i}/{len(tasks)}] {label} ({took:.1f} s)  elapsed {elapsed:.0f} s, "
+                f"[{i}/{len(todo)}] {label} ({took:.1f} s)  elapsed {elapsed:.0f} s, "
                 f"ETA {eta:.0f} s",
                 file=sys.stderr,
             )
@@ -408,7 +573,7 @@ def scenario_hash(name: str) -> str:
 
 
 def margins_and_maps(
-    vset: ValidationSet, workers: int, exact_s: float, store: ResultStore | None = None
+    vset: ValidationSet, workers: int, exact_s: float, cache: ResultCache | None = None
 ) -> dict[str, Any]:
     """Every axis on every plant, and the validity maps, on one pool (``wingman margins``)."""
     from wingman.validation.studies.margins import Job, parse_axes, run_jobs
@@ -436,7 +601,7 @@ def margins_and_maps(
                 # formations up to 64 followers on the ideal model, 16 on JSBSim (17 FDMs)
                 text = "count=1:16" if axis == "count" and p != "ideal" else axis
                 jobs.append(Job(parse_axes([text], s, exact_s)[0], p))
-    rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds, store=store)
+    rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds, cache=cache)
     margins = [r for r in rows if "at" not in r]
     maps = [r for r in rows if "at" in r]
     return {"rows": margins, "maps": maps}
@@ -467,6 +632,74 @@ def lag_theory(aircraft: tuple[str, ...]) -> dict[str, Any]:
             "discrete_s": discrete.margin_s,
         }
     return out
+
+
+FIT_WINDOW_S = (60.0, 120.0)  # the late window of the per-follower fits (one mode left)
+
+
+def follower_rates(results: dict, vset: ValidationSet, theory: dict) -> list[dict[str, Any]]:
+    """Each follower's late decay on ``paper`` against the root of the mode its error carries.
+
+    The ideal model flies ``paper`` to 120 s here (cheap) and each follower's largest error
+    component is fitted by a damped cosine over :data:`FIT_WINDOW_S`; an aircraft's run is
+    fitted from 60 s until its error falls to 3x its residual floor (no fit if that leaves
+    less than 15 s). The prediction is the rightmost root of the slowest mode the follower
+    carries (:func:`wingman.controllers.modes.follower_roots`), on the double integrator and,
+    for an aircraft, with its identified first-order lag.
+    """
+    from wingman.controllers.modes import fit_damped_cosine, follower_roots
+    from wingman.controllers.stability import ClosedLoop
+
+    base = load_scenario("paper")
+    loop = closed_loop(base)
+    ideal_roots = follower_roots(loop, base.delay.tau_s)
+    offsets = base.offsets()[:, :3]
+    rows = []
+    for p in ("ideal", *vset.aircraft):
+        if p == "ideal":
+            s = load_scenario("paper", {"simulation.horizon_s": 120.0, "criterion.cap_s": 120.0})
+            series = metrics.figure_series(simulate(s)[0], s.simulation.rate_hz)
+            roots = ideal_roots
+        else:
+            res = results.get(("run", "paper", p))
+            if res is None or res["summary"]["status"] == "failed":
+                continue
+            series = res["series"]
+            lagged = ClosedLoop(loop.pi, loop.position_gain, loop.velocity_gain, theory[p]["lag_s"])
+            roots = follower_roots(lagged, base.delay.tau_s)
+        t = series["t_s"]
+        sigma = series["p_m"] - series["p0_m"][:, None, :] - offsets
+        floor = (
+            ((res["summary"].get("criterion") or {}).get("residual_max_m") or 0.0)
+            if p != "ideal"
+            else 0.0
+        )
+        for r, ri in zip(roots, ideal_roots, strict=True):
+            i = r["follower"]
+            err = np.abs(sigma[:, i]).max(axis=1)
+            stop = FIT_WINDOW_S[1]
+            if floor > 0:
+                low = np.flatnonzero((t >= FIT_WINDOW_S[0]) & (err < 3 * floor))
+                stop = float(t[low[0]]) if low.size else float(t[-1])
+            w = (t >= FIT_WINDOW_S[0]) & (t <= stop)
+            fit = None
+            if stop - FIT_WINDOW_S[0] >= 15.0:
+                comp = int(np.argmax(np.abs(sigma[w, i]).max(axis=0)))
+                fit = fit_damped_cosine(t[w], sigma[w, i, comp], r["root"])
+            rows.append(
+                {
+                    "quantity": f"UAV{i + 1} late decay rate (1/s), mode of UAV{r['mode'] + 1}",
+                    "scenario": "paper",
+                    "plant": p,
+                    "predicted": r["root"].real,
+                    "predicted_ideal": ri["root"].real,
+                    "predicted_rad_s": abs(r["root"].imag),
+                    "measured": None if fit is None else fit[0],
+                    "measured_rad_s": None if fit is None else fit[1],
+                    "window_s": [FIT_WINDOW_S[0], stop],
+                }
+            )
+    return rows
 
 
 def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[str, Any]]:
@@ -513,6 +746,7 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
                     "measured": measured_decay_rate(res["series"]),
                 }
             )
+    rows += follower_rates(results, vset, theory)
     from wingman.controllers.response import disturbance_response, one_minus_cosine_rate_mps2
 
     s = load_scenario("gust-formed")
@@ -531,7 +765,8 @@ def predictions(results: dict, vset: ValidationSet, theory: dict) -> list[dict[s
         sm = res["summary"]
         rows.append(
             {
-                "quantity": "gust peak error (m)",
+                "quantity": "gust peak error (m), predicted by the double integrator with the "
+                "airframe's first-order lag",
                 "scenario": "gust-formed",
                 "plant": p,
                 "predicted": pred.peak_position_error_m,
@@ -587,9 +822,9 @@ def judge(
         v = np.array(s.leader.velocity_mps) / np.linalg.norm(s.leader.velocity_mps)
         return audit.min_join_time(err, v * config.trim.speed_mps, audit.join_limits(config))
 
-    def ens(variant: str, p: str) -> list | None:
-        res = results.get(("ensemble", variant, p))
-        return None if res is None else res["rows"]
+    def ens(variant: str, p: str) -> dict[str, list] | None:
+        got = {d: results.get(("ensemble", variant, p, d)) for d in START_SPREAD_M}
+        return None if None in got.values() else {d: r["rows"] for d, r in got.items()}
 
     def seeded(name: str, p: str) -> list | None:
         res = results.get(("seeds", name, p))
@@ -598,50 +833,79 @@ def judge(
     def margin_rows(axis: str, p: str) -> list[dict]:
         return [r for r in margins["rows"] if r["axis"] == axis and (r["aircraft"] or "ideal") == p]
 
+    def arrival(p: str) -> str:
+        """When the gust arrives against the join of the same plant's paper run."""
+        crit = (run("paper", p) or {}).get("criterion") or {}
+        t = crit.get("within_tolerance_from_s")
+        start = load_scenario("gust").gust.start_s
+        return (
+            f"the gust starts at {start:g} s, the join is within the tolerance from {t:.0f} s"
+            if t is not None
+            else f"the gust starts at {start:g} s"
+        )
+
     def span(p: str) -> float:
         return load_scenario("paper").safety.span_m if p == "ideal" else load_aircraft(p).span_m
 
     rows = [
         (
-            "observer",
-            "Observer converges within 3 s (Fig. 11)",
-            lambda p: audit.observer(run("observer-zero", p)),
-        ),
-        (
             "convergence",
             "The formation converges (Figs 8-10)",
-            lambda p: audit.convergence(run("paper", p), ideal_twin("paper", p), join(p)),
+            lambda p, k: audit.convergence(run("paper", p), ideal_twin("paper", p), join(p), k),
         ),
         (
             "coupling",
-            "Coupling accelerates convergence (Figs 12-13, Table 4), against the "
-            "gain-matched baseline",
-            lambda p: audit.coupling(ens("coupled", p), ens("matched", p)),
+            "Coupling accelerates convergence (Figs 12-13, Table 4), against the paper's own "
+            "control (a = 0, the same K)",
+            lambda p, k: audit.coupling(ens("coupled", p), ens("traditional", p), "the paper's"),
+        ),
+        (
+            "coupling_matched",
+            "Coupling accelerates convergence, against the gain-matched baseline (a = 0, "
+            "K_i raised to the same modes of Pi)",
+            lambda p, k: audit.coupling(ens("coupled", p), ens("matched", p), "gain-matched"),
         ),
         (
             "delay_aware",
             "Delay-aware law holds the formation at tau = 0.2 s; delay-unaware fails (Fig. 14)",
-            lambda p: audit.delay_aware(run("paper", p), run("delay-unaware", p)),
+            lambda p, k: audit.delay_aware(run("paper", p), run("delay-unaware", p), k),
         ),
         (
             "gust",
-            "Smooth convergence under the 1-cosine gust (Figs 16-17)",
-            lambda p: audit.gust(run("gust", p), margin_rows("gust", p)),
+            "Smooth convergence under the 1-cosine gust as the paper writes it: a disturbance "
+            "on the velocity states (Figs 16-17)",
+            lambda p, k: audit.gust(run("gust", p) if p == "ideal" else None, [], k),
+        ),
+        (
+            "gust_wind",
+            "The same gust as a wind, arriving at 5 s, during the join",
+            lambda p, k: audit.gust(
+                run("gust-wind" if p == "ideal" else "gust", p),
+                margin_rows("gust", p),
+                k,
+                arrival(p),
+            ),
+        ),
+        (
+            "gust_formed",
+            "The same gust as a wind on a formation already formed up",
+            lambda p, k: audit.gust(run("gust-formed", p), [], k),
         ),
         (
             "random_delay",
             "Smooth convergence under random delay 0.15-0.25 s (Figs 18-19)",
-            lambda p: audit.seeded(seeded("random-delay", p), span(p)),
+            lambda p, k: audit.seeded(seeded("random-delay", p), span(p), k),
         ),
         (
             "turbulence",
             "Beyond the paper: the formation held in MIL-spec turbulence (scenario turbulence)",
-            lambda p: audit.seeded(seeded("turbulence", p), span(p)),
+            lambda p, k: audit.seeded(seeded("turbulence", p), span(p), k),
         ),
         (
             "delay_margin",
             "The guarantee holds up to the certified delay (Eq. 25)",
-            lambda p: audit.delay_margin(
+            lambda p, k: audit.delay_margin(
+                next(iter(margin_rows("stability", p)), None),
                 next(iter(margin_rows("delay", p)), None),
                 stability["lmi_max_tau_s"],
                 theory.get(p),
@@ -653,7 +917,13 @@ def judge(
             "claim": claim,
             "statement": text,
             "rule": audit.RULES[claim],
-            "cells": {p: cell(p) for p in plants},
+            "cells": {p: cell(p, 1.0) for p in plants},
+            "by_tolerance": {
+                f"{k:g}": {p: {x: cell(p, k)[x] for x in ("verdict", "class")} for p in plants}
+                for k in TOLERANCE_FACTORS
+            }
+            if claim in audit.TOLERANCE_CLAIMS
+            else None,
         }
         for claim, text, cell in rows
     ]
@@ -683,7 +953,8 @@ def law_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
             ),
             (
                 "gust",
-                "Smooth convergence under the 1-cosine gust (Figs 16-17)",
+                "Smooth convergence under the 1-cosine gust (Figs 16-17; the ideal model on "
+                "its velocity states, an aircraft through it as a wind)",
                 lambda p, law=law: audit.gust(run(law, "gust", p), []),
             ),
             (
@@ -706,10 +977,26 @@ def law_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
     return rows
 
 
-def theory_table(stability: dict) -> list[dict[str, Any]]:
-    """The plant-independent claims, once: the certificates and bounds of the ideal loop."""
+def theory_table(stability: dict, observer: dict | None = None) -> list[dict[str, Any]]:
+    """The plant-independent claims, once: the observer, the certificates and bounds.
+
+    The observer (Eq. 5-7) estimates the leader from the leader's state and the neighbours'
+    estimates, never from a follower's own motion: its convergence is the same on every plant.
+    """
     s = stability
+    obs = []
+    if observer is not None:
+        cell = audit.observer(observer)
+        t = observer.get("observer_convergence_s")
+        obs = [
+            {
+                "claim": "Observer converges within 3 s (Fig. 11), the same on every plant",
+                "value_s": t,
+                "verdict": cell["verdict"],
+            }
+        ]
     return [
+        *obs,
         {
             "claim": "LMI certifies tau = 0.2 s (Eq. 25, Jensen)",
             "value_s": s["lmi_max_tau_s"],
@@ -726,10 +1013,26 @@ def theory_table(stability: dict) -> list[dict[str, Any]]:
             "verdict": "holds" if s["lmi_interval_certifies_range"] else "fails",
         },
         {
-            "claim": "Eq. 26-27 admits tau = 0.2 s with the certificate's Q, R",
+            "claim": "Eq. 26-27 admits tau = 0.2 s with the most strict certificate's Q, R",
             "value_s": s["norm_bound_max_tau_s"],
             "verdict": "holds" if s["norm_bound_max_tau_s"] >= 0.2 else "fails",
         },
+        *(
+            [
+                {
+                    "claim": "Eq. 26-27 over every certificate feasible at tau = 0.2 s: the "
+                    f"smallest bound ({rng['min_s']:.3g} s) and the largest; a sufficient "
+                    "condition must stay below the exact margin "
+                    f"({s['exact_delay_margin_s']:.4g} s)",
+                    "value_s": rng["max_s"],
+                    "verdict": "holds"
+                    if rng["max_s"] <= s["exact_delay_margin_s"]
+                    else "fails: not a stability test",
+                }
+            ]
+            if (rng := s.get("norm_bound_range_s")) and rng["max_s"] is not None
+            else []
+        ),
     ]
 
 
@@ -755,7 +1058,7 @@ def ladder_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
             else:
                 rungs["jsbsim_calm"] = top
                 names = LADDER[:-1]
-            row = audit.ladder_row(rungs, names)
+            row = audit.ladder_row(rungs, names, rungs.pop("lag_alone", None))
             rows.append({"scenario": name, "aircraft": ac, "rungs": list(names), **row})
     return rows
 
@@ -768,18 +1071,23 @@ def validate(
     workers: int | None = None,
     command: str = "wingman validate",
     laws: tuple[str, ...] = (),
-    resume: bool = False,
+    figures: tuple[str, ...] = ("svg",),
+    series: bool = False,
+    cache_dir: Path | None = None,
+    fresh: bool = False,
 ) -> dict[str, Any]:
     """Run the validation set and write ``summary.json`` and the HTML report under ``out``.
 
     ``laws`` are flown beside the paper's (on the ideal model and the first aircraft), with
-    their rows in the claims audit and Table 4. Every finished task and margin run is kept in
-    ``out/data/runs/`` as it ends, until the report is written; after an interrupt, ``resume``
-    takes them from there instead of running them again.
+    their rows in the claims audit and Table 4. ``figures`` are the formats written besides
+    the SVG the pages show (``("svg", "pdf")``); ``series`` writes the run data behind every
+    figure (``data/*.npz``). Every finished task and margin run is kept in ``cache_dir``
+    (default: ``.wingman-cache`` beside ``out``) under the hash of its inputs and reused by
+    the next run unless ``fresh`` (an interrupted run's too: the same command goes on from
+    there); ``summary.json`` counts what was reused.
     """
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
     out = folder.root
-    store = ResultStore(folder.folder(RUNS), resume)
     from wingman.aircraft.adapter import jsbsim_version
     from wingman.reports.build import build_report
 
@@ -796,12 +1104,12 @@ def validate(
     stability = stability_result(load_scenario("paper"), simulate_checks=not quick)
     theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
-    results = run_tasks(tasks, workers, store)
-    folder.write_bytes("data/results.pickle", pickle.dumps(results))  # for a later failure
+    cache = ResultCache(cache_dir or out.parent / ".wingman-cache", fresh)
+    results = run_tasks(tasks, workers, cache)  # each finished task is in the cache at once
     print("margins of every axis and plant", file=sys.stderr)
     exact_s = stability["exact_delay_margin_s"]
     margins = (
-        margins_and_maps(vset, workers, exact_s, store)
+        margins_and_maps(vset, workers, exact_s, cache)
         if vset.margin_axes
         else {"rows": [], "maps": []}
     )
@@ -835,6 +1143,7 @@ def validate(
         "wingman_version": version_of("wingman"),
         "jsbsim_version": jsbsim_version(),
         "command": command,
+        "environment": environment([load_aircraft(ac).model for ac in vset.aircraft]),
         "quick": quick,
         "scenarios": list(vset.scenarios),
         "aircraft": list(vset.aircraft),
@@ -846,7 +1155,13 @@ def validate(
             "spans": {ac: crit.tolerance_m / load_aircraft(ac).span_m for ac in vset.aircraft},
         },
         "audit": judge(results, vset, stability, margins, theory) + law_rows(results, vset),
-        "theory": theory_table(stability),
+        "model_notes": {ac: note for ac in vset.aircraft if (note := load_aircraft(ac).model_note)},
+        "scan_points": SCAN_POINTS,
+        "small_errors": SMALL_ERRORS,
+        "theory": theory_table(
+            stability, (results.get(("run", "observer-zero", "ideal")) or {}).get("summary")
+        ),
+        "legend": audit.LEGEND,
         "table4": table4,
         "delay_margins": {
             "exact_delay_margin_s": exact_s,
@@ -858,7 +1173,14 @@ def validate(
             "observed": {
                 (r["aircraft"] or "ideal"): r for r in margins["rows"] if r["axis"] == "delay"
             },
+            "figures": delay_figures(
+                margins["rows"],
+                stability,
+                theory,
+                {k[1]: v for k, v in results.items() if k[0] == "channels"},
+            ),
         },
+        "channels": {k[1]: v for k, v in results.items() if k[0] == "channels"},
         "margins": margins["rows"],
         "margins_scenario": vset.margin_scenario,
         "validity_maps": margins["maps"],
@@ -866,6 +1188,10 @@ def validate(
         "ladder_labels": LADDER_LABELS,
         "predicted_vs_measured": predictions(results, vset, theory),
         "bandwidth_sweep": [results[k] for k in sorted(results, key=str) if k[0] == "bandwidth"],
+        "string_stability": {
+            "margin": string_margin("scale") if vset.string_delays else None,
+            "chain": [results[k] for k in sorted(results, key=str) if k[0] == "string"],
+        },
         "beyond_the_paper": beyond_rows(results, vset, margins["rows"]),
         "manoeuvres": manoeuvre_rows(results, vset, margins["rows"]),
         "stability": stability,
@@ -875,14 +1201,53 @@ def validate(
             if key[0] in ("run", "sweep", "beyond")
         },
         "elapsed_s": time.perf_counter() - started,
+        "cache": cache.counts(),
     }
     summary = strict(summary)
     folder.write_text("summary.json", dumps(summary, indent=2))
-    save_series(folder, results)
+    if series:
+        save_series(folder, results)
     with owned_pool(workers) as pool:
-        build_report(out, summary, results, vset, pool)
-    store.clear()  # finished: the kept runs were for a resume (results.pickle has them all)
+        build_report(out, summary, results, vset, pool, figures)
     return summary
+
+
+def delay_figures(
+    rows: list[dict], stability: dict, theory: dict, channels: dict | None = None
+) -> dict[str, dict]:
+    """The three delay figures per plant, never merged into one number.
+
+    ``boundary``: the stability boundary (the delay at which small errors start to grow) with
+    its bracket, beside the theory a linear model predicts (the sampled exact margin of the
+    double integrator on the ideal model, the exact margin with the airframe's identified lag
+    on an aircraft); ``limit_cycle``: the residual and stability class at each delay flown by
+    the precision search (where a loop past its boundary settles, saturation bounding it);
+    ``precision``: the largest delay held at 0.25-4x the tolerance.
+    """
+    out: dict[str, dict] = {}
+    for r in rows:
+        p = r["aircraft"] or "ideal"
+        fig = out.setdefault(p, {})
+        if r["axis"] == "stability":
+            fig["boundary"] = {k: r.get(k) for k in ("critical", "held_up_to", "bracket")}
+            fig["boundary"]["held_set_text"] = r.get("held_set_text")
+            ends = r.get("bracket") or []
+            fig["boundary"]["saturation"] = max(
+                (q["late_saturation_fraction"] or 0.0 for q in r["points"] if q["value"] in ends),
+                default=None,
+            )
+            fig["theory_s"] = (
+                stability["discrete_delay_margin_s"]
+                if p == "ideal"
+                else theory.get(p, {}).get("exact_s")
+            )
+        elif r["axis"] == "delay":
+            fig["limit_cycle"] = [
+                {k: q[k] for k in ("value", "residual_max_m", "verdicts", "failure")}
+                for q in r["points"]
+            ]
+            fig["precision"] = r.get("by_tolerance")
+    return out
 
 
 def beyond_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) -> list[dict]:
@@ -940,7 +1305,7 @@ def manoeuvre_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) 
     """Leader manoeuvres per plant, with the constant-velocity and the manoeuvre observer.
 
     Each cell: the verdict, the largest error over the criterion's window and the final
-    error; the turn's row carries the plant's turn-rate margin.
+    error; the turn's row carries the plant's steady turn error per deg/s (a gain).
     """
     rows = []
     for name in vset.manoeuvres:
@@ -955,7 +1320,7 @@ def manoeuvre_rows(results: dict, vset: ValidationSet, margin_rows: list[dict]) 
                         "criterion": crit,
                         "status": sm["status"],
                         "failure": sm["failure"],
-                        "window_max_error_m": crit.get("window_max_error_m"),
+                        "residual_max_m": crit.get("residual_max_m"),
                         "final_error_m": sm["final_error_m"],
                     }
             if not cells:

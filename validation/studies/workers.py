@@ -7,9 +7,9 @@
   :class:`Interrupted` (:func:`interrupts`); the runner then stops dispatching, keeps every
   finished result (in its store, when it has one), cancels what is queued and ends its worker
   processes at once, so the command exits within a second or two whatever the batch size;
-* **finished work is kept**: with a store, each result is stored as soon as it is collected (the
-  Monte Carlo parts, or :class:`ResultStore` for validate and margins), and a task whose result
-  is stored is not run again (``--resume``);
+* **finished work is kept**: with a store, each result is stored as soon as it is collected
+  (the Monte Carlo parts, validate's result cache), finished tasks not yet collected included
+  when an interrupt comes, and a task whose result is stored is not run again;
 * **a lost worker costs little**: a crashed local worker breaks the pool; the runner builds a
   new one and runs the tasks it held once more, then reports them failed.
 
@@ -28,7 +28,6 @@ import contextlib
 import hashlib
 import json
 import os
-import pickle
 import re
 import signal
 import sys
@@ -37,7 +36,6 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from pathlib import Path
 from typing import Any, Protocol
 
 from wingman.validation.loop.scenario import ScenarioError
@@ -276,54 +274,6 @@ def task_key(fn: Callable, args: tuple) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-class ResultStore:
-    """Finished results as one pickle per task in a folder of the output (validate, margins).
-
-    Each file is written atomically under a name that is its task's key, so a result is there
-    whole or not at all, and never twice.
-    """
-
-    def __init__(self, folder: Path, resume: bool) -> None:
-        from wingman.validation.output import OutputFolder
-
-        self.folder = OutputFolder(folder)
-        self.resume = resume
-        self.stored = 0
-
-    def _name(self, key: Any) -> str:
-        return f"{key}.pickle"
-
-    def get(self, key: Any) -> tuple[bool, Any]:
-        """A result stored by an earlier, interrupted run of the same command (``--resume``)."""
-        if not self.resume:
-            return False, None
-        path = self.folder.root / self._name(key)
-        try:
-            return True, pickle.loads(path.read_bytes())
-        except FileNotFoundError:
-            return False, None
-        except Exception:  # a damaged file: run the task again
-            return False, None
-
-    def put(self, task: Task) -> None:
-        """Store a task's value (an error is not stored: the task runs again on resume)."""
-        if task.error is None:
-            with deferred_interrupts():
-                self.folder.write_bytes(self._name(task.key), pickle.dumps(task.value))
-            self.stored += 1
-
-    def flush(self) -> None:
-        """Every result is written when it is put."""
-
-    def clear(self) -> None:
-        """Remove the stored results (Wingman's own names only), once the command is done."""
-        for path in self.folder.root.glob("*.pickle"):
-            if re.fullmatch(r"[0-9a-f]{64}\.pickle", path.name) and not path.is_symlink():
-                path.unlink()
-        with contextlib.suppress(OSError):
-            self.folder.root.rmdir()  # only if nothing else is in it
-
-
 class _Serial:
     """Runs each task at once in this process (``workers=0``): for checks and tests."""
 
@@ -494,11 +444,8 @@ def runner(
         r = Runner("local", lambda: process_pool(count), count, store)
     try:
         yield r
-    except Interrupted as exc:
+    except Interrupted:
         r.close(interrupted=True)
-        stored = getattr(store, "stored", 0)
-        if store is not None and exc.kept is None and isinstance(store, ResultStore):
-            exc.kept = f"{stored} finished run(s) kept in {store.folder.root}"
         raise
     except BaseException:
         r.close(interrupted=True)
