@@ -303,7 +303,9 @@ class Runner:
 
     def submit(self, fn: Callable, *args: Any, key: Any = None) -> Task:
         """Start ``fn(*args)`` on a worker (or take its stored result)."""
-        task = Task(fn, args, task_key(fn, args) if key is None else key)
+        if key is None and self.store is not None:
+            key = task_key(fn, args)
+        task = Task(fn, args, key)
         if self.store is not None:
             found, value = self.store.get(task.key)
             if found:
