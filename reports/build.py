@@ -18,6 +18,8 @@ import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
 from wingman.reports import figures
 
+from wingman.folders import OutputFolder
+
 
 def page_name(scenario: str, plant: str) -> str:
     """File name of a scenario/plant page (safe for any scenario name)."""
@@ -149,7 +151,7 @@ def _scenario_page(out: Path, key: tuple, res: dict, info: dict) -> dict:
             reproduce=reproduce_command(name, plant, info.get("sets", {}).get(key)),
         )
     )
-    (out / fname).write_text(html)
+    OutputFolder(out).write_text(fname, html)
     run = res["summary"]
     crit = run.get("criterion") or {}
     return {
@@ -422,6 +424,7 @@ def build_report(
     ``formats``). With a process ``pool`` the pages are drawn on it while this process draws
     the index; without one, everything is drawn here.
     """
+    OutputFolder(out).folder("figures")  # a real subfolder: never a link leaving ``out``
     keys = ("wingman_version", "jsbsim_version", "command", "environment")
     footer = {k: summary.get(k) for k in keys}
     info = {k: summary[k] for k in ("scenario_hashes", "seeds")} | {"footer": footer}
@@ -457,6 +460,4 @@ def build_report(
             footer=footer,
         )
     )
-    index = out / "index.html"
-    index.write_text(html)
-    return index
+    return OutputFolder(out).write_text("index.html", html)

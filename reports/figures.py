@@ -16,6 +16,8 @@ from matplotlib.figure import Figure
 from matplotlib.text import Text
 from matplotlib.ticker import LogFormatter
 
+from wingman.folders import OutputFolder
+
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
 
@@ -63,9 +65,11 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
     show the vector figure itself, the PDF is for papers.
     """
     _literal_text(fig)
-    folder.mkdir(parents=True, exist_ok=True)
+    out = OutputFolder(folder)  # each file written whole, never through a link
     for fmt in dict.fromkeys(("svg", *formats)):
-        fig.savefig(folder / f"{name}.{fmt}", format=fmt, bbox_inches="tight")
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, bbox_inches="tight")
+        out.write_bytes(f"{name}.{fmt}", buf.getvalue())
     return f"{folder.name}/{name}.svg"
 
 

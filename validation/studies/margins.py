@@ -540,14 +540,16 @@ def search_all(
     seeds: int = 5,
     progress: bool = True,
     overrides: dict | None = None,
+    cache=None,
 ) -> list[dict[str, Any]]:
     """Run every (axis, plant) search on one pool or cluster; returns one row per search.
 
-    ``overrides`` are scenario keys set under every point (``--set``).
+    ``overrides`` are scenario keys set under every point (``--set``); ``cache`` keeps the
+    finished runs (:func:`run_jobs`).
     """
     base = tuple(sorted((overrides or {}).items()))
     jobs = [Job(a, p, base) for a in axes for p in plants if applies(a, p)]
-    return run_jobs(scenario_name, scenario, jobs, workers, scheduler, seeds, progress)
+    return run_jobs(scenario_name, scenario, jobs, workers, scheduler, seeds, progress, cache)
 
 
 def run_jobs(
@@ -670,8 +672,13 @@ def margins_result(
     scheduler: str | None = None,
     seeds: int = 5,
     progress: bool = True,
+    cache=None,
 ) -> dict[str, Any]:
     """``wingman margins`` as a JSON-ready dict: the criterion, the predictions and the rows.
+
+    ``cache`` (:class:`~wingman.validation.studies.cache.ResultCache`) keeps every finished
+    run as it ends and gives it back instead of flying it again: after an interrupt, the same
+    command takes the same path to the same rows.
 
     Raises
     ------
@@ -698,7 +705,9 @@ def margins_result(
             )
     if not 1 <= seeds <= 100:
         raise ScenarioError(f"--seeds must be in [1, 100], got {seeds}")
-    rows = search_all(scenario_name, scenario, axes, plants, workers, scheduler, seeds, progress)
+    rows = search_all(
+        scenario_name, scenario, axes, plants, workers, scheduler, seeds, progress, cache=cache
+    )
     for row in rows:
         if row["axis"] in ("delay", "stability"):
             row["predicted"] = {"exact_delay_margin_s": exact_s}

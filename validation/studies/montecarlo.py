@@ -11,10 +11,12 @@ or on a ``dask.distributed`` cluster; each finished chunk is written as its own 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
 import os
+import re
 import sys
 import time
 import traceback
@@ -25,6 +27,7 @@ from typing import Any
 
 import numpy as np
 from wingman.validation.loop.flight import parse_plant, plant_key
+from wingman.validation.loop.guest import LawTimeout
 from wingman.validation.loop.scenario import (
     ScenarioError,
     builtin_aircraft,
@@ -32,11 +35,14 @@ from wingman.validation.loop.scenario import (
     load_scenario,
     read_file_bytes,
     read_toml,
+    typed,
 )
-from wingman.validation.output import dumps
-from wingman.validation.studies.workers import connect
+from wingman.validation.output import dumps, printable
+from wingman.validation.studies.workers import Interrupted, deferred_interrupts, runner
 
-CHUNK = 4  # runs per task: keeps scheduling overhead small against a run's own time
+from wingman.folders import OutputFolder
+
+CHUNK = 4  # rows per part: few files, and a killed (SIGKILL) batch loses at most this many
 GRID_KEYS = ("delay.tau_s", "network.broadcast_period_s", "network.jitter_s", "network.timeout_s")
 DISTRIBUTIONS = ("uniform", "choice", "normal_perturbation", "horizontal_direction")
 TURBULENCE_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
@@ -181,9 +187,12 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
     fixed = t.get("set", {})
     if not isinstance(fixed, dict):
         raise ScenarioError(f"{where}: set must be a table of scenario keys")
+    base = t.get("base", "paper")
+    if is_path(base) and is_path(name_or_path) and not Path(base).is_absolute():
+        base = str(Path(name_or_path).parent / base)  # as a scenario's base: from its folder
     spec = Spec(
         t.get("name", Path(where).stem),
-        t.get("base", "paper"),
+        base,
         tuple(plants),
         count,
         seed,
@@ -376,6 +385,16 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
             end_time_s=v["end_time_s"],
             within_tolerance_from_s=v["within_tolerance_from_s"],
         )
+    except LawTimeout as exc:  # a law that hangs fails its run, and the batch goes on
+        row.update(
+            {
+                "status": "failed",
+                "failure_reason": "law_timeout",
+                "failure_detail": str(exc),
+                "held": False,
+                "verdict": "failed",
+            }
+        )
     except Exception as exc:  # a run that raises is a row, and the batch goes on
         row.update(
             {
@@ -389,9 +408,12 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
     return row
 
 
-def run_chunk(spec: Spec, pairs: list[tuple[int, str]]) -> list[dict[str, Any]]:
-    """A task: several runs in one worker (FDMs are built in the worker, never pickled)."""
-    return [run_one(spec, k, p) for k, p in pairs]
+PART = re.compile(r"part-(\d{6,})-(\d+)\.parquet")  # part-INDEX-PID.parquet: Wingman's names
+
+
+def _parts(out: Path) -> list[Path]:
+    """The files of ``out`` named as Wingman names its parts (any other file is not one)."""
+    return sorted(p for p in out.glob("part-*.parquet") if PART.fullmatch(p.name) and p.is_file())
 
 
 def _readable_parts(out: Path) -> list[Path]:
@@ -402,7 +424,7 @@ def _readable_parts(out: Path) -> list[Path]:
     import pyarrow.parquet as pq
 
     good = []
-    for part in sorted(out.glob("part-*.parquet")):
+    for part in _parts(out):
         try:
             names = set(pq.read_schema(part).names)
             if not {"sample", "plant", "aircraft"} <= names:
@@ -429,15 +451,55 @@ def done_pairs(out: Path) -> set[tuple[int, str]]:
     return done
 
 
-def write_part(out: Path, rows: list[dict], index: int) -> Path:
-    """Write one chunk's rows as a parquet part, atomically."""
+def write_part(out: OutputFolder, rows: list[dict], index: int) -> Path:
+    """Write one part's rows as a parquet file, atomically (under a temporary of its own)."""
+    import io
+
     import pandas as pd
 
-    path = out / f"part-{index:06d}-{os.getpid()}.parquet"
-    tmp = path.with_suffix(".tmp")
-    pd.DataFrame(rows).to_parquet(tmp, index=False)
-    os.replace(tmp, path)
-    return path
+    buf = io.BytesIO()
+    pd.DataFrame(rows).to_parquet(buf, index=False)
+    return out.write_bytes(f"part-{index:06d}-{os.getpid()}.parquet", buf.getvalue())
+
+
+class PartStore:
+    """The batch's parts as the runner's store: each run's row kept once, CHUNK rows a part.
+
+    Rows are unique by construction: this is the folder's one writer (it holds the lock), it
+    knows every stored (sample, plant) pair, and a pair already stored is never written again.
+    A part is written as soon as it holds CHUNK rows, and whatever is left when the batch ends
+    or is interrupted.
+    """
+
+    def __init__(self, out: OutputFolder, done: set[tuple[int, str]]) -> None:
+        self.out, self.done = out, done
+        self.index = max((int(PART.fullmatch(p.name)[1]) for p in _parts(out.root)), default=-1)
+        self.stored = 0
+        self._rows: list[dict] = []
+
+    def get(self, key: tuple[int, str]) -> tuple[bool, Any]:
+        """Stored pairs are never submitted (the batch leaves them out): nothing to take."""
+        return False, None
+
+    def put(self, task) -> None:
+        """Keep a finished run's row (a run whose worker was lost twice: a failed row)."""
+        if task.key in self.done:
+            return
+        row = task.value if task.error is None else lost_rows([task.key], task.error)[0]
+        self.done.add(task.key)
+        self._rows.append(row)
+        if len(self._rows) >= CHUNK:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the rows held as one part (a signal waits until the part is whole)."""
+        if not self._rows:
+            return
+        with deferred_interrupts():
+            self.index += 1
+            write_part(self.out, self._rows, self.index)
+            self.stored += len(self._rows)
+            self._rows = []
 
 
 def read_results(out: Path):
@@ -453,6 +515,18 @@ def read_results(out: Path):
 
 
 MANIFEST = "manifest.json"
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """What ``manifest.json`` holds (:func:`manifest`), typed when it is read back."""
+
+    spec: str
+    spec_sha256: str
+    base_scenario_sha256: str
+    n: int
+    wingman_version: str
+    spec_text: str
 
 
 def manifest(spec: Spec) -> dict[str, Any]:
@@ -479,7 +553,7 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
         If ``out`` holds runs and ``resume`` is off, or they come from another spec, base
         scenario or Wingman version, or from a larger N (a larger N extends the batch).
     """
-    if not any(out.glob("part-*.parquet")):
+    if not _parts(out):
         return None
     if not resume:
         raise ScenarioError(f"{out} already holds results: use --resume, or another --out")
@@ -493,8 +567,9 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
         ) from None
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise ScenarioError(f"{path}: corrupt (not JSON); use another --out") from None
-    if not isinstance(stored, dict):
-        raise ScenarioError(f"{path}: not a Wingman manifest (a JSON object); use another --out")
+    stored = dataclasses.asdict(typed(Manifest, stored, str(path)))
+    if stored["n"] < 1:
+        raise ScenarioError(f"{path}: n must be a positive integer, got {stored['n']}")
     now = manifest(spec)
     differs = [
         what
@@ -518,7 +593,7 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
             f"--resume {out}: {'; '.join(differs)} differ from the stored batch's; "
             "use another --out"
         )
-    if not isinstance(stored.get("n"), int) or spec.n < stored["n"]:
+    if spec.n < stored["n"]:
         raise ScenarioError(
             f"--resume {out}: --n {spec.n} is smaller than the stored batch's n = "
             f"{stored.get('n')}; give --n {stored.get('n')} or more"
@@ -526,11 +601,6 @@ def check_resume(out: Path, spec: Spec, resume: bool) -> str | None:
     if spec.n > stored["n"]:
         return f"extending the batch from {stored['n']} to {spec.n} samples"
     return None
-
-
-def _next_index(out: Path) -> int:
-    indices = [int(p.name.split("-")[1]) for p in out.glob("part-*.parquet")]
-    return max(indices, default=-1) + 1
 
 
 def lost_rows(pairs: list[tuple[int, str]], exc: BaseException) -> list[dict[str, Any]]:
@@ -550,75 +620,51 @@ def lost_rows(pairs: list[tuple[int, str]], exc: BaseException) -> list[dict[str
 
 def run_batch(
     spec: Spec,
-    out: Path,
+    out: OutputFolder | Path,
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
     progress: bool = True,
 ) -> Path:
-    """Run (or resume) a batch into ``out``; returns the folder."""
+    """Run (or resume) a batch into ``out``; returns the folder.
+
+    Runs go one per task to the runner (:func:`workers.runner`), a few per worker in flight,
+    and each finished run is kept in a part (:class:`PartStore`). On SIGINT or SIGTERM
+    (:class:`workers.Interrupted`) every finished run is stored before the interrupt goes on,
+    with what was kept said on it.
+    """
     from tqdm import tqdm
 
-    out.mkdir(parents=True, exist_ok=True)
-    note = check_resume(out, spec, resume)
+    folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
+    root = folder.root
+    note = check_resume(root, spec, resume)
+    if progress:
+        where = scheduler or f"{workers or os.cpu_count()} local processes"
+        print(
+            printable(f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where}")
+            + f" -> {root}",
+            file=sys.stderr,
+        )
     if note:
         print(f"wingman: {note}", file=sys.stderr)
-    client = connect(scheduler) if scheduler else None
-    for tmp in out.glob("*.tmp"):  # half-written parts of a killed batch never count
-        tmp.unlink()
-    (out / MANIFEST).write_text(dumps(manifest(spec), indent=2))
-    done = done_pairs(out)
-    todo = [(k, p) for k in range(spec.n) for p in spec.plants if (k, p) not in done]
-    chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
-    start = _next_index(out)
+    folder.write_text(MANIFEST, dumps(manifest(spec), indent=2))
+    store = PartStore(folder, done_pairs(root))
+    todo = [(k, p) for k in range(spec.n) for p in spec.plants if (k, p) not in store.done]
+    total = spec.n * len(spec.plants)
     bar = tqdm(total=len(todo), disable=not progress, unit="run", file=None)
-    failures = 0
-
-    def record(i: int, rows: list[dict]) -> None:
-        nonlocal failures
-        write_part(out, rows, start + i)
-        failures += sum(not r.get("held", False) for r in rows)
-        bar.update(len(rows))
-        bar.set_postfix(not_held=failures)
-
-    if client is not None:
-        from distributed import as_completed
-
-        with client:
-            futures = {
-                client.submit(run_chunk, spec, c, retries=1, pure=False): i
-                for i, c in enumerate(chunks)
-            }
-            for fut in as_completed(futures):
-                i = futures[fut]
-                try:
-                    rows = fut.result()
-                except Exception as exc:  # a lost worker, twice: the runs are failed rows
-                    rows = lost_rows(chunks[i], exc)
-                record(i, rows)
-    else:
-        from concurrent.futures import as_completed
-
-        from wingman.validation.studies.workers import process_pool
-
-        pending = dict(enumerate(chunks))
-        for attempt in range(2):  # a crashed worker process breaks the pool: retry once
-            with process_pool(workers or os.cpu_count()) as pool:
-                futures = {pool.submit(run_chunk, spec, c): i for i, c in pending.items()}
-                for fut in as_completed(futures):
-                    i = futures[fut]
-                    try:
-                        rows = fut.result()
-                    except Exception as exc:
-                        if attempt == 0:
-                            continue
-                        rows = lost_rows(pending[i], exc)
-                    record(i, rows)
-                    del pending[i]
-            if not pending:
-                break
-    bar.close()
-    return out
+    not_held = 0
+    try:
+        with runner(workers, scheduler, store) as pool:
+            for task in pool.imap(run_one, [(spec, k, p) for k, p in todo], todo):
+                not_held += task.error is not None or not task.value.get("held", False)
+                bar.update(1)
+                bar.set_postfix(not_held=not_held)
+    except Interrupted as exc:
+        exc.kept = f"{len(store.done)} of {total} runs stored in {root}"
+        raise
+    finally:
+        bar.close()
+    return root
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import math
 import os
 import sys
 import time
-from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,13 +32,15 @@ from wingman.validation.loop.scenario import (
     paper_table4,
 )
 from wingman.validation.loop.simulate import Run, simulate
-from wingman.validation.output import dumps, strict, write_text_atomic
+from wingman.validation.output import dumps, strict
 from wingman.validation.provenance import environment
 from wingman.validation.studies import audit
 from wingman.validation.studies.cache import ResultCache
 from wingman.validation.studies.certify import closed_loop, stability_result
 from wingman.validation.studies.margins import SCAN_POINTS, SMALL_ERRORS
-from wingman.validation.studies.workers import process_pool
+from wingman.validation.studies.workers import deferred_interrupts, owned_pool, runner
+
+from wingman.folders import OutputFolder
 
 COUPLING_GAINS = (0.0, 0.1, 0.2, 0.3)
 LADDER = ("ideal", "limits", "lag", "pointmass", "jsbsim_calm", "jsbsim")
@@ -509,11 +511,32 @@ def _run_task(fn, args: tuple) -> tuple[dict, float]:
     return result, time.perf_counter() - start
 
 
+class _CacheStore:
+    """The result cache as the runner's store: a task is put in it when it is collected."""
+
+    def __init__(self, cache: ResultCache) -> None:
+        self.cache = cache
+
+    def get(self, key: str) -> tuple[bool, Any]:
+        """Cached tasks are never submitted (:func:`run_tasks` reads them first)."""
+        return False, None
+
+    def put(self, task) -> None:
+        """Keep a finished task's result (its value is ``(result, seconds)``)."""
+        if task.error is None:
+            with deferred_interrupts():
+                self.cache.put(task.key, task.value[0])
+
+    def flush(self) -> None:
+        """Each result is written when it is put."""
+
+
 def run_tasks(tasks: list[tuple], workers: int, cache: ResultCache | None = None) -> dict:
-    """Run tasks on a process pool with progress and ETA on stderr.
+    """Run tasks on the runner's process pool, with progress and ETA on stderr.
 
     A task whose result the ``cache`` holds (same function, arguments and fingerprint) is
-    not run again.
+    not run again; every other one is put in it as soon as it finishes, an interrupted run's
+    too (the runner keeps what has finished before it ends its workers).
     """
     cache = cache or ResultCache(None)
     results: dict = {}
@@ -527,12 +550,12 @@ def run_tasks(tasks: list[tuple], workers: int, cache: ResultCache | None = None
     if results:
         print(f"{len(results)} of {len(tasks)} tasks reused from the cache", file=sys.stderr)
     start = time.perf_counter()
-    with process_pool(workers) as pool:
-        futures = {pool.submit(_run_task, fn, args): (key, fn, args) for key, fn, args in todo}
-        for i, fut in enumerate(as_completed(futures), 1):
-            key, fn, args = futures[fut]
-            results[key], took = fut.result()
-            cache.put(cache.key(fn.__name__, args), results[key])
+    calls = [(fn, args) for _, fn, args in todo]
+    keys = [cache.key(fn.__name__, args) for _, fn, args in todo]
+    with runner(workers, None, _CacheStore(cache)) as pool:
+        for i, task in enumerate(pool.imap(_run_task, calls, keys), 1):
+            key = todo[task.index][0]
+            results[key], took = task.result()
             elapsed = time.perf_counter() - start
             eta = elapsed / i * (len(todo) - i)
             label = " ".join(str(k) for k in key)
@@ -1041,7 +1064,7 @@ def ladder_rows(results: dict, vset: ValidationSet) -> list[dict[str, Any]]:
 
 
 def validate(
-    out: Path,
+    out: Path | OutputFolder,
     quick: bool = False,
     scenarios: list[str] | None = None,
     aircraft: list[str] | None = None,
@@ -1060,8 +1083,11 @@ def validate(
     the SVG the pages show (``("svg", "pdf")``); ``series`` writes the run data behind every
     figure (``data/*.npz``). Every finished task and margin run is kept in ``cache_dir``
     (default: ``.wingman-cache`` beside ``out``) under the hash of its inputs and reused by
-    the next run unless ``fresh``; ``summary.json`` counts what was reused.
+    the next run unless ``fresh`` (an interrupted run's too: the same command goes on from
+    there); ``summary.json`` counts what was reused.
     """
+    folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
+    out = folder.root
     from wingman.aircraft.adapter import jsbsim_version
     from wingman.reports.build import build_report
 
@@ -1177,12 +1203,11 @@ def validate(
         "elapsed_s": time.perf_counter() - started,
         "cache": cache.counts(),
     }
-    out.mkdir(parents=True, exist_ok=True)
     summary = strict(summary)
-    write_text_atomic(out / "summary.json", dumps(summary, indent=2))
+    folder.write_text("summary.json", dumps(summary, indent=2))
     if series:
-        save_series(out / "data", results)
-    with process_pool(workers) as pool:
+        save_series(folder, results)
+    with owned_pool(workers) as pool:
         build_report(out, summary, results, vset, pool, figures)
     return summary
 
@@ -1326,12 +1351,13 @@ def version_of(package: str) -> str:
     return version(package)
 
 
-def save_series(folder: Path, results: dict) -> None:
-    """The run data behind the figures: one compressed ``.npz`` of series per run."""
-    folder.mkdir(parents=True, exist_ok=True)
+def save_series(folder: OutputFolder, results: dict) -> None:
+    """The run data behind the figures: one compressed ``data/NAME.npz`` of series per run."""
     for key, res in results.items():
         name = "".join(c if c.isalnum() or c in "-_." else "_" for c in "-".join(map(str, key)))
         for label in ("series", "ideal_series"):
             if label in res:
                 suffix = "" if label == "series" else "-ideal"
-                np.savez_compressed(folder / f"{name}{suffix}.npz", **res[label])
+                buf = io.BytesIO()
+                np.savez_compressed(buf, **res[label])
+                folder.write_bytes(f"data/{name}{suffix}.npz", buf.getvalue())
