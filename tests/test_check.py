@@ -81,6 +81,27 @@ def test_unchanged_code_passes_and_is_deterministic(tmp_path):
     assert not (tmp_path / "a").exists()  # evidence only on failure
 
 
+def weak_gains() -> str:
+    weak = C172P
+    for key in GAINS:
+        weak = re.sub(
+            rf"^({key} = )([0-9.e-]+)",
+            lambda m: f"{m.group(1)}{float(m.group(2)) / 3:.6g}",
+            weak,
+            flags=re.M,
+        )
+    return weak
+
+
+def test_an_inner_loop_gain_cut_to_a_third_fails_the_run_bounds(tmp_path):
+    path = tmp_path / "c172p.toml"
+    path.write_text(weak_gains())
+    bounds = without_margins(tmp_path)
+    result = check(bounds, ["small-signal"], aircraft_files=[str(path)], out=tmp_path / "e")
+    assert ("small-signal/jsbsim/c172p", "final_error_m") in failing(result)
+
+
+@pytest.mark.slow
 def test_an_inner_loop_gain_cut_to_a_third_fails(tmp_path, capsys):
     weak = C172P
     for key in GAINS:
@@ -112,6 +133,7 @@ def test_a_delay_past_the_margin_fails(tmp_path):
     assert ("small-signal/jsbsim/c172p", "final_error_m") in failing(result)
 
 
+@pytest.mark.slow
 def test_a_changed_aircraft_mass_fails(tmp_path):
     path = tmp_path / "c172p.toml"
     path.write_text(C172P.replace("[trim]\n", "[trim]\npayload_kg = 250.0\n"))
