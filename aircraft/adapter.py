@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from wingman.aircraft.config import LoadingSpec
+from wingman.aircraft.earth import G0_MPS2, ApparentGravity
 from wingman.aircraft.envelope import TrimFailureError
 
 FT_PER_M = 1.0 / 0.3048
@@ -27,6 +29,7 @@ M2_PER_SQFT = 0.09290304
 KGPM3_PER_SLUGFT3 = 515.378818
 INTEGRATOR_NONE = 0  # JSBSim integrator type eNone: the state it integrates is held
 TRIM_FULL = 1  # JSBSim trim mode tFull
+TRIM_TURN = 5  # JSBSim trim mode tTurn: a level coordinated turn at the IC's bank
 GUST_FRAME_LOCAL = 3  # cosine-gust frame: local NED
 TURBULENCE_TYPES = {"milspec": 3, "tustin": 4}
 INNER_LOOPS_XML = Path(__file__).with_name("inner_loops.xml")  # JSBSim system, see that file
@@ -56,16 +59,28 @@ PROPERTIES = {
     "elevator": "fcs/elevator-cmd-norm",
     "rudder": "fcs/rudder-cmd-norm",
     "throttle": "fcs/throttle-cmd-norm",
+    "elevator_pos_norm": "fcs/elevator-pos-norm",
+    "aileron_pos_norm": "fcs/left-aileron-pos-norm",
+    "rudder_pos_norm": "fcs/rudder-pos-norm",
     "mixture": "fcs/mixture-cmd-norm",
     "pitch_trim": "fcs/pitch-trim-cmd-norm",
     "engine_running": "propulsion/set-running",
-    "pilot_weight_lbs": "inertia/pointmass-weight-lbs",
+    "vc_fps": "velocities/vc-fps",
     "ic_lat_deg": "ic/lat-geod-deg",
     "ic_lon_deg": "ic/long-gc-deg",
     "ic_alt_ft": "ic/h-sl-ft",
     "ic_vt_fps": "ic/vt-fps",
     "ic_psi_deg": "ic/psi-true-deg",
     "ic_gamma_deg": "ic/gamma-deg",
+    "ic_phi_deg": "ic/phi-deg",
+    "ic_alpha_deg": "ic/alpha-deg",
+    "ic_beta_deg": "ic/beta-deg",
+    "alphadot_rad_s": "aero/alphadot-rad_sec",
+    "ic_vn_fps": "ic/vn-fps",
+    "ic_ve_fps": "ic/ve-fps",
+    "ic_vd_fps": "ic/vd-fps",
+    "ic_wind_fps": "ic/vw-mag-fps",
+    "ic_wind_dir_deg": "ic/vw-dir-deg",  # the direction the air moves to (JSBSim's psiw)
     "gust_startup_s": "atmosphere/cosine-gust/startup-duration-sec",
     "gust_steady_s": "atmosphere/cosine-gust/steady-duration-sec",
     "gust_end_s": "atmosphere/cosine-gust/end-duration-sec",
@@ -104,6 +119,7 @@ PROPERTIES = {
     "qbar_psf": "aero/qbar-psf",
     "wing_area_sqft": "metrics/Sw-sqft",
     "mass_slugs": "inertia/mass-slugs",
+    "cg_x_in": "inertia/cg-x-in",
     "rho_slugs_ft3": "atmosphere/rho-slugs_ft3",
     "gamma_rad": "flight-path/gamma-rad",
     "integrator_rate_rot": "simulation/integrator/rate/rotational",
@@ -113,6 +129,11 @@ PROPERTIES = {
     "loops_a_t_c_mps2": "wingman/a-t-c-mps2",
     "loops_a_t_meas_mps2": "wingman/a-t-meas-mps2",
     "loops_n_cmd": "wingman/n-cmd",
+    "loops_n_c": "wingman/n-c",
+    "loops_phi_c_rad": "wingman/phi-c-rad",
+    "turb_east_fps": "atmosphere/turb-east-fps",
+    "turb_north_fps": "atmosphere/turb-north-fps",
+    "turb_down_fps": "atmosphere/turb-down-fps",
     "loops_phi_cmd_rad": "wingman/phi-cmd-rad",
 }
 
@@ -139,18 +160,51 @@ READ_KEYS = (
     "wind_north_fps",
     "wind_east_fps",
     "wind_down_fps",
+    "vc_fps",
+    "gravity_fps2",
+    "qbar_psf",
+    "alphadot_rad_s",
 )
 
-SAMPLE_KEYS = (*READ_KEYS[:8], "alpha_rad", "nz", "phi_rad")  # position, velocity, airspeed, ...
-REPORT_KEYS = (
+# position, velocity, airspeed, alpha, load factor, bank, calibrated airspeed, the wing's lift
+SAMPLE_KEYS = (*READ_KEYS[:8], "alpha_rad", "nz", "phi_rad", "vc_fps", "lift_lbs")
+STEADY_WIND_KEYS = ("steady_wind_east_fps", "steady_wind_north_fps", "steady_wind_down_fps")
+REPORT_KEYS = (  # what the inner-loop system did over the last period, and the air data
     "loops_f_east_mps2",
     "loops_f_north_mps2",
     "loops_f_up_mps2",
     "loops_clipped",
     "loops_clip_mps2",
     "throttle",
+    "elevator_pos_norm",
+    "aileron_pos_norm",
+    "rudder_pos_norm",
+    "loops_a_t_c_mps2",
+    "loops_n_c",
+    "loops_phi_c_rad",
+    "beta_rad",
+    "theta_rad",
+    "turb_east_fps",
+    "turb_north_fps",
+    "turb_down_fps",
+    "wind_east_fps",
+    "wind_north_fps",
+    "wind_down_fps",
+    "steady_wind_east_fps",
+    "steady_wind_north_fps",
+    "steady_wind_down_fps",
 )
 COMMAND_KEYS = ("loops_u_east_mps2", "loops_u_north_mps2", "loops_u_up_mps2", "loops_go")
+
+
+def pointmass_weight_property(i: int) -> str:
+    """JSBSim's weight property of the model's point mass ``i`` (lbs)."""
+    return "inertia/pointmass-weight-lbs" + (f"[{i}]" if i else "")
+
+
+def tank_contents_property(i: int) -> str:
+    """JSBSim's contents property of the model's tank ``i`` (lbs)."""
+    return "propulsion/tank" + (f"[{i}]" if i else "") + "/contents-lbs"
 
 
 @contextlib.contextmanager
@@ -227,7 +281,8 @@ class AircraftState:
     ``wind_enu_mps`` is JSBSim's total wind at the aircraft (steady + gust + turbulence) and
     ``v_air_enu_mps = v_enu_mps - wind_enu_mps`` the air-relative velocity, whose wind axes the
     Appendix A inversion uses (:mod:`aircraft.inversion`): what the aircraft's air data give
-    (``|v_air_enu_mps|`` is JSBSim's true airspeed ``velocities/vt-fps``).
+    (``|v_air_enu_mps|`` is JSBSim's true airspeed ``velocities/vt-fps``, ``cas_mps`` its
+    calibrated airspeed). ``gravitation_mps2`` is JSBSim's gravitation at the aircraft.
     """
 
     lat_rad: float = 0.0
@@ -236,6 +291,8 @@ class AircraftState:
     agl_m: float = 0.0
     v_enu_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     airspeed_mps: float = 0.0
+    cas_mps: float = 0.0
+    gravitation_mps2: float = 0.0
     phi_rad: float = 0.0
     theta_rad: float = 0.0
     psi_rad: float = 0.0
@@ -243,7 +300,9 @@ class AircraftState:
     q_rad_s: float = 0.0
     r_rad_s: float = 0.0
     alpha_rad: float = 0.0
+    alphadot_rad_s: float = 0.0
     beta_rad: float = 0.0
+    qbar_pa: float = 0.0
     load_factor: float = 1.0
     specific_force_enu_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
     wind_enu_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -251,7 +310,7 @@ class AircraftState:
 
 
 class JSBSimAircraft:
-    """One aircraft in its own ``FGFDMExec``, started, trimmed and ready to fly.
+    """One aircraft in its own ``FGFDMExec``, loaded, started, trimmed and ready to fly.
 
     Parameters
     ----------
@@ -264,16 +323,22 @@ class JSBSimAircraft:
     speed_mps : float
         Initial true airspeed.
     heading_rad : float
-        Initial true heading (from north, clockwise).
+        Initial true heading (from north, clockwise): the azimuth of the air-relative velocity.
     mixture : float
         Mixture command (lean at altitude: piston engines lose power on full rich).
     seed : int
         JSBSim random seed (turbulence).
-    payload_kg : float, optional
-        Mass added to the model's first point mass.
+    loading : LoadingSpec, optional
+        Point-mass weights and tank contents (the model's own where empty).
     gamma_rad : float, optional
         Flight-path angle of the trim (0: level; positive climbs): JSBSim's full trim holds
         ``ic/gamma-deg`` and solves throttle, pitch and alpha for it.
+    wind_enu_mps : sequence of float, optional
+        Steady horizontal wind at the start (ENU, where the air moves to): the aircraft is
+        trimmed in it, at ``speed_mps`` through the air on ``heading_rad``, so that its ground
+        velocity is the air-relative velocity plus the wind.
+    bank_rad : float, optional
+        Bank of a level coordinated turn (JSBSim's ``tTurn`` trim); 0: straight flight.
     """
 
     def __init__(
@@ -287,8 +352,10 @@ class JSBSimAircraft:
         heading_rad: float,
         mixture: float,
         seed: int,
-        payload_kg: float = 0.0,
+        loading: LoadingSpec | None = None,
         gamma_rad: float = 0.0,
+        wind_enu_mps=(0.0, 0.0, 0.0),
+        bank_rad: float = 0.0,
     ) -> None:
         self.model = model
         self._tmp = tempfile.TemporaryDirectory(prefix="wingman-jsbsim-")
@@ -303,16 +370,29 @@ class JSBSimAircraft:
         self._sample = tuple(node(k).get_double_value for k in SAMPLE_KEYS)
         self._report = tuple(node(k).get_double_value for k in REPORT_KEYS)
         self._command = tuple(node(k).set_double_value for k in COMMAND_KEYS)
+        self._steady_wind = tuple(node(k).set_double_value for k in STEADY_WIND_KEYS)
         fdm = self.fdm
         fdm[PROPERTIES["random_seed"]] = seed
-        if payload_kg:
-            fdm[PROPERTIES["pilot_weight_lbs"]] += payload_kg * LBS_PER_KG
+        if loading is not None:
+            self._load(loading)
         fdm[PROPERTIES["ic_lat_deg"]] = math.degrees(lat_rad)
         fdm[PROPERTIES["ic_lon_deg"]] = math.degrees(lon_rad)
         fdm[PROPERTIES["ic_alt_ft"]] = alt_m * FT_PER_M
-        fdm[PROPERTIES["ic_vt_fps"]] = speed_mps * FT_PER_M
         fdm[PROPERTIES["ic_psi_deg"]] = math.degrees(heading_rad)
+        fdm[PROPERTIES["ic_vt_fps"]] = speed_mps * FT_PER_M
         fdm[PROPERTIES["ic_gamma_deg"]] = math.degrees(gamma_rad)
+        if bank_rad:
+            fdm[PROPERTIES["ic_phi_deg"]] = math.degrees(bank_rad)
+        we, wn = float(wind_enu_mps[0]), float(wind_enu_mps[1])
+        if we or wn:
+            # The IC's wind setters keep the ground velocity and change the airspeed: set the
+            # ground velocity (air + wind) first, then the wind (JSBSim's FGInitialCondition).
+            va = speed_mps * math.cos(gamma_rad)
+            fdm[PROPERTIES["ic_vn_fps"]] = (va * math.cos(heading_rad) + wn) * FT_PER_M
+            fdm[PROPERTIES["ic_ve_fps"]] = (va * math.sin(heading_rad) + we) * FT_PER_M
+            fdm[PROPERTIES["ic_vd_fps"]] = -speed_mps * math.sin(gamma_rad) * FT_PER_M
+            fdm[PROPERTIES["ic_wind_fps"]] = math.hypot(we, wn) * FT_PER_M
+            fdm[PROPERTIES["ic_wind_dir_deg"]] = math.degrees(math.atan2(we, wn))
         with _quiet():
             fdm.run_ic()
         fdm[PROPERTIES["engine_running"]] = -1
@@ -321,7 +401,7 @@ class JSBSimAircraft:
         with _quiet():
             fdm.run()
             try:
-                fdm.do_trim(TRIM_FULL)
+                fdm.do_trim(TRIM_TURN if bank_rad else TRIM_FULL)
             except Exception as exc:  # JSBSim raises its own TrimFailureError type
                 self.fdm = None
                 self._tmp.cleanup()
@@ -331,9 +411,24 @@ class JSBSimAircraft:
         }
         self.trim_controls["elevator"] += float(fdm[PROPERTIES["pitch_trim"]])
         fdm[PROPERTIES["pitch_trim"]] = 0.0
-        self.gravity_mps2 = float(fdm[PROPERTIES["gravity_fps2"]]) * M_PER_FT
+        self.gravitation_mps2 = float(fdm[PROPERTIES["gravity_fps2"]]) * M_PER_FT
+        self.gravity = ApparentGravity.at_point(lat_rad, lon_rad, alt_m)
+        self.mass_kg = float(fdm[PROPERTIES["mass_slugs"]]) * KG_PER_SLUG
         self.state = AircraftState()
         self.read()
+
+    def _load(self, loading: LoadingSpec) -> None:
+        """Point-mass weights and tank contents of a :class:`LoadingSpec` (before the IC)."""
+        pm = self.fdm.get_property_manager()
+        for name, values in (
+            (pointmass_weight_property, loading.payload_kg),
+            (tank_contents_property, loading.fuel_kg),
+        ):
+            for i, kg in enumerate(values):
+                node = pm.get_node(name(i), False)
+                if node is None:
+                    raise ValueError(f"{self.model} has no property {name(i)!r} ([loading])")
+                node.set_double_value(kg * LBS_PER_KG)
 
     def read(self) -> AircraftState:
         """Read the measured state (SI, ENU velocity and specific force)."""
@@ -352,17 +447,21 @@ class JSBSimAircraft:
         s.wind_enu_mps = (we, wn, -wd)
         s.v_air_enu_mps = (ve - we, vn - wn, wd - vd)
         s.airspeed_mps = n["vt_fps"].get_double_value() * M_PER_FT
+        s.cas_mps = n["vc_fps"].get_double_value() * M_PER_FT
+        s.gravitation_mps2 = n["gravity_fps2"].get_double_value() * M_PER_FT
         phi, th, psi = (n[k].get_double_value() for k in ("phi_rad", "theta_rad", "psi_rad"))
         s.phi_rad, s.theta_rad, s.psi_rad = phi, th, psi
         s.p_rad_s = n["p_rad_s"].get_double_value()
         s.q_rad_s = n["q_rad_s"].get_double_value()
         s.r_rad_s = n["r_rad_s"].get_double_value()
         s.alpha_rad = n["alpha_rad"].get_double_value()
+        s.alphadot_rad_s = n["alphadot_rad_s"].get_double_value()
+        s.qbar_pa = n["qbar_psf"].get_double_value() * PA_PER_PSF
         s.beta_rad = n["beta_rad"].get_double_value()
         nz = n["nz"].get_double_value()
         s.load_factor = nz
-        # Specific force, body FRD = g (Nx, Ny, -Nz), rotated to NED then ENU.
-        g = 9.80665
+        # Specific force, body FRD = G0 (Nx, Ny, -Nz), rotated to NED then ENU.
+        g = G0_MPS2
         fx, fy, fz = g * n["nx"].get_double_value(), g * n["ny"].get_double_value(), -g * nz
         cph, sph, cth, sth = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
         cps, sps = math.cos(psi), math.sin(psi)
@@ -386,12 +485,15 @@ class JSBSimAircraft:
         """The values the plant needs every control period, SI units, ENU velocity.
 
         ``lat_rad, lon_rad, alt_m, agl_m, v_east, v_north, v_up (m/s), airspeed_mps, alpha_rad,
-        load_factor, phi_rad`` (read from :data:`SAMPLE_KEYS`): fewer reads than :meth:`read`,
-        enough when the inner-loop system flies.
+        load_factor, phi_rad, cas_mps, lift_n`` (read from :data:`SAMPLE_KEYS`): fewer reads
+        than :meth:`read`, enough when the inner-loop system flies.
         """
-        lat, lon, alt, agl, vn, ve, vd, vt, alpha, nz, phi = [get() for get in self._sample]
+        lat, lon, alt, agl, vn, ve, vd, vt, alpha, nz, phi, vc, lift = [g() for g in self._sample]
         m = M_PER_FT
-        return lat, lon, alt * m, agl * m, ve * m, vn * m, -vd * m, vt * m, alpha, nz, phi
+        return (
+            lat, lon, alt * m, agl * m, ve * m, vn * m, -vd * m, vt * m, alpha, nz, phi, vc * m,
+            lift * N_PER_LBF,
+        )  # fmt: skip
 
     def engage_inner_loops(self, params: dict[str, float]) -> None:
         """Set the parameters of the inner-loop system (``inner_loops.xml``).
@@ -421,7 +523,9 @@ class JSBSimAircraft:
         """What the inner-loop system did in its last run, in :data:`REPORT_KEYS` order.
 
         Measured specific force (ENU, m/s^2), whether and by how much the envelope clipped the
-        command, and the throttle.
+        command, the throttle command, the elevator, aileron and rudder positions, the clipped
+        command (along-track specific force, load factor, bank), sideslip and pitch (rad), and
+        the turbulence, total and steady wind (JSBSim's units: ft/s, NED).
         """
         return [get() for get in self._report]
 
@@ -476,12 +580,13 @@ class JSBSimAircraft:
     def set_steady_wind(self, wind_enu_mps) -> None:
         """Set JSBSim's steady wind (``atmosphere/wind-*-fps``, ENU in m/s, where the air goes).
 
-        Gust and turbulence add to it in the total wind (:meth:`wind_enu_mps`).
+        Gust and turbulence add to it in the total wind (:meth:`wind_enu_mps`). Through property
+        nodes looked up once: a wind profile sets it every control period.
         """
-        f = self.fdm
-        f[PROPERTIES["steady_wind_east_fps"]] = wind_enu_mps[0] * FT_PER_M
-        f[PROPERTIES["steady_wind_north_fps"]] = wind_enu_mps[1] * FT_PER_M
-        f[PROPERTIES["steady_wind_down_fps"]] = -wind_enu_mps[2] * FT_PER_M
+        east, north, down = self._steady_wind
+        east(wind_enu_mps[0] * FT_PER_M)
+        north(wind_enu_mps[1] * FT_PER_M)
+        down(-wind_enu_mps[2] * FT_PER_M)
 
     def forces(self) -> dict[str, float]:
         """Propulsion and aerodynamic forces now, SI (for identification, not per step).
@@ -505,6 +610,42 @@ class JSBSimAircraft:
             "airspeed_mps": f[p["vt_fps"]] * M_PER_FT,
             "throttle": f[p["throttle"]],
         }
+
+    def lift_coefficient_at(
+        self, alpha_rad: float, speed_mps: float, gamma_rad: float
+    ) -> tuple[float, float]:
+        """Lift coefficient of JSBSim's aerodynamics at an angle of attack, the controls held.
+
+        The aircraft is re-initialised (``run_ic``, no integration) at that alpha, true
+        airspeed and flight-path angle (wings level, at its present position); the lift is
+        ``forces/fwz-aero-lbs / (q S)``. The forces are not in balance there, so JSBSim's
+        ``alpha_dot`` is not zero: its value comes back too (:func:`aircraft.identify
+        .lift_curve` removes its share).
+        """
+        f, p = self.fdm, PROPERTIES
+        f[p["ic_vt_fps"]] = speed_mps * FT_PER_M
+        f[p["ic_alpha_deg"]] = math.degrees(alpha_rad)
+        f[p["ic_beta_deg"]] = 0.0
+        f[p["ic_gamma_deg"]] = math.degrees(gamma_rad)
+        with _quiet():
+            f.run_ic()
+        cl = f[p["lift_lbs"]] / (f[p["qbar_psf"]] * f[p["wing_area_sqft"]])
+        return cl, f[p["alphadot_rad_s"]]
+
+    def place(self, altitude_m: float, speed_mps: float, alpha_rad: float) -> None:
+        """Re-initialise at an altitude, true airspeed and angle of attack, level, wings level.
+
+        The engine keeps running and the controls are kept (``run_ic``): with
+        :meth:`hold_motion`, how the thrust map is measured at any speed and altitude.
+        """
+        f, p = self.fdm, PROPERTIES
+        f[p["ic_alt_ft"]] = altitude_m * FT_PER_M
+        f[p["ic_vt_fps"]] = speed_mps * FT_PER_M
+        f[p["ic_alpha_deg"]] = math.degrees(alpha_rad)
+        f[p["ic_beta_deg"]] = 0.0
+        f[p["ic_gamma_deg"]] = 0.0
+        with _quiet():
+            f.run_ic()
 
     def hold_motion(self) -> None:
         """Stop integrating position, velocity and attitude; engine and FCS keep running.

@@ -8,12 +8,14 @@
   throttle and to idle (elevator held: mid-transient, see the sustained figures below);
 * throttle sensitivity ``k_t`` (m/s^2 per unit throttle, from the full-throttle step);
 * roll sensitivity ``k_a``: roll rate 0.5 s after aileron steps of +-0.05, per unit aileron;
-* load sensitivity ``k_e``: ``Nz`` 0.5 s after elevator steps of +-0.1, per unit.
+* load sensitivity ``k_e`` and alpha sensitivity ``k_ea``: ``Nz`` and alpha 0.5 s after
+  elevator steps of +-0.1, per unit.
 
 Lateral and vertical authority follow from the protection limits: ``g tan(phi_max)``,
 ``(n_max - 1) g`` and ``(1 - n_min) g``. The gains are then set by fixed rules that give each
 loop a chosen bandwidth: bank ``1.5 / k_a`` (1.5 rad/s), roll damping ``0.3 / k_a``, load factor
 ``0.15 / |k_e|`` proportional and ``2.0 / |k_e|`` integral, pitch damping ``0.5 / |k_e|``,
+the alpha limiter ``4 / |k_ea|`` (elevator per rad of alpha beyond the protection alpha),
 throttle feed-forward ``1 / k_t`` with ``3 / k_t`` proportional and ``1 / k_t`` integral on the
 along-track error, and a slow integral (``LIFT_I_PER_S``) on the measured lift-vector error.
 Finally the closed inner loops, flying east, get an acceleration step on each axis (1 m/s^2;
@@ -66,9 +68,17 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import minimize_scalar
 from wingman.aircraft.adapter import JSBSimAircraft
-from wingman.aircraft.config import AircraftConfig, AuthoritySpec, GainsSpec, PointMassSpec
+from wingman.aircraft.atmosphere import RHO0_KGPM3, isa_density_kgpm3
+from wingman.aircraft.config import (
+    AircraftConfig,
+    AuthoritySpec,
+    GainsSpec,
+    PointMassSpec,
+    StallSpec,
+)
+from wingman.aircraft.earth import G0_MPS2
 from wingman.aircraft.envelope import TrimFailureError
-from wingman.aircraft.inner_loops import system_parameters
+from wingman.aircraft.inner_loops import ALPHA_LIMITER_GAIN, system_parameters
 from wingman.aircraft.inversion import path_matrix, to_path
 
 FDM_DT_S = 1.0 / 120.0
@@ -77,7 +87,9 @@ LAT_RAD, LON_RAD = math.radians(47.0), math.radians(8.0)
 STEP_MPS2 = 1.0
 ELEVATOR_STEP = 0.1
 LIFT_I_PER_S = 0.1
-N_SPEEDS = 7  # thrust map and polar: speeds across the band
+N_SPEEDS = 7  # polar: speeds across the band
+N_MAP_SPEEDS = 9  # thrust map: speeds from the slowest level flight to past the top speed
+N_POLAR_SPEEDS = 17  # the 1-g drag polar: level trims from the slowest to the top speed
 N_THROTTLES = 21  # thrust map: throttle 0, 0.05, ..., 1
 SETTLE_CHUNK_S = 1.0  # propeller settling: run in chunks of this length ...
 SETTLE_TOL_N = 0.2  # ... until the thrust changes by less than this over one chunk
@@ -86,6 +98,16 @@ ALPHA_SEARCH_STEP_MPS = 1.0  # trims below the band, to reach the protection alp
 LAG_STEP_S = 6.0  # length of the closed-loop steps of the lag fit
 LAG_FIT_S = 3.0  # fit window of the channel lags
 LAG_MAX_DELAY_S = 0.6
+MAP_ALTITUDE_OFFSETS_M = (-500.0, 0.0, 500.0)  # thrust map: around the trim altitude
+MAP_TOP_SPEED_MARGIN = 1.1  # thrust map up to this x the top speed (dives go faster)
+ENGINE_FIT_S = 6.0  # throttle step of the engine lag
+TOP_SPEED_STEP_MPS = 2.0  # top speed: coarse step ...
+TOP_SPEED_BISECTIONS = 6  # ... then bisection
+STALL_ALPHAS_DEG = tuple(0.5 * i for i in range(61))  # lift-curve sweep, 0-30 deg
+STALL_SEARCH_STEP_MPS = 1.0  # slowest level trim: coarse step ...
+STALL_SEARCH_BISECTIONS = 6  # ... then bisection
+STALL_ALPHA_NEAR_DEG = 1.5  # a slowest trim this close to the stall alpha is lift-limited
+TURN_BANKS_DEG = (20.0, 30.0)  # level turns of k_turn at the trim speed (the formation's banks)
 GAMMA_SEARCH_STEP_RAD = math.radians(1.0)  # trimmed-climb cross-check: coarse step ...
 GAMMA_SEARCH_BISECTIONS = 7  # ... then bisection between the last trim and the first failure
 
@@ -107,19 +129,7 @@ class SpeedOutOfBandError(TrimFailureError, ValueError):
 
 
 def _trimmed(config: AircraftConfig, seed: int = 1) -> JSBSimAircraft:
-    t = config.trim
-    return JSBSimAircraft(
-        config.model,
-        FDM_DT_S,
-        LAT_RAD,
-        LON_RAD,
-        t.altitude_m,
-        t.speed_mps,
-        math.radians(90.0),
-        t.mixture,
-        seed,
-        t.payload_kg,
-    )
+    return _trimmed_at(config, config.trim.speed_mps, seed=seed)
 
 
 def _path_force(ac: JSBSimAircraft) -> tuple[float, float, float]:
@@ -144,7 +154,7 @@ def _open_loop(
 def measure_authority(config: AircraftConfig) -> tuple[AuthoritySpec, dict[str, float]]:
     """Open-loop steps at trim: authority and the sensitivities the gain rules need."""
     ac = _trimmed(config)
-    thr0, g = ac.trim_controls["throttle"], ac.gravity_mps2
+    thr0, g = ac.trim_controls["throttle"], G0_MPS2
     ac.close()
     full = _path_force(_open_loop(config, "throttle", 1.0, 3.0))[0]
     idle = _path_force(_open_loop(config, "throttle", -1.0, 3.0))[0]
@@ -154,10 +164,10 @@ def measure_authority(config: AircraftConfig) -> tuple[AuthoritySpec, dict[str, 
         _open_loop(config, "aileron", 0.05, 0.5).state.p_rad_s
         - _open_loop(config, "aileron", -0.05, 0.5).state.p_rad_s
     ) / 0.1
-    k_e = (
-        _open_loop(config, "elevator", ELEVATOR_STEP, 0.5).state.load_factor
-        - _open_loop(config, "elevator", -ELEVATOR_STEP, 0.5).state.load_factor
-    ) / (2 * ELEVATOR_STEP)
+    up = _open_loop(config, "elevator", ELEVATOR_STEP, 0.5).state
+    down = _open_loop(config, "elevator", -ELEVATOR_STEP, 0.5).state
+    k_e = (up.load_factor - down.load_factor) / (2 * ELEVATOR_STEP)
+    k_ea = (up.alpha_rad - down.alpha_rad) / (2 * ELEVATOR_STEP)
     lim = config.limits
     auth = AuthoritySpec(
         along_track_max_mps2=round(float(full), 3),
@@ -166,7 +176,7 @@ def measure_authority(config: AircraftConfig) -> tuple[AuthoritySpec, dict[str, 
         vertical_up_mps2=round((lim.load_factor_max - 1.0) * g, 3),
         vertical_down_mps2=round((1.0 - lim.load_factor_min) * g, 3),
     )
-    return auth, {"k_t": k_t, "k_a": k_a, "k_e": k_e}
+    return auth, {"k_t": k_t, "k_a": k_a, "k_e": k_e, "k_ea": k_ea}
 
 
 def gains_from(sens: dict[str, float], lag_s: float = 0.0) -> GainsSpec:
@@ -184,6 +194,7 @@ def gains_from(sens: dict[str, float], lag_s: float = 0.0) -> GainsSpec:
         sideslip_p=2.0,
         lift_i=LIFT_I_PER_S,
         lag_s=lag_s,
+        alpha_p=round(ALPHA_LIMITER_GAIN / abs(float(sens["k_ea"])), 4) if "k_ea" in sens else 0.0,
     )
 
 
@@ -197,7 +208,7 @@ def acceleration_step(
     """
     ac = _trimmed(config)
     ac.engage_inner_loops(
-        system_parameters(config, ac.trim_controls, CONTROL_DT_S, ac.gravity_mps2)
+        system_parameters(config, ac.trim_controls, CONTROL_DT_S, ac.gravity, ac.mass_kg)
     )
     steps = round(CONTROL_DT_S / FDM_DT_S)
     u = [0.0, 0.0, 0.0]
@@ -207,9 +218,8 @@ def acceleration_step(
         ac.command(*u)
         ac.run(steps)
         s = ac.read()
-        acc = list(s.specific_force_enu_mps2)
-        acc[2] -= ac.gravity_mps2
-        out.append(acc[axis])
+        g_app = ac.gravity.at(s.v_enu_mps, s.gravitation_mps2)
+        out.append(s.specific_force_enu_mps2[axis] + g_app[axis])
     ac.close()
     return CONTROL_DT_S * np.arange(1, len(out) + 1), np.array(out)
 
@@ -231,10 +241,18 @@ def rise_time_s(t_s: np.ndarray, achieved: np.ndarray, target: float) -> float:
     return float(t_s[hit[0]]) if hit.size else math.inf
 
 
-def _trimmed_at(config: AircraftConfig, speed_mps: float, gamma_rad: float = 0.0):
-    """A fresh aircraft trimmed at ``speed_mps`` on flight-path angle ``gamma_rad`` (trim altitude).
+def _trimmed_at(
+    config: AircraftConfig,
+    speed_mps: float,
+    gamma_rad: float = 0.0,
+    altitude_m: float | None = None,
+    seed: int = 1,
+    bank_rad: float = 0.0,
+) -> JSBSimAircraft:
+    """A fresh aircraft at its ``[loading]``, trimmed flying east at a speed and path angle.
 
-    Raises :class:`~aircraft.envelope.TrimFailureError` when JSBSim cannot trim it there.
+    At ``altitude_m`` (the trim altitude by default). Raises
+    :class:`~aircraft.envelope.TrimFailureError` when JSBSim cannot trim it there.
     """
     t = config.trim
     return JSBSimAircraft(
@@ -242,14 +260,20 @@ def _trimmed_at(config: AircraftConfig, speed_mps: float, gamma_rad: float = 0.0
         FDM_DT_S,
         LAT_RAD,
         LON_RAD,
-        t.altitude_m,
+        t.altitude_m if altitude_m is None else altitude_m,
         speed_mps,
         math.radians(90.0),
         t.mixture,
-        1,
-        t.payload_kg,
+        seed,
+        config.loading,
         gamma_rad,
+        bank_rad=bank_rad,
     )
+
+
+def weight_n(ac: JSBSimAircraft) -> float:
+    """Weight the wing carries in level flight: mass times the vertical apparent gravity."""
+    return ac.mass_kg * -ac.gravity.at(ac.state.v_enu_mps)[2]
 
 
 def check_speed(config: AircraftConfig, speed_mps: float) -> None:
@@ -265,7 +289,12 @@ def check_speed(config: AircraftConfig, speed_mps: float) -> None:
 
 
 def trim_point(
-    config: AircraftConfig, speed_mps: float, gamma_rad: float = 0.0, in_band: bool = True
+    config: AircraftConfig,
+    speed_mps: float,
+    gamma_rad: float = 0.0,
+    in_band: bool = True,
+    altitude_m: float | None = None,
+    bank_rad: float = 0.0,
 ) -> dict[str, float]:
     """JSBSim's trim at a speed and flight-path angle (trim altitude): forces and coefficients.
 
@@ -280,6 +309,10 @@ def trim_point(
     in_band : bool, optional
         Require ``speed_mps`` inside the protected speed band (the identification's trims
         below the band, toward the protection alpha, pass False).
+    altitude_m : float, optional
+        Altitude of the trim (the trim altitude by default).
+    bank_rad : float, optional
+        Bank of a level coordinated turn (JSBSim's ``tTurn`` trim).
 
     Returns
     -------
@@ -297,11 +330,13 @@ def trim_point(
     """
     if in_band:
         check_speed(config, speed_mps)
-    ac = _trimmed_at(config, speed_mps, gamma_rad)
+    ac = _trimmed_at(config, speed_mps, gamma_rad, altitude_m, bank_rad=bank_rad)
     try:
         f = ac.forces()
-        f["weight_n"] = f["mass_kg"] * ac.gravity_mps2
-        f["gravity_mps2"] = ac.gravity_mps2
+        f["weight_n"] = weight_n(ac)
+        f["gravity_mps2"] = f["weight_n"] / f["mass_kg"]
+        f["cas_mps"] = ac.state.cas_mps
+        f["elevator"] = ac.trim_controls["elevator"]
     finally:
         ac.close()
     return _with_coefficients(f)
@@ -324,23 +359,34 @@ def band_speeds(config: AircraftConfig, n: int = N_SPEEDS) -> np.ndarray:
 
 
 def measure_thrust_map(
-    config: AircraftConfig, speeds_mps: np.ndarray, throttles: np.ndarray
+    config: AircraftConfig,
+    speeds_mps: np.ndarray,
+    throttles: np.ndarray,
+    altitude_m: float | None = None,
+    alpha_of=None,
 ) -> np.ndarray:
-    """Steady thrust along the wind axis (N), ``(len(speeds), len(throttles))``.
+    """Steady thrust along the wind axis (N), ``(len(speeds), len(throttles))``, at an altitude.
 
-    At each speed the aircraft is trimmed level, its motion is held
+    The aircraft, trimmed at its trim point with the engine running, is placed at each speed
+    and the altitude (:meth:`~aircraft.adapter.JSBSimAircraft.place`, at the angle of attack
+    ``alpha_of(speed, altitude)`` of level flight there, 0 if not given), its motion is held
     (:meth:`~aircraft.adapter.JSBSimAircraft.hold_motion`: airspeed, alpha and altitude stay
-    those of the trim) and each throttle is held until the propeller has settled (thrust change
-    under ``SETTLE_TOL_N`` over ``SETTLE_CHUNK_S``).
+    put, engine and propeller run) and each throttle is held until the propeller has settled
+    (thrust change under ``SETTLE_TOL_N`` over ``SETTLE_CHUNK_S``). The propeller's thrust
+    depends on the airspeed, the air and the throttle, not on whether the flight there could be
+    trimmed: the map reaches past the top speed and below the slowest level flight.
     """
+    h = config.trim.altitude_m if altitude_m is None else altitude_m
     table = np.empty((len(speeds_mps), len(throttles)))
     chunk = round(SETTLE_CHUNK_S / FDM_DT_S)
-    for i, v in enumerate(speeds_mps):
-        ac = _trimmed_at(config, float(v))
-        try:
+    ac = _trimmed(config)
+    try:
+        for i, v in enumerate(speeds_mps):
+            alpha = alpha_of(float(v), h) if alpha_of is not None else 0.0
+            ac.place(h, float(v), alpha)
             ac.hold_motion()
             controls = dict(ac.trim_controls)
-            cos_alpha = math.cos(ac.forces()["alpha_rad"])
+            cos_alpha = math.cos(alpha)
             for j, throttle in enumerate(throttles):
                 controls["throttle"] = float(throttle)
                 ac.write_controls(**controls)
@@ -352,9 +398,164 @@ def measure_thrust_map(
                         break
                     last = now
                 table[i, j] = now * cos_alpha
-        finally:
-            ac.close()
+    finally:
+        ac.close()
     return table
+
+
+def engine_lag(config: AircraftConfig) -> dict[str, float]:
+    """First-order time constant of the thrust after a throttle step, the motion held.
+
+    Trimmed level at the trim speed and altitude, motion held, the throttle steps from its trim
+    value to full; a first-order lag (with dead time) is fitted to the thrust over
+    ``ENGINE_FIT_S`` (:func:`fit_lag`, the command the settled thrust). Returns ``tau_s``,
+    ``delay_s``, ``rms`` and the 63 % time ``t63_s``.
+    """
+    ac = _trimmed(config)
+    try:
+        ac.hold_motion()
+        controls = dict(ac.trim_controls)
+        start = ac.forces()["thrust_n"]
+        controls["throttle"] = 1.0
+        ac.write_controls(**controls)
+        steps = round(CONTROL_DT_S / FDM_DT_S)
+        log = []
+        for _ in range(round(ENGINE_FIT_S / CONTROL_DT_S)):
+            ac.run(steps)
+            log.append(ac.forces()["thrust_n"])
+    finally:
+        ac.close()
+    thrust = np.array(log)
+    final = thrust[-1]
+    tau, delay, rms = fit_lag(np.full(len(thrust), final), thrust, start, CONTROL_DT_S)
+    hit = np.flatnonzero((thrust - start) >= 0.63 * (final - start))
+    t63 = float((hit[0] + 1) * CONTROL_DT_S) if hit.size else math.inf
+    return {"tau_s": tau, "delay_s": delay, "rms": rms, "t63_s": t63}
+
+
+def top_speed_mps(config: AircraftConfig, altitude_m: float | None = None) -> float:
+    """Fastest level flight JSBSim trims at full throttle or less (true airspeed).
+
+    Steps up from the trim speed by ``TOP_SPEED_STEP_MPS`` until the level trim fails (the
+    throttle it needs passes full), then bisects ``TOP_SPEED_BISECTIONS`` times.
+    """
+    good, bad = config.trim.speed_mps, None
+    while bad is None and good < 3 * config.trim.speed_mps:
+        try:
+            trim_point(config, good + TOP_SPEED_STEP_MPS, in_band=False, altitude_m=altitude_m)
+            good += TOP_SPEED_STEP_MPS
+        except TrimFailureError:
+            bad = good + TOP_SPEED_STEP_MPS
+    for _ in range(TOP_SPEED_BISECTIONS if bad is not None else 0):
+        mid = 0.5 * (good + bad)
+        try:
+            trim_point(config, mid, in_band=False, altitude_m=altitude_m)
+            good = mid
+        except TrimFailureError:
+            bad = mid
+    return good
+
+
+def lift_curve(config: AircraftConfig, alphas_deg: np.ndarray) -> np.ndarray:
+    """JSBSim's lift coefficient at angles of attack, the elevator at trim (``(n,)``).
+
+    The trimmed aircraft is re-initialised at each alpha at the trim speed with the motion
+    held (:meth:`~aircraft.adapter.JSBSimAircraft.lift_coefficient_at`); the forces are not in
+    balance there, so JSBSim's ``alpha_dot`` and its lift term are not zero: each alpha is
+    evaluated on two flight-path angles (two ``alpha_dot``) and the lift extrapolated to
+    ``alpha_dot = 0`` (a steady lift curve, as a slow stall entry at a knot a second measures).
+    """
+    ac = _trimmed(config)
+    v = config.trim.speed_mps
+    out = []
+    try:
+        for a in np.radians(alphas_deg):
+            c1, d1 = ac.lift_coefficient_at(float(a), v, 0.0)
+            c2, d2 = ac.lift_coefficient_at(float(a), v, math.radians(-60.0))
+            out.append(c1 - (c2 - c1) / (d2 - d1) * d1 if d2 != d1 else c1)
+    finally:
+        ac.close()
+    return np.array(out)
+
+
+def slowest_level_trim(config: AircraftConfig) -> dict[str, float]:
+    """The slowest level flight JSBSim trims at the trim altitude (power as needed).
+
+    Steps down from the band's floor by ``STALL_SEARCH_STEP_MPS`` until the trim fails, then
+    bisects ``STALL_SEARCH_BISECTIONS`` times; returns that :func:`trim_point`.
+    """
+    v = config.limits.speed_min_mps
+    good = trim_point(config, v, in_band=False)
+    bad = None
+    while bad is None and v > STALL_SEARCH_STEP_MPS:
+        try:
+            good = trim_point(config, v - STALL_SEARCH_STEP_MPS, in_band=False)
+            v -= STALL_SEARCH_STEP_MPS
+        except TrimFailureError:
+            bad = v - STALL_SEARCH_STEP_MPS
+    for _ in range(STALL_SEARCH_BISECTIONS if bad is not None else 0):
+        mid = 0.5 * (v + bad)
+        try:
+            good, v = trim_point(config, mid, in_band=False), mid
+        except TrimFailureError:
+            bad = mid
+    return good
+
+
+def measure_stall(config: AircraftConfig) -> tuple[StallSpec, dict]:
+    """The airframe's stall: the lift curve's maximum and the 1-g stall speed (``[stall]``).
+
+    The stall alpha and ``CL_max`` are the first maximum of :func:`lift_curve` (a 0.5 deg grid over
+    ``STALL_ALPHAS_DEG``, refined by a parabola through the three points around it); the 1-g
+    stall speed ``sqrt(2 W / (rho0 S CL_max))`` (equivalent airspeed) at the loading's weight,
+    cross-checked by :func:`slowest_level_trim`. What ends that trim is ``power`` at full
+    throttle, ``lift`` when its alpha is within ``STALL_ALPHA_NEAR_DEG`` of the stall alpha,
+    ``elevator`` when the elevator is within 5 % of its travel, ``trim`` otherwise (JSBSim's
+    trim stops converging first).
+    """
+    alphas = np.asarray(STALL_ALPHAS_DEG, float)
+    cl = lift_curve(config, alphas)
+    peaks = np.flatnonzero((cl[1:-1] >= cl[:-2]) & (cl[1:-1] > cl[2:])) + 1
+    i = int(peaks[0]) if peaks.size else int(np.argmax(cl))  # the first maximum: the stall
+    alpha_stall, cl_max = float(alphas[i]), float(cl[i])
+    if 0 < i < len(cl) - 1:  # vertex of the parabola through the three points
+        y0, y1, y2 = cl[i - 1 : i + 2]
+        h = alphas[1] - alphas[0]
+        shift = 0.5 * h * (y0 - y2) / (y0 - 2 * y1 + y2)
+        alpha_stall = float(alphas[i] + shift)
+        cl_max = float(y1 - 0.25 * (y0 - y2) * shift / h)
+    slow = slowest_level_trim(config)
+    slow_alpha = math.degrees(slow["alpha_rad"])
+    if slow["throttle"] >= 0.98:
+        limited = "power"
+    elif slow_alpha >= alpha_stall - STALL_ALPHA_NEAR_DEG:
+        limited = "lift"
+    elif abs(slow["elevator"]) >= 0.95:
+        limited = "elevator"
+    else:
+        limited = "trim"
+    weight = slow["weight_n"]
+    v_stall = math.sqrt(2.0 * weight / (RHO0_KGPM3 * slow["wing_area_m2"] * cl_max))
+    spec = StallSpec(
+        alpha_deg=round(alpha_stall, 2),
+        cl_max=round(cl_max, 4),
+        speed_1g_cas_mps=round(v_stall, 2),
+        weight_n=round(weight, 1),
+        slowest_trim_cas_mps=round(slow["cas_mps"], 2),
+        limited_by=limited,
+    )
+    report = {
+        "alpha_deg": alpha_stall,
+        "lift_curve": {"alpha_deg": alphas.tolist(), "cl": [round(float(c), 4) for c in cl]},
+        "slowest_level_trim": {
+            "tas_mps": slow["airspeed_mps"],
+            "cas_mps": slow["cas_mps"],
+            "alpha_deg": slow_alpha,
+            "elevator": slow["elevator"],
+            "throttle": slow["throttle"],
+        },
+    }
+    return spec, report
 
 
 def fit_polar(points: list[dict[str, float]]) -> tuple[float, float]:
@@ -370,6 +571,21 @@ def fit_polar(points: list[dict[str, float]]) -> tuple[float, float]:
     return float(cd0), float(k)
 
 
+def fit_turn_drag(level: dict[str, float], turns: list[dict[str, float]]) -> float:
+    """``k_turn`` of :class:`~aircraft.config.PointMassSpec`: turns' drag over level flight.
+
+    Least squares of ``D_turn - D_level = k_turn (L_turn^2 - L_level^2) / (q S)`` over the
+    level coordinated turns at the trim speed (``L`` the normal force, ``D`` JSBSim's drag);
+    0 when JSBSim trims no turn.
+    """
+    if not turns:
+        return 0.0
+    qs = level["qbar_pa"] * level["wing_area_m2"]
+    x = np.array([(t["normal_n"] ** 2 - level["normal_n"] ** 2) / qs for t in turns])
+    y = np.array([t["drag_n"] - level["drag_n"] for t in turns])
+    return float(x @ y / (x @ x))
+
+
 def protection_alpha_point(
     config: AircraftConfig, level: list[dict[str, float]]
 ) -> tuple[float, bool]:
@@ -383,7 +599,7 @@ def protection_alpha_point(
     alpha_max = math.radians(config.limits.alpha_max_deg)
     pts = sorted(level, key=lambda p: p["alpha_rad"])
     v = config.limits.speed_min_mps
-    while pts[-1]["alpha_rad"] < alpha_max and v > config.limits.fail_speed_min_mps:
+    while pts[-1]["alpha_rad"] < alpha_max and v > 0.5 * config.limits.speed_min_mps:
         v -= ALPHA_SEARCH_STEP_MPS
         try:
             pts.append(trim_point(config, v, in_band=False))
@@ -446,7 +662,7 @@ def channel_step(
     ac = _trimmed(config)
     try:
         ac.engage_inner_loops(
-            system_parameters(config, ac.trim_controls, CONTROL_DT_S, ac.gravity_mps2)
+            system_parameters(config, ac.trim_controls, CONTROL_DT_S, ac.gravity, ac.mass_kg)
         )
         steps = round(CONTROL_DT_S / FDM_DT_S)
         u = [0.0, 0.0, 0.0]
@@ -512,82 +728,133 @@ def sustained_along_track(
     throttle: float,
     gravity_mps2: float,
     drag_level_n: float | None = None,
+    altitude_m: float | None = None,
 ) -> float:
     """``(T - D)/m`` at a throttle with the speed held, in the steady climb it sustains.
 
     Solves ``a = (T(throttle, V) - D(V, L = m g cos(gamma)))/m`` with ``sin(gamma) = a / g``
-    by fixed-point iteration (the induced drag falls as the path steepens). ``T`` is the
-    measured thrust map; ``D`` the polar, or, given ``drag_level_n`` (JSBSim's drag trimmed
-    level at that speed), that drag less the polar's change of induced drag with the path.
+    by fixed-point iteration (the induced drag falls as the path steepens), ``g`` the vertical
+    apparent gravity. ``T`` is the measured thrust map at ``altitude_m`` (the spec's altitude
+    by default); ``D`` the polar with the ISA density, or, given ``drag_level_n`` (JSBSim's drag
+    trimmed level at that speed), that drag less the polar's change of induced drag with the
+    path.
     """
-    by_speed = [np.interp(speed_mps, spec.thrust_speeds_mps, c) for c in np.array(spec.thrust_n).T]
-    thrust = float(np.interp(throttle, spec.thrust_throttles, by_speed))
-    qs = 0.5 * spec.air_density_kgpm3 * speed_mps**2 * spec.wing_area_m2
+    from wingman.aircraft.pointmass import PointMassModel
+
+    model = PointMassModel(spec)
+    h = spec.altitude_m if altitude_m is None else altitude_m
+    thrust = float(model.thrust_n(throttle, speed_mps, h))
+    qs = float(model.half_rho_s(h)) * speed_mps**2
     weight = spec.mass_kg * gravity_mps2
     a = 0.0
     for _ in range(20):
         cos_gamma = math.sqrt(max(0.0, 1.0 - min(1.0, (a / gravity_mps2) ** 2)))
-        cl = weight * cos_gamma / qs
-        drag = qs * (spec.cd0 + spec.k_induced * cl**2)
+        drag = float(model.drag_n(speed_mps, weight * cos_gamma, h, weight))
         if drag_level_n is not None:
-            drag = drag_level_n - qs * spec.k_induced * (weight / qs) ** 2 * (1 - cos_gamma**2)
+            drag = drag_level_n - spec.k_turn * weight**2 * (1 - cos_gamma**2) / qs
         a = (thrust - drag) / spec.mass_kg
     return a
 
 
-def identify_pointmass(config: AircraftConfig) -> tuple[PointMassSpec, dict]:
-    """Identify the Appendix A point mass of an airframe at its trim altitude.
+def polar_speeds(stall_report: dict, top_mps: float) -> np.ndarray:
+    """Level trims of the 1-g polar: ``N_POLAR_SPEEDS`` from just above the slowest to the top."""
+    slowest = stall_report["slowest_level_trim"]["tas_mps"]
+    return np.linspace(slowest + 0.2, top_mps - 0.2, N_POLAR_SPEEDS)
+
+
+def map_speeds(config: AircraftConfig, slowest_tas_mps: float, top_mps: float) -> np.ndarray:
+    """Thrust-map speeds: from the slowest level flight to past the top speed, and the trim's."""
+    grid = np.linspace(slowest_tas_mps, MAP_TOP_SPEED_MARGIN * top_mps, N_MAP_SPEEDS)
+    return np.unique(np.round(np.append(grid, config.trim.speed_mps), 3))
+
+
+def identify_pointmass(
+    config: AircraftConfig, stall_report: dict | None = None
+) -> tuple[PointMassSpec, dict]:
+    """Identify the Appendix A point mass of an airframe at its loading.
 
     See the module docstring for the procedure. The lags are measured on the inner loops the
-    configuration flies (its ``[authority]`` and ``[gains]``).
+    configuration flies (its ``[authority]`` and ``[gains]``); ``stall_report`` (of
+    :func:`measure_stall`) gives the slowest level flight the thrust map starts at.
 
     Returns
     -------
     PointMassSpec
         The ``[pointmass]`` table.
     dict
-        What was measured besides: the level trims, the polar's residual, the band's
-        lift-curve slope, whether ``CL`` at the protection alpha was measured or extrapolated,
-        the lag fits and the trimmed-climb cross-check.
+        What was measured besides: the level and turning trims, the polar's residual, the
+        band's lift-curve slope, whether ``CL`` at the protection alpha was measured or
+        extrapolated, the lag fits, the engine lag, the top speed and the trimmed-climb
+        cross-check.
 
     Raises
     ------
     TrimFailureError
         The aircraft cannot be trimmed level at one of the band's speeds.
     """
+    if stall_report is None:
+        stall_report = measure_stall(config)[1]
     speeds = band_speeds(config)
     throttles = np.linspace(0.0, 1.0, N_THROTTLES)
     level = [trim_point(config, float(v)) for v in speeds]
+    turns, banks = [], []
+    for b in TURN_BANKS_DEG:  # the level turns JSBSim can trim (power runs out at some bank)
+        try:
+            turns.append(trim_point(config, config.trim.speed_mps, bank_rad=math.radians(b)))
+            banks.append(b)
+        except TrimFailureError:
+            break
     trim = trim_point(config, config.trim.speed_mps)
-    cd0, k = fit_polar(level)
+    top = top_speed_mps(config)
+    polar = [trim_point(config, float(v), in_band=False) for v in polar_speeds(stall_report, top)]
+    cd0, k = fit_polar(polar)
+    k_turn = fit_turn_drag(trim, turns)
     cl = np.array([p["cl"] for p in level])
     alpha = np.array([p["alpha_rad"] for p in level])
     band_slope = float(np.polyfit(alpha, cl, 1)[0])
     cl_max, measured = protection_alpha_point(config, level)
     alpha_max = math.radians(config.limits.alpha_max_deg)
     cl_alpha = (cl_max - trim["cl"]) / (alpha_max - trim["alpha_rad"])
-    thrust = measure_thrust_map(config, speeds, throttles)
+    grid = map_speeds(config, stall_report["slowest_level_trim"]["tas_mps"], top)
+    altitudes = config.trim.altitude_m + np.asarray(MAP_ALTITUDE_OFFSETS_M)
+    cl0 = trim["cl"] - cl_alpha * trim["alpha_rad"]
+    alpha_stall = math.radians(stall_report["alpha_deg"])
+
+    def level_alpha(v: float, h: float) -> float:
+        cl_level = trim["weight_n"] / (
+            0.5 * float(isa_density_kgpm3(h)) * v * v * trim["wing_area_m2"]
+        )
+        return min(max((cl_level - cl0) / cl_alpha, 0.0), alpha_stall)
+
+    thrust = np.concatenate(
+        [measure_thrust_map(config, grid, throttles, float(h), level_alpha) for h in altitudes]
+    )
     lags = measure_lags(config)
+    engine = engine_lag(config)
     spec = PointMassSpec(
         altitude_m=config.trim.altitude_m,
         mass_kg=round(trim["mass_kg"], 2),
         wing_area_m2=round(trim["wing_area_m2"], 4),
-        air_density_kgpm3=round(trim["rho_kgpm3"], 5),
-        gravity_mps2=round(trim["gravity_mps2"], 5),
+        drag_cl=tuple(round(p["cl"], 4) for p in sorted(polar, key=lambda p: p["cl"])),
+        drag_cd=tuple(round(p["cd"], 5) for p in sorted(polar, key=lambda p: p["cl"])),
         cd0=round(cd0, 5),
         k_induced=round(k, 5),
-        cl0=round(trim["cl"] - cl_alpha * trim["alpha_rad"], 4),
+        k_turn=round(k_turn, 5),
+        cl0=round(cl0, 4),
         cl_alpha_per_rad=round(cl_alpha, 4),
         cl_alpha_max=round(cl_max, 4),
-        thrust_speeds_mps=tuple(round(float(v), 3) for v in speeds),
+        thrust_altitudes_m=tuple(round(float(h), 1) for h in altitudes),
+        thrust_speeds_mps=tuple(round(float(v), 3) for v in grid),
         thrust_throttles=tuple(round(float(t), 3) for t in throttles),
         thrust_n=tuple(tuple(round(float(x), 1) for x in row) for row in thrust),
+        tau_engine_s=round(engine["tau_s"], 3),
         tau_thrust_s=round(lags["thrust"]["tau_s"], 3),
         tau_load_s=round(lags["load"]["tau_s"], 3),
         tau_bank_s=round(lags["bank"]["tau_s"], 3),
         delay_thrust_s=round(lags["thrust"]["delay_s"], 4),
         delay_load_s=round(lags["load"]["delay_s"], 4),
         delay_bank_s=round(lags["bank"]["delay_s"], 4),
+        top_speed_mps=round(top, 2),
     )
     g, v0 = trim["gravity_mps2"], config.trim.speed_mps
     a_max = sustained_along_track(spec, v0, 1.0, g, trim["drag_n"])
@@ -600,16 +867,20 @@ def identify_pointmass(config: AircraftConfig) -> tuple[PointMassSpec, dict]:
     )
     climb = trimmed_gamma_limit(config, v0, +1)
     descent = trimmed_gamma_limit(config, v0, -1)
-    polar_error = [(cd0 + k * p["cl"] ** 2) / p["cd"] - 1.0 for p in level]
+    polar_error = [(cd0 + k * p["cl"] ** 2) / p["cd"] - 1.0 for p in polar]
+    keys = ("airspeed_mps", "throttle", "alpha_rad", "cl", "cd", "drag_n")
     report = {
-        "level_trims": [
-            {key: p[key] for key in ("airspeed_mps", "throttle", "alpha_rad", "cl", "cd")}
-            for p in level
+        "level_trims": [{key: p[key] for key in keys} for p in level],
+        "turn_trims": [
+            {"bank_deg": b, **{key: p[key] for key in keys}}
+            for b, p in zip(banks, turns, strict=True)
         ],
         "polar_relative_error": polar_error,
         "lift_slope_band_per_rad": band_slope,
         "cl_alpha_max_measured": measured,
         "lags": lags,
+        "engine_lag": engine,
+        "top_speed_mps": top,
         "trimmed_climb": {
             "gamma_deg": math.degrees(climb["gamma_rad"]),
             "throttle": climb["throttle"],
@@ -660,7 +931,8 @@ def identify(
     """
     if authority not in ("step", "sustained"):
         raise ValueError(f"authority must be 'step' or 'sustained', not {authority!r}")
-    pointmass, pm_report = identify_pointmass(config)
+    stall, stall_report = measure_stall(config)
+    pointmass, pm_report = identify_pointmass(config, stall_report)
     step_auth, sens = measure_authority(config)
     auth = step_auth
     if authority == "sustained":
@@ -672,7 +944,9 @@ def identify(
         t, a = acceleration_step(updated, axis, step)
         rises[name] = rise_time_s(t, a, step)
     lag = round(max(rises.values()), 3)
-    updated = dataclasses.replace(updated, gains=gains_from(sens, lag), pointmass=pointmass)
+    updated = dataclasses.replace(
+        updated, gains=gains_from(sens, lag), pointmass=pointmass, stall=stall
+    )
 
     def along(a: AuthoritySpec) -> dict[str, float]:
         return {"max_mps2": a.along_track_max_mps2, "min_mps2": a.along_track_min_mps2}
@@ -680,6 +954,7 @@ def identify(
     report = {
         "sensitivities": sens,
         "rise_time_s": rises,
+        "stall": stall_report,
         "pointmass": pm_report,
         "authority": {
             "current": along(config.authority),
@@ -752,5 +1027,5 @@ def write_tables(path, config: AircraftConfig, tables: tuple[str, ...] = ("point
 
 
 def write_all_tables(path, config: AircraftConfig) -> None:
-    """Rewrite ``[authority]``, ``[gains]`` and ``[pointmass]`` (not run on the shipped files)."""
-    write_tables(path, config, ("authority", "gains", "pointmass"))
+    """Rewrite ``[authority]``, ``[gains]``, ``[stall]`` and ``[pointmass]``."""
+    write_tables(path, config, ("authority", "gains", "stall", "pointmass"))

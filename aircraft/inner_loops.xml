@@ -14,12 +14,14 @@
 
   Steps (see the Python module for the reasoning):
     1. Eq. A3 inverted in true wind axes, the path frame of the air-relative velocity
-       v_a = v - w (w: atmosphere/total-wind-*): u (inertial, ENU) -> a_t, n, phi.
+       v_a = v - w (w: atmosphere/total-wind-*), with the apparent gravity g_app of the
+       rotating Earth: u (ENU, relative to the Earth) -> a_t, n (units of G0), phi.
     2. Envelope protection: a_t to the authority and a soft speed band, phi to the bank limit,
-       n to the load band (structure, alpha, air-path climb/dive angle with speed priority,
-       speed).
+       n to the load band by priority: alpha and structure > speed (calibrated airspeed) >
+       air-path climb/dive angle (with the speed priority of a total-energy controller).
     3. Lift vector integral on the measured specific force, then bank PD, load-factor PI with
-       pitch damping, along-track feed-forward plus PI on throttle, sideslip P on rudder.
+       pitch damping and the alpha limiter, along-track feed-forward plus PI on throttle,
+       sideslip P on rudder.
   Integrators are forward Euler over wingman/param/dt-s; a component that reads its own output
   property gets the value of the previous period. The channel runs after this frame's
   propagation and before its auxiliary computations: it sees this frame's attitude and the
@@ -30,6 +32,8 @@
 -->
 <system name="wingman-inner-loops">
   <property value="0">wingman/go</property>
+  <property value="0">wingman/primed</property>
+  <property value="0">wingman/alpha-prev-rad</property>
   <property value="0">wingman/wind-east-fps</property>
   <property value="0">wingman/wind-north-fps</property>
   <property value="0">wingman/wind-down-fps</property>
@@ -39,13 +43,20 @@
   <property value="0">wingman/param/a-t-max-mps2</property>
   <property value="0">wingman/param/a-t-min-mps2</property>
   <property value="0">wingman/param/alpha-max-rad</property>
-  <property value="0">wingman/param/alpha-protection-per-rad</property>
+  <property value="0">wingman/param/alpha-lift-gain-per-pa</property>
+  <property value="0">wingman/param/alpha-lead-s</property>
+  <property value="0">wingman/param/alpha-p</property>
   <property value="0">wingman/param/bank-max-rad</property>
   <property value="0">wingman/param/bank-p</property>
   <property value="0">wingman/param/climb-max-rad</property>
   <property value="0">wingman/param/dive-max-rad</property>
   <property value="0">wingman/param/dt-s</property>
-  <property value="0">wingman/param/g-mps2</property>
+  <property value="0">wingman/param/g-east-mps2</property>
+  <property value="0">wingman/param/g-north-mps2</property>
+  <property value="0">wingman/param/g-up-mps2</property>
+  <property value="0">wingman/param/gravitation-mps2</property>
+  <property value="0">wingman/param/omega-north-rad_s</property>
+  <property value="0">wingman/param/omega-up-rad_s</property>
   <property value="0">wingman/param/lift-i</property>
   <property value="0">wingman/param/load-i</property>
   <property value="0">wingman/param/load-p</property>
@@ -75,29 +86,29 @@
          (v_east = vg sin psi_gt, v_north = vg cos psi_gt, v_up = vg tan gamma), w as stored by
          the air-data channel below in the previous frame. cg, sg = cos, sin gamma_a;
          cc, sc = cos, sin chi_a (azimuth from east) -->
-    <fcs_function name="wingman/va-east-fps">
+    <fcs_function name="wingman/v-east-fps">
       <function>
-        <difference>
-          <product><p>velocities/vg-fps</p><sin><p>flight-path/psi-gt-rad</p></sin></product>
-          <p>wingman/wind-east-fps</p>
-        </difference>
+        <product><p>velocities/vg-fps</p><sin><p>flight-path/psi-gt-rad</p></sin></product>
       </function>
+    </fcs_function>
+    <fcs_function name="wingman/v-north-fps">
+      <function>
+        <product><p>velocities/vg-fps</p><cos><p>flight-path/psi-gt-rad</p></cos></product>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/v-up-fps">
+      <function>
+        <product><p>velocities/vg-fps</p><tan><p>flight-path/gamma-rad</p></tan></product>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/va-east-fps">
+      <function><difference><p>wingman/v-east-fps</p><p>wingman/wind-east-fps</p></difference></function>
     </fcs_function>
     <fcs_function name="wingman/va-north-fps">
-      <function>
-        <difference>
-          <product><p>velocities/vg-fps</p><cos><p>flight-path/psi-gt-rad</p></cos></product>
-          <p>wingman/wind-north-fps</p>
-        </difference>
-      </function>
+      <function><difference><p>wingman/v-north-fps</p><p>wingman/wind-north-fps</p></difference></function>
     </fcs_function>
     <fcs_function name="wingman/va-up-fps">
-      <function>
-        <sum>
-          <product><p>velocities/vg-fps</p><tan><p>flight-path/gamma-rad</p></tan></product>
-          <p>wingman/wind-down-fps</p>
-        </sum>
-      </function>
+      <function><sum><p>wingman/v-up-fps</p><p>wingman/wind-down-fps</p></sum></function>
     </fcs_function>
     <fcs_function name="wingman/va-horizontal-fps">
       <function>
@@ -140,43 +151,89 @@
         <atan2><p>wingman/va-up-fps</p><p>wingman/va-horizontal-fps</p></atan2>
       </function>
     </fcs_function>
-    <fcs_function name="wingman/airspeed-mps">
-      <function><product><p>velocities/vt-fps</p><v>0.3048</v></product></function>
+    <fcs_function name="wingman/cas-mps">
+      <function><product><p>velocities/vc-fps</p><v>0.3048</v></product></function>
     </fcs_function>
 
-    <!-- 1. Inversion: w = Xi^T (u + g e_z); a_t = w_t, n = |(w_l, w_n)| / g, phi = atan2(-w_l, w_n) -->
+    <!-- Apparent gravity of the rotating Earth (aircraft/earth.py, ApparentGravity.at):
+         g_app = static + (0, 0, -(|G| now - |G| at trim)) - 2 Omega x v, Omega = (0, on, ou) in
+         ENU, v the inertial velocity above (ft/s -> m/s); g-vert-mps2 = -g_app,up -->
+    <fcs_function name="wingman/gapp-east-mps2">
+      <function>
+        <sum>
+          <p>wingman/param/g-east-mps2</p>
+          <product>
+            <v>-0.6096</v>
+            <difference>
+              <product><p>wingman/param/omega-north-rad_s</p><p>wingman/v-up-fps</p></product>
+              <product><p>wingman/param/omega-up-rad_s</p><p>wingman/v-north-fps</p></product>
+            </difference>
+          </product>
+        </sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/gapp-north-mps2">
+      <function>
+        <sum>
+          <p>wingman/param/g-north-mps2</p>
+          <product>
+            <v>-0.6096</v><p>wingman/param/omega-up-rad_s</p><p>wingman/v-east-fps</p>
+          </product>
+        </sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/gapp-up-mps2">
+      <function>
+        <sum>
+          <p>wingman/param/g-up-mps2</p>
+          <p>wingman/param/gravitation-mps2</p>
+          <product><v>-0.3048</v><p>accelerations/gravity-ft_sec2</p></product>
+          <product>
+            <v>0.6096</v><p>wingman/param/omega-north-rad_s</p><p>wingman/v-east-fps</p>
+          </product>
+        </sum>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/g-vert-mps2">
+      <function><product><v>-1</v><p>wingman/gapp-up-mps2</p></product></function>
+    </fcs_function>
+    <fcs_function name="wingman/wx-mps2">
+      <function><difference><p>wingman/u-east-mps2</p><p>wingman/gapp-east-mps2</p></difference></function>
+    </fcs_function>
+    <fcs_function name="wingman/wy-mps2">
+      <function><difference><p>wingman/u-north-mps2</p><p>wingman/gapp-north-mps2</p></difference></function>
+    </fcs_function>
+    <fcs_function name="wingman/wz-mps2">
+      <function><difference><p>wingman/u-up-mps2</p><p>wingman/gapp-up-mps2</p></difference></function>
+    </fcs_function>
+
+    <!-- 1. Inversion: w = Xi^T (u - g_app); a_t = w_t, n = |(w_l, w_n)| / G0, phi = atan2(-w_l, w_n) -->
     <fcs_function name="wingman/a-t-mps2">
       <function>
         <sum>
-          <product><p>wingman/cg</p><p>wingman/cc</p><p>wingman/u-east-mps2</p></product>
-          <product><p>wingman/cg</p><p>wingman/sc</p><p>wingman/u-north-mps2</p></product>
-          <product>
-            <p>wingman/sg</p>
-            <sum><p>wingman/u-up-mps2</p><p>wingman/param/g-mps2</p></sum>
-          </product>
+          <product><p>wingman/cg</p><p>wingman/cc</p><p>wingman/wx-mps2</p></product>
+          <product><p>wingman/cg</p><p>wingman/sc</p><p>wingman/wy-mps2</p></product>
+          <product><p>wingman/sg</p><p>wingman/wz-mps2</p></product>
         </sum>
       </function>
     </fcs_function>
     <fcs_function name="wingman/w-l-mps2">
       <function>
         <difference>
-          <product><p>wingman/cc</p><p>wingman/u-north-mps2</p></product>
-          <product><p>wingman/sc</p><p>wingman/u-east-mps2</p></product>
+          <product><p>wingman/cc</p><p>wingman/wy-mps2</p></product>
+          <product><p>wingman/sc</p><p>wingman/wx-mps2</p></product>
         </difference>
       </function>
     </fcs_function>
     <fcs_function name="wingman/w-n-mps2">
       <function>
         <difference>
-          <product>
-            <p>wingman/cg</p>
-            <sum><p>wingman/u-up-mps2</p><p>wingman/param/g-mps2</p></sum>
-          </product>
+          <product><p>wingman/cg</p><p>wingman/wz-mps2</p></product>
           <product>
             <p>wingman/sg</p>
             <sum>
-              <product><p>wingman/cc</p><p>wingman/u-east-mps2</p></product>
-              <product><p>wingman/sc</p><p>wingman/u-north-mps2</p></product>
+              <product><p>wingman/cc</p><p>wingman/wx-mps2</p></product>
+              <product><p>wingman/sc</p><p>wingman/wy-mps2</p></product>
             </sum>
           </product>
         </difference>
@@ -191,7 +248,7 @@
               <product><p>wingman/w-n-mps2</p><p>wingman/w-n-mps2</p></product>
             </sum>
           </sqrt>
-          <p>wingman/param/g-mps2</p>
+          <v>9.80665</v>
         </quotient>
       </function>
     </fcs_function>
@@ -208,7 +265,7 @@
           <p>wingman/param/a-t-min-mps2</p>
           <product>
             <p>wingman/param/speed-protection-per-s</p>
-            <difference><p>wingman/param/speed-min-mps</p><p>wingman/airspeed-mps</p></difference>
+            <difference><p>wingman/param/speed-min-mps</p><p>wingman/cas-mps</p></difference>
           </product>
         </max>
       </function>
@@ -221,7 +278,7 @@
             <p>wingman/param/a-t-max-mps2</p>
             <product>
               <p>wingman/param/speed-protection-per-s</p>
-              <difference><p>wingman/param/speed-max-mps</p><p>wingman/airspeed-mps</p></difference>
+              <difference><p>wingman/param/speed-max-mps</p><p>wingman/cas-mps</p></difference>
             </product>
           </min>
         </max>
@@ -257,12 +314,14 @@
       </function>
     </fcs_function>
 
-    <!-- Load band: speed has priority over the climb (the total-energy rule of _load_band) -->
+    <!-- Load band by priority (InnerLoops._load_band): alpha and structure > speed > path angle,
+         each band kept inside the one above it (nested_band: floor clipped into the outer band,
+         then the ceiling between that floor and the outer ceiling). g is g-vert-mps2. -->
     <fcs_function name="wingman/v-dot-wanted-mps2">
       <function>
         <difference>
           <p>wingman/a-t-mps2</p>
-          <product><p>wingman/param/g-mps2</p><p>wingman/sg</p></product>
+          <product><p>wingman/g-vert-mps2</p><p>wingman/sg</p></product>
         </difference>
       </function>
     </fcs_function>
@@ -280,7 +339,7 @@
                     <p>wingman/param/a-t-max-mps2</p>
                     <p>wingman/v-dot-wanted-mps2</p>
                   </difference>
-                  <p>wingman/param/g-mps2</p>
+                  <p>wingman/g-vert-mps2</p>
                 </quotient>
               </min>
             </max>
@@ -304,7 +363,7 @@
                       <p>wingman/param/a-t-min-mps2</p>
                       <p>wingman/v-dot-wanted-mps2</p>
                     </difference>
-                    <p>wingman/param/g-mps2</p>
+                    <p>wingman/g-vert-mps2</p>
                   </quotient>
                 </min>
               </max>
@@ -316,50 +375,76 @@
     <fcs_function name="wingman/n-level">
       <function>
         <quotient>
-          <p>wingman/cg</p>
-          <max><v>0.2</v><cos><p>wingman/phi-c-rad</p></cos></max>
+          <product><p>wingman/g-vert-mps2</p><p>wingman/cg</p></product>
+          <product>
+            <v>9.80665</v>
+            <max><v>0.2</v><cos><p>wingman/phi-c-rad</p></cos></max>
+          </product>
         </quotient>
       </function>
     </fcs_function>
-    <fcs_function name="wingman/n-hi">
+    <!-- 1. alpha and structure -->
+    <fcs_function name="wingman/n-hi-alpha">
+      <function>
+        <min>
+          <p>wingman/param/n-max</p>
+          <sum>
+            <p>accelerations/Nz</p>
+            <product>
+              <p>wingman/param/alpha-lift-gain-per-pa</p>
+              <p>aero/qbar-psf</p>
+              <v>47.8802589804</v>
+              <difference><p>wingman/param/alpha-max-rad</p><p>aero/alpha-rad</p></difference>
+            </product>
+          </sum>
+        </min>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/n-lo-alpha">
+      <function><min><p>wingman/param/n-min</p><p>wingman/n-hi-alpha</p></min></function>
+    </fcs_function>
+    <!-- 2. speed (calibrated airspeed) -->
+    <fcs_function name="wingman/n-lo-speed">
       <function>
         <max>
+          <p>wingman/n-lo-alpha</p>
           <min>
-            <p>wingman/param/n-max</p>
-            <sum>
-              <p>accelerations/Nz</p>
-              <product>
-                <p>wingman/param/alpha-protection-per-rad</p>
-                <difference><p>wingman/param/alpha-max-rad</p><p>aero/alpha-rad</p></difference>
-              </product>
-            </sum>
+            <p>wingman/n-hi-alpha</p>
             <sum>
               <p>wingman/n-level</p>
               <product>
-                <p>wingman/param/path-protection-per-rad</p>
-                <difference><p>wingman/gamma-hi-rad</p><p>wingman/gamma-air-rad</p></difference>
+                <p>wingman/param/speed-pitch-protection-per-mps</p>
+                <difference><p>wingman/cas-mps</p><p>wingman/param/speed-max-mps</p></difference>
               </product>
             </sum>
+          </min>
+        </max>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/n-hi-speed">
+      <function>
+        <max>
+          <p>wingman/n-lo-speed</p>
+          <min>
+            <p>wingman/n-hi-alpha</p>
             <difference>
               <p>wingman/n-level</p>
               <product>
                 <p>wingman/param/speed-pitch-protection-per-mps</p>
-                <difference>
-                  <p>wingman/param/speed-min-mps</p>
-                  <p>wingman/airspeed-mps</p>
-                </difference>
+                <difference><p>wingman/param/speed-min-mps</p><p>wingman/cas-mps</p></difference>
               </product>
             </difference>
           </min>
-          <p>wingman/param/n-min</p>
         </max>
       </function>
     </fcs_function>
+    <!-- 3. air-path angle -->
     <fcs_function name="wingman/n-lo">
       <function>
-        <min>
-          <max>
-            <p>wingman/param/n-min</p>
+        <max>
+          <p>wingman/n-lo-speed</p>
+          <min>
+            <p>wingman/n-hi-speed</p>
             <difference>
               <p>wingman/n-level</p>
               <product>
@@ -367,19 +452,25 @@
                 <difference><p>wingman/gamma-air-rad</p><p>wingman/gamma-lo-rad</p></difference>
               </product>
             </difference>
+          </min>
+        </max>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/n-hi">
+      <function>
+        <max>
+          <p>wingman/n-lo</p>
+          <min>
+            <p>wingman/n-hi-speed</p>
             <sum>
               <p>wingman/n-level</p>
               <product>
-                <p>wingman/param/speed-pitch-protection-per-mps</p>
-                <difference>
-                  <p>wingman/airspeed-mps</p>
-                  <p>wingman/param/speed-max-mps</p>
-                </difference>
+                <p>wingman/param/path-protection-per-rad</p>
+                <difference><p>wingman/gamma-hi-rad</p><p>wingman/gamma-air-rad</p></difference>
               </product>
             </sum>
-          </max>
-          <p>wingman/param/n-max</p>
-        </min>
+          </min>
+        </max>
       </function>
     </fcs_function>
     <fcs_function name="wingman/n-c">
@@ -419,7 +510,7 @@
               </pow>
               <pow>
                 <product>
-                  <p>wingman/param/g-mps2</p>
+                  <v>9.80665</v>
                   <difference>
                     <product><p>wingman/n-c</p><sin><p>wingman/phi-c-rad</p></sin></product>
                     <product><p>wingman/n</p><sin><p>wingman/phi-rad</p></sin></product>
@@ -429,7 +520,7 @@
               </pow>
               <pow>
                 <product>
-                  <p>wingman/param/g-mps2</p>
+                  <v>9.80665</v>
                   <difference>
                     <product><p>wingman/n-c</p><cos><p>wingman/phi-c-rad</p></cos></product>
                     <product><p>wingman/n</p><cos><p>wingman/phi-rad</p></cos></product>
@@ -591,7 +682,7 @@
         <product>
           <v>-1</v>
           <p>wingman/n-c</p>
-          <p>wingman/param/g-mps2</p>
+          <v>9.80665</v>
           <sin><p>wingman/phi-c-rad</p></sin>
         </product>
       </function>
@@ -600,7 +691,7 @@
       <function>
         <product>
           <p>wingman/n-c</p>
-          <p>wingman/param/g-mps2</p>
+          <v>9.80665</v>
           <cos><p>wingman/phi-c-rad</p></cos>
         </product>
       </function>
@@ -684,7 +775,7 @@
               <product><p>wingman/a-n-cmd-mps2</p><p>wingman/a-n-cmd-mps2</p></product>
             </sum>
           </sqrt>
-          <p>wingman/param/g-mps2</p>
+          <v>9.80665</v>
         </quotient>
       </function>
     </fcs_function>
@@ -722,6 +813,35 @@
     <fcs_function name="wingman/e-n">
       <function><difference><p>wingman/n-cmd</p><p>accelerations/Nz</p></difference></function>
     </fcs_function>
+    <!-- The alpha limiter: nose down in proportion to the alpha beyond the protection, led by
+         its rate over the last period (wingman/alpha-prev-rad, stored at the end of the
+         channel; 0 on the first period) -->
+    <fcs_function name="wingman/alpha-rate-rad_s">
+      <function>
+        <ifthen>
+          <p>wingman/primed</p>
+          <quotient>
+            <difference><p>aero/alpha-rad</p><p>wingman/alpha-prev-rad</p></difference>
+            <p>wingman/param/dt-s</p>
+          </quotient>
+          <v>0</v>
+        </ifthen>
+      </function>
+    </fcs_function>
+    <fcs_function name="wingman/alpha-excess-rad">
+      <function>
+        <max>
+          <v>0</v>
+          <difference>
+            <sum>
+              <p>aero/alpha-rad</p>
+              <product><p>wingman/param/alpha-lead-s</p><p>wingman/alpha-rate-rad_s</p></product>
+            </sum>
+            <p>wingman/param/alpha-max-rad</p>
+          </difference>
+        </max>
+      </function>
+    </fcs_function>
     <fcs_function name="wingman/elevator-raw">
       <function>
         <sum>
@@ -729,6 +849,7 @@
           <product><v>-1</v><p>wingman/param/load-p</p><p>wingman/e-n</p></product>
           <product><v>-1</v><p>wingman/param/load-i</p><p>wingman/i-load</p></product>
           <product><p>wingman/param/pitch-rate-d</p><p>velocities/q-rad_sec</p></product>
+          <product><p>wingman/param/alpha-p</p><p>wingman/alpha-excess-rad</p></product>
         </sum>
       </function>
     </fcs_function>
@@ -738,6 +859,10 @@
           <and>
             <gt><p>wingman/elevator-raw</p><v>-1</v></gt>
             <lt><p>wingman/elevator-raw</p><v>1</v></lt>
+            <or>
+              <eq><p>wingman/alpha-excess-rad</p><v>0</v></eq>
+              <lt><p>wingman/e-n</p><v>0</v></lt>
+            </or>
           </and>
           <sum>
             <p>wingman/i-load</p>
@@ -802,7 +927,15 @@
       <output>fcs/rudder-cmd-norm</output>
     </fcs_function>
 
-    <!-- Once per control period: clear the go flag Python set -->
+    <!-- Once per control period: store alpha for the next period's rate, clear the go flag -->
+    <fcs_function name="wingman/store-alpha">
+      <function><p>aero/alpha-rad</p></function>
+      <output>wingman/alpha-prev-rad</output>
+    </fcs_function>
+    <fcs_function name="wingman/set-primed">
+      <function><v>1</v></function>
+      <output>wingman/primed</output>
+    </fcs_function>
     <fcs_function name="wingman/done">
       <function><v>0</v></function>
       <output>wingman/go</output>

@@ -31,6 +31,12 @@ command is given and holds it over the control period (quasi-steady), with no fe
 ``w'`` (which the air data do not give): the change that ``w'`` makes to the airspeed and to the
 angle of attack is left to the inner loops, which close on the measured airspeed, load factor
 and specific force. In steady wind (``w' = 0``) the inversion and Appendix A agree exactly.
+
+Gravity is the apparent gravity of the rotating Earth (:mod:`aircraft.earth`), the
+vector ``g_app`` JSBSim integrates: Eq. A3's ``- g e_z`` is ``+ g_app`` here (``g_app = (0, 0, -g)``
+is Appendix A's flat Earth), so ``[a_t, a_l, a_n] = Xi_a^T (u - g_app)``. The load factor is in
+units of the standard gravity ``G0`` (JSBSim's ``Nz``, an accelerometer's): ``n = |(a_l, a_n)|
+/ G0``.
 """
 
 from __future__ import annotations
@@ -38,8 +44,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from wingman.aircraft.earth import G0_MPS2
 
-G_MPS2 = 9.80665
+G_MPS2 = G0_MPS2
+FLAT_GRAVITY_ENU_MPS2 = (0.0, 0.0, -G0_MPS2)  # Appendix A's constant gravity, for tests
 
 
 def air_velocity(v_enu_mps, wind_enu_mps) -> tuple[float, float, float]:
@@ -92,57 +100,60 @@ def to_path(xi, vector) -> tuple[float, float, float]:
 
 
 def invert(
-    u_enu_mps2: np.ndarray, v_air_enu_mps: np.ndarray, g_mps2: float = G_MPS2
+    u_enu_mps2, v_air_enu_mps, gravity_enu_mps2=FLAT_GRAVITY_ENU_MPS2
 ) -> tuple[float, float, float]:
     """Invert Eq. A3 in wind axes: inertial acceleration command to ``(a_t, n, phi)``.
 
     Parameters
     ----------
-    u_enu_mps2 : numpy.ndarray
-        Commanded inertial acceleration ``u_i`` (ENU, m/s^2).
-    v_air_enu_mps : numpy.ndarray
+    u_enu_mps2 : sequence of float
+        Commanded acceleration ``u_i`` relative to the Earth (ENU, m/s^2).
+    v_air_enu_mps : sequence of float
         Air-relative velocity ``v_a = v - w`` (ENU, m/s, :func:`air_velocity`), which sets
         ``gamma_a`` and ``chi_a`` of ``Xi_a``; in calm air the inertial velocity.
-    g_mps2 : float, optional
-        Gravity.
+    gravity_enu_mps2 : sequence of float, optional
+        The apparent gravity ``g_app`` (ENU, m/s^2; :class:`aircraft.earth.ApparentGravity`);
+        Appendix A's ``(0, 0, -G0)`` by default.
 
     Returns
     -------
     a_t_mps2 : float
         Specific force along ``v_a``, ``(T - D)/m``.
     load_factor : float
-        ``L / (m g)``.
+        ``L / (m G0)``.
     bank_rad : float
         Bank angle, right wing down positive (``-mu``).
     """
     ux, uy, uz = u_enu_mps2
-    a_t, a_l, a_n = to_path(path_matrix(v_air_enu_mps), (ux, uy, uz + g_mps2))
-    return float(a_t), math.hypot(a_l, a_n) / g_mps2, math.atan2(-a_l, a_n)
+    gx, gy, gz = gravity_enu_mps2
+    a_t, a_l, a_n = to_path(path_matrix(v_air_enu_mps), (ux - gx, uy - gy, uz - gz))
+    return float(a_t), math.hypot(a_l, a_n) / G0_MPS2, math.atan2(-a_l, a_n)
 
 
 def forward(
     a_t_mps2: float,
     load_factor: float,
     bank_rad: float,
-    v_air_enu_mps: np.ndarray,
-    g_mps2: float = G_MPS2,
+    v_air_enu_mps,
+    gravity_enu_mps2=FLAT_GRAVITY_ENU_MPS2,
 ) -> np.ndarray:
-    """Eq. A3 forward in wind axes: ``(a_t, n, phi)`` and ``v_a`` to the inertial acceleration.
+    """Eq. A3 forward in wind axes: ``(a_t, n, phi)`` and ``v_a`` to the acceleration.
 
     Parameters
     ----------
     a_t_mps2, load_factor, bank_rad : float
-        Specific force along ``v_a``, load factor and bank (right wing down positive).
-    v_air_enu_mps : numpy.ndarray
+        Specific force along ``v_a``, load factor (units of ``G0``) and bank (right wing down
+        positive).
+    v_air_enu_mps : sequence of float
         Air-relative velocity (ENU, m/s) whose wind axes carry the forces.
-    g_mps2 : float, optional
-        Gravity.
+    gravity_enu_mps2 : sequence of float, optional
+        The apparent gravity (ENU, m/s^2).
 
     Returns
     -------
     numpy.ndarray
-        Inertial acceleration ``p''`` (ENU, m/s^2).
+        Acceleration ``p''`` relative to the Earth (ENU, m/s^2).
     """
-    lift = load_factor * g_mps2
+    lift = load_factor * G0_MPS2
     w = np.array([a_t_mps2, -lift * math.sin(bank_rad), lift * math.cos(bank_rad)])
-    return np.array(path_matrix(v_air_enu_mps)) @ w - np.array([0.0, 0.0, g_mps2])
+    return np.array(path_matrix(v_air_enu_mps)) @ w + np.asarray(gravity_enu_mps2, float)

@@ -4,8 +4,11 @@ It has the interface of :class:`validation.loop.plants.Plant` (``measure``/``adv
 observer, controller and delay lines drive it. The leader flies its constant-velocity reference
 ``x_0' = A x_0`` on its own autopilot (:func:`aircraft.inner_loops.leader_command`); followers
 fly the formation commands. All aircraft go through the Appendix A inversion and the inner
-loops. Every aircraft is checked against its failure limits after every control period; leaving
-the envelope raises :class:`aircraft.envelope.EnvelopeExceeded`.
+loops. Every aircraft is checked against its failure limits after every control period
+(:func:`aircraft.envelope.envelope_failure`); leaving the envelope raises
+:class:`aircraft.envelope.EnvelopeExceeded`. A steady wind (:class:`aircraft.wind.SteadyWind`)
+is JSBSim's ``atmosphere/wind-*``, each aircraft trimmed in it; with a profile in height it is
+set at each aircraft's height every control period.
 """
 
 from __future__ import annotations
@@ -16,14 +19,16 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from wingman.aircraft.adapter import JSBSimAircraft
+from wingman.aircraft.adapter import M_PER_FT, JSBSimAircraft
 from wingman.aircraft.config import AircraftConfig
-from wingman.aircraft.envelope import EnvelopeExceeded
+from wingman.aircraft.envelope import EnvelopeExceeded, envelope_failure
 from wingman.aircraft.frames import EnuFrame
 from wingman.aircraft.gust import GustFront
 from wingman.aircraft.inner_loops import InnerLoops, leader_command, system_parameters
+from wingman.aircraft.wind import SteadyWind
 
 if TYPE_CHECKING:
+    from wingman.aircraft.config import LoadingSpec
     from wingman.controllers.model import LeaderReference
 
 ORIGIN_LAT_RAD = math.radians(47.0)  # ENU origin of every run (over flat terrain at sea level)
@@ -54,10 +59,48 @@ class TurbulenceSetup:
     wind_20ft_mps: float
 
 
+def loaded(config: AircraftConfig, mass_factor: float = 1.0) -> LoadingSpec:
+    """The airframe's ``[loading]`` at ``mass_factor`` times its mass.
+
+    A heavier aircraft carries the difference on its first seat; a lighter one takes it off
+    the seats in order (then off the tanks), down to empty.
+
+    Raises
+    ------
+    ValueError
+        The loading's payload and fuel are less than the mass to take off.
+    """
+    loading = config.loading
+    if mass_factor == 1.0 or not loading.payload_kg:
+        return loading
+    extra = (mass_factor - 1.0) * loading.mass_kg
+    seats, fuel = list(loading.payload_kg), list(loading.fuel_kg)
+    if extra >= 0:
+        seats[0] += extra
+    else:
+        take = -extra
+        for masses in (seats, fuel):
+            for i, kg in enumerate(masses):
+                off = min(kg, take)
+                masses[i], take = kg - off, take - off
+        if take > 1e-9:
+            raise ValueError(
+                f"{config.name}: mass factor {mass_factor:g} takes off more than payload and fuel"
+            )
+    return dataclasses.replace(
+        loading, payload_kg=tuple(seats), fuel_kg=tuple(fuel), mass_kg=loading.mass_kg * mass_factor
+    )
+
+
 INNER_LOOPS = ("system", "python")
-LOG_FIELDS = (  # per aircraft and control period, see JSBSimPlant.extras
+# per aircraft and control period, see JSBSimPlant.extras: the command, then the inner loops'
+# report (adapter.REPORT_KEYS), then the sample at the period's start
+LOG_FIELDS = (
     "u_east", "u_north", "u_up", "f_east", "f_north", "f_up", "clipped", "clip_mps2",
-    "throttle", "airspeed_mps", "alpha_rad", "load_factor", "bank_rad",
+    "throttle", "elevator", "aileron", "rudder", "a_t_c_mps2", "n_c", "phi_c_rad", "beta_rad",
+    "pitch_rad", "turb_east", "turb_north", "turb_up", "wind_east", "wind_north", "wind_up",
+    "steady_east", "steady_north", "steady_up", "airspeed_mps", "alpha_rad", "load_factor",
+    "bank_rad", "cas_mps", "v_east", "v_north", "v_up",
 )  # fmt: skip
 
 
@@ -89,6 +132,11 @@ class JSBSimPlant:
     reference : LeaderReference, optional
         A manoeuvring leader's reference (:func:`controllers.model.leader_reference`): its
         autopilot tracks those states with the reference acceleration as feed-forward.
+    wind : SteadyWind, optional
+        Steady wind, taken at each aircraft's ENU height ``z`` (the scenario's heights).
+    mass_factor : float, optional
+        Each aircraft's mass over its ``[loading]``: the difference is added to the model's
+        first point mass (the pilot's seat).
     """
 
     name = "jsbsim"
@@ -105,6 +153,8 @@ class JSBSimPlant:
         turbulence: TurbulenceSetup | None = None,
         inner_loops: str = "system",
         reference: LeaderReference | None = None,
+        wind: SteadyWind | None = None,
+        mass_factor: float = 1.0,
     ) -> None:
         ratio = dt_s / fdm_dt_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -129,17 +179,22 @@ class JSBSimPlant:
         }
         self._ref0 = tuple(float(c) for c in leader_x0)
         self._reference = reference
+        self._wind = wind if wind is not None and not wind.calm else None
         # ENU z = 0 sits so that the leader starts at its aircraft's trim altitude.
         alt0 = configs[0].trim.altitude_m
         self.frame = EnuFrame(ORIGIN_LAT_RAD, ORIGIN_LON_RAD, alt0 - leader_x0[2])
         self.aircraft: list[JSBSimAircraft] = []
         self.loops: list[InnerLoops] = []
         try:
-            self._build(states, configs, fdm_dt_s, seeds, gust, turbulence, inner_loops)
+            self._build(
+                states, configs, fdm_dt_s, seeds, gust, turbulence, inner_loops, mass_factor
+            )
         except BaseException:  # a trim that fails: release the aircraft already built
             self.close()
             raise
-        self._gravity = np.array([ac.gravity_mps2 for ac in self.aircraft])
+        self._weights = [
+            ac.mass_kg * ac.gravity.up_mps2 for ac in self.aircraft
+        ]  # the weight the stall speed scales with
         gusted = np.array(
             [i > 0 or (gust is not None and gust.on_leader) for i in range(len(states))]
         )
@@ -159,13 +214,17 @@ class JSBSimPlant:
         self._samples: list[tuple] = []
         self._read()
 
-    def _build(self, states, configs, fdm_dt_s, seeds, gust, turbulence, inner_loops) -> None:
-        """Trim one FDM per aircraft at its initial state, with its inner loops."""
+    def _build(
+        self, states, configs, fdm_dt_s, seeds, gust, turbulence, inner_loops, mass_factor
+    ) -> None:
+        """Trim one FDM per aircraft at its initial state (in the wind), with its inner loops."""
         for i, x in enumerate(states):
             config = configs[i]
             lat, lon, h = self.frame.to_geodetic(x[:3])
-            speed = float(np.linalg.norm(x[3:]))
-            heading = math.atan2(x[3], x[4])  # from north, clockwise
+            w = self._wind.at(x[2]) if self._wind is not None else np.zeros(3)
+            v_air = x[3:] - w
+            speed = float(np.linalg.norm(v_air))
+            heading = math.atan2(v_air[0], v_air[1])  # from north, clockwise
             ac = JSBSimAircraft(
                 config.model,
                 fdm_dt_s,
@@ -176,7 +235,8 @@ class JSBSimPlant:
                 heading,
                 config.trim.mixture,
                 seeds[i],
-                config.trim.payload_kg,
+                loaded(config, mass_factor),
+                wind_enu_mps=w,
             )
             if turbulence is not None and turbulence.kind != "none":
                 ac.set_turbulence(turbulence.kind, turbulence.severity, turbulence.wind_20ft_mps)
@@ -184,50 +244,44 @@ class JSBSimPlant:
                 ac.arm_gust(np.array(gust.vector_enu_mps), gust.duration_s)
             self.aircraft.append(ac)
             if inner_loops == "python":
-                self.loops.append(InnerLoops(config, ac.trim_controls, self._dt, ac.gravity_mps2))
+                self.loops.append(
+                    InnerLoops(config, ac.trim_controls, self._dt, ac.gravity, ac.mass_kg)
+                )
             else:
                 ac.engage_inner_loops(
-                    system_parameters(config, ac.trim_controls, self._dt, ac.gravity_mps2)
+                    system_parameters(config, ac.trim_controls, self._dt, ac.gravity, ac.mass_kg)
                 )
 
     def _read(self) -> None:
         from_geodetic = self.frame.from_geodetic
         samples, rows = [], []
         for i, ac in enumerate(self.aircraft):
-            lim = self.configs[i].limits
-            alpha_max = math.radians(lim.fail_alpha_deg)
-            bank_max = math.radians(lim.fail_bank_deg)
-            lat, lon, alt, agl, ve, vn, vu, airspeed, alpha, nz, phi = v = ac.sample()
+            c = self.configs[i]
+            lim, stall = c.limits, c.stall
+            lat, lon, alt, agl, ve, vn, vu, _, alpha, nz, phi, cas, lift = v = ac.sample()
             samples.append(v)
             rows.append((*from_geodetic(lat, lon, alt), ve, vn, vu))
+            weight = self._weights[i]
             if not (
                 agl >= lim.floor_agl_m
-                and alpha <= alpha_max
-                and lim.fail_speed_min_mps <= airspeed <= lim.fail_speed_max_mps
+                and math.degrees(alpha) <= stall.alpha_deg
+                and cas <= lim.vne_cas_mps
+                and cas * cas * stall.weight_n >= abs(lift) * stall.speed_1g_cas_mps**2
                 and abs(nz) <= lim.fail_load_factor
-                and abs(phi) <= bank_max
+                and abs(phi) <= math.radians(lim.fail_bank_deg)
                 and math.isfinite(sum(v))
             ):
-                self._fail(i, v, self._k * self._dt)
+                failed = envelope_failure(
+                    lim, stall, weight, agl, alpha, cas, nz, phi, math.isfinite(sum(v)),
+                    lift / weight,
+                )  # fmt: skip
+                if failed is not None:
+                    raise EnvelopeExceeded(failed[0], self._k * self._dt, f"UAV{i}", failed[1])
         self._x = np.array(rows)
         self._rows, self._samples = rows, samples
-
-    def _fail(self, i: int, sample: tuple, t: float) -> None:
-        _, _, _, agl, _, _, _, airspeed, alpha, nz, phi = sample
-        lim = self.configs[i].limits
-        alpha_deg, bank_deg = math.degrees(alpha), math.degrees(phi)
-        finite = math.isfinite(sum(sample))
-        checks = (
-            ("nan", not finite, "non-finite state"),
-            ("ground", agl < lim.floor_agl_m, f"{agl:.1f} m above ground"),
-            ("stall", alpha_deg > lim.fail_alpha_deg, f"alpha {alpha_deg:.1f} deg"),
-            ("stall", airspeed < lim.fail_speed_min_mps, f"airspeed {airspeed:.1f} m/s"),
-            ("overspeed", airspeed > lim.fail_speed_max_mps, f"airspeed {airspeed:.1f} m/s"),
-            ("load_factor", abs(nz) > lim.fail_load_factor, f"n = {nz:.2f}"),
-            ("bank", abs(bank_deg) > lim.fail_bank_deg, f"bank {bank_deg:.0f} deg"),
-        )
-        reason, _, detail = next(c for c in checks if c[1])
-        raise EnvelopeExceeded(reason, t, f"UAV{i}", detail)
+        if self._wind is not None and not self._wind.uniform:
+            for ac, w in zip(self.aircraft, self._wind.at(self._x[:, 2]), strict=True):
+                ac.set_steady_wind(w)
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
         """Follower states ``(1, N, 6)`` and leader state ``(1, 6)`` (ENU, inertial)."""
@@ -257,7 +311,7 @@ class JSBSimPlant:
                 self.aircraft[i].start_gust()
         reports = self._fly_python(commands) if self.loops else self._fly_system(commands)
         for u, report, v in zip(commands, reports, self._samples, strict=True):
-            self._log.append((*u, *report, v[7], v[8], v[9], v[10]))
+            self._log.append((*u, *report, v[7], v[8], v[9], v[10], v[11], v[4], v[5], v[6]))
         self._k += 1
         self._read()
 
@@ -277,25 +331,52 @@ class JSBSimPlant:
             controls = loops.step(u, s)
             ac.write_controls(*controls)
             f = s.specific_force_enu_mps2
-            reports.append((*f, loops.clipped, loops.clip_mps2, controls[3]))
             ac.run(self._steps)
+            air = ac.loop_report()[12:]  # positions, sideslip, pitch and winds, as the system's
+            report = (*f, loops.clipped, loops.clip_mps2, controls[3])
+            reports.append((*report, *ac.loop_report()[6:9], *loops.commands, *air))
         return reports
 
     def extras(self) -> dict[str, np.ndarray]:
-        """Per-step logs, ``(K, N+1, ...)``, leader first.
+        """Per-step logs, ``(K, N+1, ...)``, leader first (the saved run's columns).
 
-        Commanded and achieved acceleration (specific force plus gravity, ENU), whether and by
-        how much the envelope clipped the command, bank, alpha, load factor, throttle, airspeed.
+        Commanded and achieved acceleration (specific force plus the apparent gravity, ENU),
+        whether and by how much the envelope clipped the command, the clipped command
+        (``a_t_c_mps2``, ``n_c``, ``phi_c_rad``), bank, pitch, alpha, sideslip, load factor,
+        throttle, the surface positions, true and calibrated airspeed, and the wind (ENU,
+        m/s): ``wind_steady_mps``, ``wind_turbulence_mps``, ``wind_gust_mps`` (the rest of the
+        total wind: JSBSim's 1-cosine gust).
         """
         n = len(self.aircraft)
         log = np.array(self._log, dtype=float).reshape(-1, n, len(LOG_FIELDS))
         col = {name: log[..., j] for j, name in enumerate(LOG_FIELDS)}
-        achieved = log[..., 3:6].copy()
-        achieved[..., 2] -= self._gravity
+        velocity = np.stack([col["v_east"], col["v_north"], col["v_up"]], axis=-1)
+        gravity = np.array(
+            [
+                [ac.gravity.at(v) for ac, v in zip(self.aircraft, row, strict=True)]
+                for row in velocity
+            ]
+        ).reshape(velocity.shape)
+        achieved = log[..., 3:6] + gravity
+        m = M_PER_FT
+
+        def enu(east: str, north: str, down: str) -> np.ndarray:
+            return np.stack([col[east] * m, col[north] * m, -col[down] * m], axis=-1)
+
+        steady = enu("steady_east", "steady_north", "steady_up")
+        turbulence = enu("turb_east", "turb_north", "turb_up")
+        total = enu("wind_east", "wind_north", "wind_up")
         out = {"u_mps2": log[..., 0:3], "achieved_mps2": achieved}
-        names = ("clip_mps2", "bank_rad", "alpha_rad", "load_factor", "throttle", "airspeed_mps")
+        names = (
+            "clip_mps2", "bank_rad", "alpha_rad", "load_factor", "throttle", "airspeed_mps",
+            "cas_mps", "beta_rad", "pitch_rad", "elevator", "aileron", "rudder", "a_t_c_mps2",
+            "n_c", "phi_c_rad",
+        )  # fmt: skip
         out.update({name: col[name] for name in names})
         out["clipped"] = col["clipped"].astype(bool)
+        out["wind_steady_mps"] = steady
+        out["wind_turbulence_mps"] = turbulence
+        out["wind_gust_mps"] = total - steady - turbulence
         return out
 
     def close(self) -> None:

@@ -81,7 +81,9 @@ def _floor_s(config, n_aircraft: int, steps: int, steps_per_period: int) -> floa
     fleet = [_trimmed(config, i) for i in range(n_aircraft)]
     dt_s = steps_per_period * FDM_DT_S
     for ac in fleet:
-        ac.engage_inner_loops(system_parameters(config, ac.trim_controls, dt_s, ac.gravity_mps2))
+        ac.engage_inner_loops(
+            system_parameters(config, ac.trim_controls, dt_s, ac.gravity, ac.mass_kg)
+        )
     t0 = time.perf_counter()
     for _ in range(steps // steps_per_period):
         for ac in fleet:

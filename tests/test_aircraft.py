@@ -73,8 +73,8 @@ def test_inner_loop_system_computes_what_the_python_loops_compute(name):
     c = load_aircraft(name)
     ac = trimmed(name)
     dt = 1 / 60
-    ac.engage_inner_loops(system_parameters(c, ac.trim_controls, dt, ac.gravity_mps2))
-    reference = InnerLoops(c, ac.trim_controls, dt, ac.gravity_mps2)
+    ac.engage_inner_loops(system_parameters(c, ac.trim_controls, dt, ac.gravity, ac.mass_kg))
+    reference = InnerLoops(c, ac.trim_controls, dt, ac.gravity, ac.mass_kg)
     rng = np.random.default_rng(3)
     names = ("aileron", "elevator", "rudder", "throttle")
     worst, clipped = 0.0, []
@@ -86,7 +86,7 @@ def test_inner_loop_system_computes_what_the_python_loops_compute(name):
         ac.command(*u)
         ac.fdm.run()
         got = [ac.fdm[PROPERTIES[k]] for k in names]
-        f_e, f_n, f_u, was_clipped, clip, _ = ac.loop_report()
+        f_e, f_n, f_u, was_clipped, clip = ac.loop_report()[:5]
         ac.fdm.resume_integration()
         worst = max(
             worst,
@@ -129,8 +129,10 @@ def test_python_reference_loops_fly_the_same_formation():
     system, _ = fly(s, c)
     python, _ = fly(s, c, inner_loops="python")
     assert system.failure is None and python.failure is None
-    # The system sees the attitude one JSBSim step (1/120 s) later than Python reads it.
-    gap = np.abs(system.x[..., :3] - python.x[..., :3]).max()
+    # The system sees the attitude one JSBSim step (1/120 s) later than Python reads it; the
+    # criterion may end the two runs at different half windows past the horizon.
+    k = min(len(system.t_s), len(python.t_s))
+    gap = np.abs(system.x[:k, :, :3] - python.x[:k, :, :3]).max()
     assert gap < 0.5, gap
 
 
@@ -239,7 +241,11 @@ def test_a_run_that_must_stall_fails_with_reason_stall():
     unprotected = dataclasses.replace(
         c,
         limits=dataclasses.replace(
-            c.limits, climb_max_deg=60.0, speed_min_mps=5.0, alpha_max_deg=40.0, load_factor_max=3.0
+            c.limits,
+            climb_max_deg=60.0,
+            speed_min_cas_mps=5.0,
+            alpha_max_deg=40.0,
+            load_factor_max=3.0,
         ),
         authority=dataclasses.replace(c.authority, along_track_max_mps2=100.0),
     )

@@ -114,10 +114,14 @@ def test_a_delay_past_the_margin_fails(tmp_path):
 
 def test_a_changed_aircraft_mass_fails(tmp_path):
     path = tmp_path / "c172p.toml"
-    path.write_text(C172P.replace("[trim]\n", "[trim]\npayload_kg = 250.0\n"))
+    heavier = C172P.replace("payload_kg = [81.65,", "payload_kg = [181.65,").replace(
+        "mass_kg = 1088.62", "mass_kg = 1188.62"
+    )
+    assert heavier != C172P
+    path.write_text(heavier)
     result = check(scenarios=["paper"], aircraft_files=[str(path)], out=tmp_path / "e")
     assert ("paper/jsbsim/c172p", "final_error_m") in failing(result)
-    # 250 kg more: the coupling gain that still holds falls from 6.25 to 3.83
+    # 100 kg more (beyond the maximum weight): the coupling gain that still holds falls
     assert ("paper/jsbsim/c172p", "margin.coupling") in failing(result)
     assert result["baseline_diffs"]
 

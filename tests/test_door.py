@@ -209,7 +209,8 @@ def test_any_aircraft_value_loads_or_is_refused(tmp_path_factory, key, value):
         assert "\n" not in str(exc) and "ac.toml" in str(exc)
     else:
         lim = a.limits
-        assert lim.fail_speed_min_mps < lim.speed_min_mps < a.trim.speed_mps < lim.speed_max_mps
+        assert lim.speed_min_mps < a.trim.speed_mps < lim.speed_max_mps  # true, at trim altitude
+        assert lim.speed_min_cas_mps < lim.speed_max_cas_mps < lim.vne_cas_mps
         assert a.authority.along_track_min_mps2 < 0 < a.authority.along_track_max_mps2
 
 
@@ -304,7 +305,7 @@ def test_a_sweep_is_capped_and_checked_before_it_runs(capsys):
 @pytest.mark.parametrize(
     "key, value, needle",
     [
-        ("speed_min_mps", "50.0", "speeds must be ordered"),
+        ("speed_min_cas_mps", "50.0", "speeds must be ordered"),
         ("along_track_max_mps2", "-1.0", "along_track_max_mps2"),
         ("load_factor_max", "0.9", "load factors must be ordered"),
         ("fail_bank_deg", "20.0", "bank limits"),

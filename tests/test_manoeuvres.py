@@ -126,9 +126,9 @@ def test_the_turn_on_the_c172p_keeps_the_leader_and_followers_inside_their_envel
     # the leader banks about atan(V omega / g) = 13.5 deg in the steady turn
     steady = bank_deg[30 * 60 : 60 * 60, 0]
     assert steady.mean() == pytest.approx(13.5, abs=1.5)
-    speed = jsb.extras["airspeed_mps"]
-    assert config.limits.fail_speed_min_mps < speed.min()
-    assert speed.max() < config.limits.fail_speed_max_mps
+    cas = jsb.extras["cas_mps"]
+    assert config.stall.speed_1g_cas_mps < cas.min()
+    assert cas.max() < config.limits.vne_cas_mps
     # and the leader flies its half circle: heading nearly reversed at 70 s (174 deg)
     assert jsb.x0[-1, 3] < -40.0
 

@@ -34,7 +34,7 @@ from wingman.aircraft.pointmass import (
     steady_climb_rad,
 )
 from wingman.validation.loop import metrics
-from wingman.validation.loop.flight import adapt_to_aircraft, jsbsim_factory
+from wingman.validation.loop.flight import adapt_to_aircraft, jsbsim_factory, pointmass_factory
 from wingman.validation.loop.scenario import builtin_aircraft, load_aircraft, load_scenario
 from wingman.validation.loop.simulate import simulate
 
@@ -43,12 +43,20 @@ LAT, LON = math.radians(47.0), math.radians(8.0)
 DT_S = 1.0 / 60.0
 
 
-def trimmed(config, speed_mps: float, gamma_rad: float = 0.0, seed: int = 1) -> JSBSimAircraft:
+def trimmed(
+    config, speed_mps: float, gamma_rad: float = 0.0, seed: int = 1, altitude_m=None
+) -> JSBSimAircraft:
     t = config.trim
+    h = t.altitude_m if altitude_m is None else altitude_m
     return JSBSimAircraft(
-        config.model, FDM_DT_S, LAT, LON, t.altitude_m, speed_mps, math.radians(90.0),
-        t.mixture, seed, t.payload_kg, gamma_rad,
+        config.model, FDM_DT_S, LAT, LON, h, speed_mps, math.radians(90.0),
+        t.mixture, seed, config.loading, gamma_rad,
     )  # fmt: skip
+
+
+def weight_n(config, ac: JSBSimAircraft) -> float:
+    """The weight the wing carries in JSBSim's level flight: mass times the apparent gravity."""
+    return ac.mass_kg * -ac.gravity.at(ac.read().v_enu_mps)[2]
 
 
 def level_plant(config, n_runs: int = 1, followers: int = 1, **kw) -> PointMassPlant:
@@ -71,30 +79,31 @@ def test_batched_inversion_is_the_scalar_one_and_forward_is_its_inverse():
     rng = np.random.default_rng(7)
     u = rng.normal(0.0, 3.0, (200, 3))
     v = rng.normal(0.0, 5.0, (200, 3)) + np.array([40.0, 10.0, 0.0])
-    a_t, n, phi = invert_batched(u, v, 9.81)
+    a_t, n, phi = invert_batched(u, v, (0.0, 0.0, -9.81))
     for i in range(0, 200, 17):
-        ref = invert(u[i], v[i], 9.81)
+        ref = invert(u[i], v[i], (0.0, 0.0, -9.81))
         assert np.allclose((a_t[i], n[i], phi[i]), ref, atol=1e-12)
         assert np.allclose(
-            forward_batched(a_t[i], n[i], phi[i], v[i], 9.81), forward(*ref, v[i], 9.81)
+            forward_batched(a_t[i], n[i], phi[i], v[i], (0.0, 0.0, -9.81)),
+            forward(*ref, v[i], (0.0, 0.0, -9.81)),
         )
-    assert np.allclose(forward_batched(a_t, n, phi, v, 9.81), u, atol=1e-12)
+    assert np.allclose(forward_batched(a_t, n, phi, v, (0.0, 0.0, -9.81)), u, atol=1e-12)
 
 
 def test_point_mass_forward_model_realises_the_inverted_command():
-    """Eq. A1-A3 forward on the plant: with the lags at zero, the achieved acceleration is u."""
+    """Eq. A1-A3 forward on the plant: with the lift and bank lags at zero, the achieved
+    acceleration is u (along the track once the throttle loop and the engine have settled)."""
     c = load_aircraft("c172p")
     spec = dataclasses.replace(
-        c.pointmass, tau_thrust_s=0.0, tau_load_s=0.0, tau_bank_s=0.0,
-        delay_thrust_s=0.0, delay_load_s=0.0, delay_bank_s=0.0,
-    )  # fmt: skip
+        c.pointmass, tau_load_s=0.0, tau_bank_s=0.0, delay_load_s=0.0, delay_bank_s=0.0
+    )
     plant = level_plant(dataclasses.replace(c, pointmass=spec), followers=3)
-    u = np.array([[[0.3, -0.8, 0.5], [-0.4, 1.2, -0.3], [0.1, 0.0, 1.0]]])
-    for _ in range(3):
+    u = np.array([[[0.3, -0.8, 0.5], [-0.4, 1.2, -0.3], [0.1, 0.0, 1.0]]]) * 0.2
+    for _ in range(round(4.0 / DT_S)):
         plant.advance(u)
     achieved = plant.extras()["achieved_mps2"][-1, 1:]  # as the loops measure it, next period
     assert not plant.extras()["clipped"][:, 1:].any()
-    assert np.abs(achieved - u[0]).max() < 0.02  # within one period of drift of the state
+    assert np.abs(achieved - u[0]).max() < 0.02
 
 
 # ---------------------------------------------------------------- against JSBSim: trim
@@ -106,7 +115,8 @@ def test_trimmed_level_flight_stays_level_at_the_jsbsim_trim_throttle(name):
     ac.close()
     m = PointMassModel(c.pointmass)
     v = c.trim.speed_mps
-    drift = (float(m.thrust_n(throttle, v)) - float(m.drag_n(v, m.mass_kg * m.g))) / m.mass_kg
+    weight = ac.mass_kg * ac.gravity.up_mps2
+    drift = (float(m.thrust_n(throttle, v)) - float(m.drag_n(v, weight))) / m.mass_kg
     assert abs(drift) < 0.1, drift
     plant = level_plant(c)
     for _ in range(round(30.0 / DT_S)):
@@ -128,12 +138,11 @@ def test_thrust_and_drag_reproduce_jsbsim_along_track_force_at_three_speeds(name
     m = PointMassModel(c.pointmass)
     lo, hi = c.limits.speed_min_mps, c.limits.speed_max_mps
     gamma = math.radians(2.0)
-    for frac in (0.28, 0.58, 0.88):
+    for frac in (0.2, 0.45, 0.7):
         v = lo + frac * (hi - lo)
         p = trim_point(c, v, gamma)
-        model = (
-            float(m.thrust_n(p["throttle"], v)) - float(m.drag_n(v, p["normal_n"]))
-        ) / m.mass_kg
+        drag = float(m.drag_n(v, p["normal_n"], None, p["weight_n"]))
+        model = (float(m.thrust_n(p["throttle"], v)) - drag) / m.mass_kg
         jsb = p["gravity_mps2"] * math.sin(gamma)
         assert model == pytest.approx(jsb, rel=0.10), (v, model, jsb)
         ac = trimmed(c, v)
@@ -142,41 +151,68 @@ def test_thrust_and_drag_reproduce_jsbsim_along_track_force_at_three_speeds(name
         ac.run(round(15.0 / FDM_DT_S))
         jsb_full = path_force(ac)
         ac.close()
-        full = (float(m.thrust_n(1.0, v)) - float(m.drag_n(v, m.mass_kg * m.g))) / m.mass_kg
+        full = (float(m.thrust_n(1.0, v)) - float(m.drag_n(v, p["weight_n"]))) / m.mass_kg
         assert full == pytest.approx(jsb_full, rel=0.10), (v, full, jsb_full)
 
 
-def test_full_throttle_climb_matches_jsbsim_climb_rate_at_3000_m():
-    """JSBSim flown from its 3000 m trim at full throttle for 45 s, the trim speed held by the
-    elevator (pitch attitude loop under a PI on airspeed), wings levelled by the ailerons and
-    sideslip by the rudder; its climb rate over 25-45 s against the point mass's steady
-    full-throttle climb at the same speed."""
+@pytest.mark.parametrize("dh_m", [-400.0, 0.0, 400.0], ids=["below", "trim", "above"])
+def test_full_throttle_climb_matches_jsbsim_climb_rate_at_altitude(dh_m):
+    """JSBSim's steepest trimmed climb at the trim speed (its trim solver, bisected on the
+    path angle) against the point mass's steady full-throttle climb, at the trim altitude and
+    400 m below and above it (the thrust map's altitudes interpolated, the ISA density): within
+    3 %, and falling with height as JSBSim's does."""
+    from wingman.aircraft.identify import trimmed_gamma_limit
+
     c = load_aircraft("c172p")
-    assert c.trim.altitude_m == 3000.0
+    h = c.trim.altitude_m + dh_m
+    high = dataclasses.replace(c, trim=dataclasses.replace(c.trim, altitude_m=h))
     v0 = c.trim.speed_mps
-    ac = trimmed(c, v0)
-    trim = dict(ac.trim_controls)
-    theta0 = ac.read().theta_rad
-    integral, climbs, speeds = 0.0, [], []
-    for k in range(round(45.0 / FDM_DT_S)):
-        s = ac.read()
-        err = s.airspeed_mps - v0
-        integral += err * FDM_DT_S
-        theta_c = theta0 + 0.02 * err + 0.004 * integral
-        elevator = trim["elevator"] - 2.0 * (theta_c - s.theta_rad) + 0.5 * s.q_rad_s
-        aileron = trim["aileron"] - 0.5 * s.phi_rad - 0.1 * s.p_rad_s
-        rudder = trim["rudder"] - 2.0 * s.beta_rad
-        ac.write_controls(aileron, max(-1.0, min(1.0, elevator)), rudder, 1.0)
-        ac.run(1)
-        if k * FDM_DT_S >= 25.0:
-            climbs.append(s.v_enu_mps[2])
-            speeds.append(s.airspeed_mps)
-    ac.close()
-    assert np.abs(np.array(speeds) - v0).max() < 0.3  # the speed was held
-    jsb = float(np.mean(climbs))
+    jsb = trimmed_gamma_limit(high, v0, +1)
+    jsb_rate = v0 * math.sin(jsb["gamma_rad"])
     m = PointMassModel(c.pointmass)
-    point_mass = v0 * math.sin(steady_climb_rad(m, v0, float(m.thrust_n(1.0, v0))))
-    assert point_mass == pytest.approx(jsb, rel=0.15), (point_mass, jsb)
+    pm_rate = v0 * math.sin(
+        steady_climb_rad(m, v0, float(m.thrust_n(1.0, v0, h)), h, jsb["gravity_mps2"])
+    )
+    assert pm_rate == pytest.approx(jsb_rate, rel=0.03), (h, pm_rate, jsb_rate)
+
+
+@pytest.mark.parametrize("name", AIRCRAFT)
+def test_level_throttle_curve_matches_jsbsim_within_3_percent(name):
+    """The throttle that holds level flight, from the band's floor to its ceiling: JSBSim's
+    trims against the point mass's (thrust map and polar), within 3 % of full throttle."""
+    from wingman.aircraft.pointmass import level_throttle
+
+    c = load_aircraft(name)
+    m = PointMassModel(c.pointmass)
+    for v in np.linspace(c.limits.speed_min_mps, c.limits.speed_max_mps, 4):
+        p = trim_point(c, float(v))
+        pm = float(level_throttle(m, v, c.trim.altitude_m, p["gravity_mps2"]))
+        assert pm == pytest.approx(p["throttle"], abs=0.03), (v, pm, p["throttle"])
+
+
+def test_turn_induced_drag_matches_jsbsim():
+    """A level 30 deg coordinated turn at the trim speed (JSBSim's turn trim): the drag it adds
+    over level flight, JSBSim's against the point mass's polar (identified on turns too)."""
+    c = load_aircraft("c172p")
+    v = c.trim.speed_mps
+    level = trim_point(c, v)
+    turn = trim_point(c, v, bank_rad=math.radians(30.0))
+    m = PointMassModel(c.pointmass)
+    weight = level["normal_n"]
+    added = float(m.drag_n(v, turn["normal_n"], None, weight) - m.drag_n(v, weight))
+    assert added == pytest.approx(turn["drag_n"] - level["drag_n"], rel=0.10)
+
+
+def test_isa_density_is_jsbsims():
+    """The point mass's ISA density against JSBSim's atmosphere from sea level to 5000 m."""
+    from wingman.aircraft.atmosphere import isa_density_kgpm3
+
+    c = load_aircraft("c172p")
+    ac = trimmed(c, c.trim.speed_mps)
+    for h in (0.0, 1000.0, 2500.0, 3000.0, 3500.0, 5000.0):
+        ac.place(h, c.trim.speed_mps, 0.05)
+        assert float(isa_density_kgpm3(h)) == pytest.approx(ac.forces()["rho_kgpm3"], rel=1e-4)
+    ac.close()
 
 
 # ---------------------------------------------------------------- against JSBSim: the loop
@@ -199,33 +235,18 @@ def test_summed_iae_within_15_percent_of_jsbsim_on_c172p(scenario):
     assert summed(pm) == pytest.approx(summed(jsb), rel=0.15)
 
 
-def test_paper_gust_fails_like_jsbsim_on_c172p():
-    """The paper's gust ([15, 10, 8] m/s, 5-10 s) stalls the same follower on both plants
-    within half a second (the point mass's lift answers the airspeed and the gust's angle of
-    attack at once, as the airframe's does)."""
-    from wingman.aircraft.plant import GustSetup
-
+def test_paper_gust_is_ridden_out_like_jsbsim_on_c172p():
+    """The paper's gust ([15, 10, 8] m/s, 5-10 s): with alpha protection above the path and
+    speed protections, the c172p rides it out on both plants, UAV1's alpha peaking within a
+    degree of each other and 1.5 deg of the protection alpha."""
     c = load_aircraft("c172p")
-    s = adapt_to_aircraft(load_scenario("gust"), c)
-    g = s.gust
-    gust = GustSetup(
-        tuple(float(x) for x in g.peak_vector_mps()),
-        g.start_s,
-        g.duration_s,
-        g.apply_to_leader,
-        g.front_speed_mps,
-    )
+    s = adapt_to_aircraft(load_scenario("gust", {"criterion.cap_s": 30.0}), c)
     jsb = simulate(s, jsbsim_factory(s, c))[0]
-    pm = simulate(
-        s,
-        lambda sc, n: PointMassPlant(
-            c, sc.leader_initial(), sc.followers_initial(), sc.dt_s, n, gust
-        ),
-    )[0]
-    assert jsb.failure is not None and pm.failure is not None
-    assert pm.failure["aircraft"] == jsb.failure["aircraft"]
-    assert pm.failure["reason"] == jsb.failure["reason"] == "stall"
-    assert abs(pm.failure["time_s"] - jsb.failure["time_s"]) < 0.5
+    pm = simulate(s, pointmass_factory(s, c))[0]
+    assert jsb.failure is None and pm.failure is None
+    peak = [math.degrees(run.extras["alpha_rad"][:, 1].max()) for run in (jsb, pm)]
+    assert abs(peak[0] - peak[1]) < 1.0
+    assert max(peak) < c.limits.alpha_max_deg + 1.5
 
 
 def test_acceleration_steps_follow_jsbsim_closed_loops():
@@ -414,7 +435,7 @@ def test_speed_outside_the_band_is_a_typed_error():
 def test_an_aircraft_that_cannot_trim_is_a_typed_error():
     c = load_aircraft("c172p")
     high = dataclasses.replace(c, trim=dataclasses.replace(c.trim, altitude_m=6000.0))
-    with pytest.raises(TrimFailureError, match=r"c172p at 6000 m, 33\.0 m/s"):
+    with pytest.raises(TrimFailureError, match=r"c172p at 6000 m, 45\.0 m/s"):
         identify_pointmass(high)
 
 

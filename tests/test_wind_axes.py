@@ -125,10 +125,12 @@ def test_inversion_then_forward_is_the_identity_in_wind_axes():
     back = np.array([forward(*invert(u[i], v_air[i]), v_air[i]) for i in range(300)])
     np.testing.assert_allclose(back, u, atol=1e-9)
     # The batched inversion of the point mass takes the same frame.
-    a_t, n, phi = invert_batched(u, v_air, G_MPS2)
+    a_t, n, phi = invert_batched(u, v_air, (0.0, 0.0, -G_MPS2))
     scalar = np.array([invert(u[i], v_air[i]) for i in range(300)])
     np.testing.assert_allclose(np.stack([a_t, n, phi], -1), scalar, atol=1e-12)
-    np.testing.assert_allclose(forward_batched(a_t, n, phi, v_air, G_MPS2), u, atol=1e-9)
+    np.testing.assert_allclose(
+        forward_batched(a_t, n, phi, v_air, (0.0, 0.0, -G_MPS2)), u, atol=1e-9
+    )
     # The inertial frame is not the identity once the forces act in the wind axes.
     old = np.array([forward(*invert(u[i], v[i]), v_air[i]) for i in range(300)])
     assert np.abs(old - u).max() > 1.0
@@ -156,8 +158,8 @@ def test_inner_loop_system_computes_the_python_loops_in_wind_gust_and_turbulence
     # channel gives it the wind of the frame Python read, so both see the same v_a.
     c = load_aircraft("c172p")
     ac = trimmed()
-    ac.engage_inner_loops(system_parameters(c, ac.trim_controls, DT_S, ac.gravity_mps2))
-    reference = InnerLoops(c, ac.trim_controls, DT_S, ac.gravity_mps2)
+    ac.engage_inner_loops(system_parameters(c, ac.trim_controls, DT_S, ac.gravity, ac.mass_kg))
+    reference = InnerLoops(c, ac.trim_controls, DT_S, ac.gravity, ac.mass_kg)
     ac.set_steady_wind((4.0, -9.0, 0.5))
     ac.set_turbulence("milspec", 3, 10.0)
     ac.arm_gust(np.array([6.0, 8.0, -3.0]), 3.0)
@@ -174,7 +176,7 @@ def test_inner_loop_system_computes_the_python_loops_in_wind_gust_and_turbulence
         ac.command(*u)
         ac.fdm.run()
         got = [ac.fdm[PROPERTIES[name]] for name in names]
-        *_, was_clipped, clip, _ = ac.loop_report()
+        was_clipped, clip = ac.loop_report()[3:5]
         ac.fdm.resume_integration()
         worst = max(worst, *(abs(a - b) for a, b in zip(got, expected, strict=True)))
         worst = max(worst, abs(clip - reference.clip_mps2))
@@ -198,8 +200,8 @@ def fly_in_wind(frame: str, wind, u_mps2, settle_s: float, command_s: float) -> 
     c = load_aircraft("c172p")
     ac = trimmed()
     if frame == "wind":
-        ac.engage_inner_loops(system_parameters(c, ac.trim_controls, DT_S, ac.gravity_mps2))
-    loops = InnerLoops(c, ac.trim_controls, DT_S, ac.gravity_mps2)
+        ac.engage_inner_loops(system_parameters(c, ac.trim_controls, DT_S, ac.gravity, ac.mass_kg))
+    loops = InnerLoops(c, ac.trim_controls, DT_S, ac.gravity, ac.mass_kg)
     ac.set_steady_wind(wind)
     t, v, phi = [], [], []
     for k in range(round((settle_s + command_s) / DT_S)):

@@ -193,7 +193,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     updated, report = identify(config)
-    for table in ("authority", "gains", "pointmass"):
+    for table in ("authority", "gains", "stall", "pointmass"):
         print(toml_table(table, getattr(updated, table)))
     print(f"# sensitivities: {report['sensitivities']}")
     print(f"# 63 % rise of the acceleration steps (s): {report['rise_time_s']}")

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from wingman.aircraft.config import AircraftConfig
+from wingman.aircraft.earth import G0_MPS2
 from wingman.aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
 from wingman.validation.loop import metrics
 from wingman.validation.loop.plants import LimitedIdealPlant
@@ -61,7 +62,14 @@ def check_flyable(scenario: Scenario, config: AircraftConfig, plant: str = "jsbs
     """
     if plant not in PLANTS:
         raise ScenarioError(f"unknown plant {plant!r} (one of {', '.join(PLANTS)})")
+    for c in fleet(scenario, config):
+        if not c.stall.identified:
+            raise ScenarioError(
+                f"{c.name}: its [stall] table is not identified: run wingman identify "
+                f"{c.name} --write"
+            )
     check_manoeuvres(scenario, config)
+    check_wind(scenario, config)
     if plant == "pointmass":
         if not config.pointmass.identified:
             raise ScenarioError(
@@ -94,7 +102,7 @@ def check_manoeuvres(scenario: Scenario, config: AircraftConfig) -> None:
     ``V a_t / g`` with the along-track authority; the speed changes keep ``V`` inside the
     protection speed band.
     """
-    g = 9.80665
+    g = G0_MPS2
     configs = fleet(scenario, config)
     for i, m in enumerate(scenario.leader.manoeuvres):
         key = f"{scenario.name}: leader.manoeuvres[{i}]"
@@ -126,6 +134,28 @@ def check_manoeuvres(scenario: Scenario, config: AircraftConfig) -> None:
                     f"{key}: the speed change takes the formation to {speed:g} m/s, outside the "
                     f"{c.name}'s speed band [{lim.speed_min_mps:g}, {lim.speed_max_mps:g}] m/s"
                 )
+
+
+def check_wind(scenario: Scenario, config: AircraftConfig) -> None:
+    """Refuse a steady wind that takes the leader outside an airframe's protection speed band.
+
+    On the ``ground`` reference the leader holds its ground velocity (the trim speed over the
+    ground), so its airspeed is ``|v - w|``; on ``air`` it holds the trim airspeed.
+    """
+    if scenario.wind.steady().calm or scenario.leader.reference == "air":
+        return
+    adapted = adapt_to_aircraft(scenario, config)
+    x0 = adapted.leader_initial()
+    airspeed = float(np.linalg.norm(x0[3:] - scenario.wind.steady().at(x0[2])))
+    for c in fleet(scenario, config):
+        lim = c.limits
+        if not lim.speed_min_mps <= airspeed <= lim.speed_max_mps:
+            raise ScenarioError(
+                f"{scenario.name}: [wind]: the leader holding {math.hypot(*x0[3:]):g} m/s over "
+                f"the ground flies {airspeed:.1f} m/s through the air, outside the {c.name}'s "
+                f"speed band {lim.speed_min_mps:g}-{lim.speed_max_mps:g} m/s (true airspeed; "
+                f'leader.reference = "air" holds the airspeed instead)'
+            )
 
 
 def adapt_to_aircraft(scenario: Scenario, config: AircraftConfig) -> Scenario:
@@ -206,6 +236,8 @@ def pointmass_factory(scenario: Scenario, config: AircraftConfig, log: bool = Tr
             seed=s.simulation.seed,
             log=log,
             reference=s.leader_reference() if s.leader.manoeuvres else None,
+            wind=s.wind.steady(),
+            mass_factor=s.loading.mass_factor,
         )
 
     return factory
@@ -249,6 +281,8 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
             turb,
             inner_loops,
             s.leader_reference() if s.leader.manoeuvres else None,
+            s.wind.steady(),
+            s.loading.mass_factor,
         )
 
     return factory
@@ -257,6 +291,7 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
 def _run_summary(run: Run, scenario: Scenario, span_m: float | None = None) -> dict[str, Any]:
     m = metrics.summary(run, scenario.metrics.settling_fraction, scenario.metrics.observer_fraction)
     return {
+        "metrics_span_s": [0.0, float(min(run.horizon_s, run.t_s[-1]))] if len(run.t_s) else None,
         "iae": m["iae"],
         "itae": m["itae"],
         "final_error_m": m["final_error_m"],
@@ -352,22 +387,60 @@ def fly_result(
     }
 
 
+SAVE_FLOAT_FORMAT = "%.6g"  # six significant digits: 1 mm at 1 km, 0.01 deg, 1e-6 rad
+SAVED_EXTRAS = (  # per aircraft, the plants' logs (aircraft.plant.JSBSimPlant.extras)
+    ("airspeed_mps", None), ("cas_mps", None), ("alpha_rad", None), ("beta_rad", None),
+    ("bank_rad", None), ("pitch_rad", None), ("load_factor", None), ("throttle", None),
+    ("elevator", None), ("aileron", None), ("rudder", None), ("clipped", None),
+    ("clip_mps2", None), ("a_t_c_mps2", None), ("n_c", None), ("phi_c_rad", None),
+    ("wind_steady_mps", "enu"), ("wind_gust_mps", "enu"), ("wind_turbulence_mps", "enu"),
+    ("achieved_mps2", "enu"),
+)  # fmt: skip
+
+
+def run_table(run: Run):
+    """One run as a DataFrame, one row per sample: states, commands and the plant's logs.
+
+    Columns: ``t_s``; per aircraft ``uavI_`` (``uav0`` the leader) position and velocity
+    (ENU), per follower its command ``u`` (ENU); and, for an aircraft plant, per aircraft what
+    :data:`SAVED_EXTRAS` lists (true and calibrated airspeed, alpha, sideslip, bank, pitch, load
+    factor, throttle, surface positions, the clipped command, the wind's steady, gust and
+    turbulence parts, the achieved acceleration), logged at each control period's start (the
+    last sample has none: empty).
+    """
+    import pandas as pd
+
+    k = len(run.t_s)
+    cols: dict[str, np.ndarray] = {"t_s": run.t_s}
+    states = np.concatenate([run.x0[:, None], run.x], axis=1)
+    for i in range(states.shape[1]):
+        for j, name in enumerate(("px_m", "py_m", "pz_m", "vx_mps", "vy_mps", "vz_mps")):
+            cols[f"uav{i}_{name}"] = states[:, i, j]
+    for i in range(run.u_mps2.shape[1]):
+        for j, axis in enumerate("xyz"):
+            cols[f"uav{i + 1}_u{axis}_mps2"] = run.u_mps2[:, i, j]
+    ex = run.extras
+    for key, kind in SAVED_EXTRAS:
+        if key not in ex or not isinstance(ex[key], np.ndarray):
+            continue
+        values = np.asarray(ex[key], float)
+        padded = np.full((k, *values.shape[1:]), np.nan)
+        padded[: min(k, len(values))] = values[:k]
+        for i in range(padded.shape[1]):
+            if kind == "enu":
+                stem, unit = key.rsplit("_", 1)
+                for j, axis in enumerate(("east", "north", "up")):
+                    cols[f"uav{i}_{stem}_{axis}_{unit}"] = padded[:, i, j]
+            else:
+                cols[f"uav{i}_{key}"] = padded[:, i]
+    return pd.DataFrame(cols)
+
+
 def save_runs(folder: Path, runs: dict[str, Run]) -> None:
-    """Write each run's time series as CSV (one row per sample) into ``folder``."""
+    """Write each run's :func:`run_table` as CSV (``%.6g``) into ``folder``, NAME.csv each."""
     folder.mkdir(parents=True, exist_ok=True)
     for name, run in runs.items():
-        n = run.x.shape[1]
-        cols = ["t_s"] + [
-            f"{q}{c}_uav{i + 1}"
-            for i in range(n)
-            for q, c in [("p", "x"), ("p", "y"), ("p", "z"), ("v", "x"), ("v", "y"), ("v", "z")]
-        ]
-        cols += [f"leader_{c}" for c in ("px", "py", "pz", "vx", "vy", "vz")]
-        cols += [f"u{c}_uav{i + 1}" for i in range(n) for c in "xyz"]
-        data = np.column_stack(
-            [run.t_s, run.x.reshape(len(run.t_s), -1), run.x0, run.u_mps2.reshape(len(run.t_s), -1)]
-        )
         path = folder / f"{safe_name(name)}.csv"
         tmp = path.with_name(path.name + ".tmp")
-        np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="")
+        run_table(run).to_csv(tmp, index=False, float_format=SAVE_FLOAT_FORMAT)
         tmp.replace(path)

@@ -21,7 +21,9 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+from wingman.aircraft.atmosphere import eas_mps, tas_mps
 from wingman.aircraft.config import AircraftConfig
+from wingman.aircraft.wind import SteadyWind
 from wingman.controllers.delay import delay_steps
 from wingman.controllers.laws import LawError, LawSetup, build_law
 from wingman.controllers.model import LeaderReference, leader_reference
@@ -43,6 +45,7 @@ MAX_SPEED_MPS = 400.0
 MAX_GAIN = 1.0e4
 MAX_DELAY_S = 600.0
 MAX_GUST_MPS = 100.0
+MAX_WIND_MPS = 60.0
 
 
 class ScenarioError(ValueError):
@@ -89,12 +92,54 @@ class LeaderSpec:
     """Leader UAV0 initial state (Table 3); it flies ``x_0' = A x_0`` (constant velocity).
 
     ``manoeuvres`` (``[[leader.manoeuvres]]``) make it turn, climb or change speed: the plants
-    fly :func:`controllers.model.leader_reference` instead.
+    fly :func:`controllers.model.leader_reference` instead. ``reference`` says what its
+    velocity is relative to: ``ground`` (the paper: a constant inertial velocity, whatever the
+    wind) or ``air`` (a constant airspeed and heading: ``velocity_mps`` through the air, the
+    ground track drifting with the steady wind of ``[wind]``).
     """
 
     position_m: Vec3
     velocity_mps: Vec3
     manoeuvres: tuple[ManoeuvreSpec, ...] = ()
+    reference: Literal["ground", "air"] = "ground"
+
+
+@dataclass(frozen=True)
+class WindSpec:
+    """Steady horizontal wind (:class:`aircraft.wind.SteadyWind`): speed, direction, profile.
+
+    ``from_deg`` is meteorological (the direction it blows from, clockwise from north);
+    ``speed_mps`` holds at ``reference_height_m`` above ground and follows ``profile``
+    (``uniform``, ``power`` with ``exponent``, ``log`` with ``roughness_m``) with the height,
+    taken as each aircraft's ``z`` (the scenario's altitudes are heights above ground). Every
+    plant flies it: the ideal model as a wind that carries the vehicles, the point mass and
+    JSBSim through the air-relative velocity.
+    """
+
+    speed_mps: float = 0.0
+    from_deg: float = 270.0
+    profile: Literal["uniform", "power", "log"] = "uniform"
+    reference_height_m: float = 10.0
+    exponent: float = 1.0 / 7.0
+    roughness_m: float = 0.03
+
+    def steady(self) -> SteadyWind:
+        """The wind as the plants take it."""
+        return SteadyWind(
+            self.speed_mps,
+            self.from_deg,
+            self.profile,
+            self.reference_height_m,
+            self.exponent,
+            self.roughness_m,
+        )
+
+
+@dataclass(frozen=True)
+class LoadingFactorSpec:
+    """The aircraft's mass as a factor on the ``[loading]`` of its aircraft file (1: as stated)."""
+
+    mass_factor: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -320,6 +365,8 @@ class Scenario:
     safety: SafetySpec = field(default_factory=SafetySpec)
     network: NetworkSpec = field(default_factory=NetworkSpec)
     navigation: NavigationSpec = field(default_factory=NavigationSpec)
+    wind: WindSpec = field(default_factory=WindSpec)
+    loading: LoadingFactorSpec = field(default_factory=LoadingFactorSpec)
 
     @property
     def n_followers(self) -> int:
@@ -387,22 +434,41 @@ class Scenario:
         return f
 
     def leader_initial(self) -> np.ndarray:
-        """``(6,)`` leader initial state."""
-        return np.array([*self.leader.position_m, *self.leader.velocity_mps], dtype=float)
+        """``(6,)`` leader initial state (inertial: on an ``air`` reference, plus the wind)."""
+        x = np.array([*self.leader.position_m, *self.leader.velocity_mps], dtype=float)
+        if self.leader.reference == "air":
+            x[3:] += self.wind.steady().at(x[2])
+        return x
 
     def leader_reference(self) -> LeaderReference:
-        """The leader's reference on the control grid up to the cap, with its manoeuvres."""
+        """The leader's reference on the control grid up to the cap, with its manoeuvres.
+
+        On an ``air`` reference the manoeuvres are flown through the air mass and the steady
+        wind at the reference's height carries the path: ``v = v_air + w(z)``, ``p`` its
+        integral.
+        """
         plan = tuple(
             (m.kind, m.start_s, m.duration_s, m.value(), m.ramp_s) for m in self.leader.manoeuvres
         )
-        return leader_reference(self.leader_initial(), self.dt_s, self.max_steps, plan)
+        x_air = np.array([*self.leader.position_m, *self.leader.velocity_mps], dtype=float)
+        if self.leader.reference == "ground" or self.wind.steady().calm:
+            return leader_reference(self.leader_initial(), self.dt_s, self.max_steps, plan)
+        air = leader_reference(x_air, self.dt_s, self.max_steps, plan)
+        w = self.wind.steady().at(air.states[:, 2])
+        drift = np.zeros_like(w)
+        drift[1:] = np.cumsum(0.5 * self.dt_s * (w[1:] + w[:-1]), axis=0)
+        states = air.states.copy()
+        states[:, :3] += drift
+        states[:, 3:] += w
+        accel = air.accel_mps2 + np.gradient(w, self.dt_s, axis=0)
+        return LeaderReference(self.dt_s, states, accel)
 
     def followers_initial(self) -> np.ndarray:
-        """``(N, 6)`` follower initial states (velocity defaults to the leader's)."""
+        """``(N, 6)`` follower initial states (velocity defaults to the leader's, inertial)."""
         x = np.zeros((self.n_followers, 6))
         x[:, :3] = np.array(self.formation.initial_position_m)
         vel = self.formation.initial_velocity_mps
-        x[:, 3:] = np.array(vel) if vel else np.array(self.leader.velocity_mps)
+        x[:, 3:] = np.array(vel) if vel else self.leader_initial()[3:]
         return x
 
     def nominal_tau_s(self) -> float:
@@ -714,6 +780,15 @@ def _check(s: Scenario, where: str) -> None:
         for axis, value in zip("enu", values, strict=True):
             within(f"navigation.{key} ({axis})", value, 0, hi, unit)
     within("navigation.correlation_s", nav.correlation_s, 0, 86_400, "s")
+    wind = s.wind
+    within("wind.speed_mps", wind.speed_mps, 0, MAX_WIND_MPS, "m/s")
+    within("wind.from_deg", wind.from_deg, 0, 360, "deg")
+    within("wind.reference_height_m", wind.reference_height_m, 0, 20_000, "m", open_lo=True)
+    within("wind.exponent", wind.exponent, 0, 1)
+    within("wind.roughness_m", wind.roughness_m, 0, 10, "m", open_lo=True)
+    if wind.profile == "log" and wind.roughness_m >= wind.reference_height_m:
+        fail("wind.roughness_m must be below wind.reference_height_m (the log law)")
+    within("loading.mass_factor", s.loading.mass_factor, 0.5, 1.5)
     try:
         build_law(c.law, s.law_setup(1))
     except LawError as exc:
@@ -839,28 +914,42 @@ def _check_aircraft(a: AircraftConfig, where: str) -> None:
     need(0 < t.speed_mps <= MAX_SPEED_MPS, f"trim.speed_mps must be in (0, {MAX_SPEED_MPS:g}] m/s")
     need(0 < t.altitude_m <= 20_000, "trim.altitude_m must be in (0, 20000] m")
     need(0 <= t.mixture <= 1, "trim.mixture must be in [0, 1]")
-    need(0 <= t.payload_kg <= 10_000, "trim.payload_kg must be in [0, 10000] kg")
+    trim_cas = float(eas_mps(t.speed_mps, t.altitude_m))
     need(
         0
-        < lim.fail_speed_min_mps
-        < lim.speed_min_mps
-        < t.speed_mps
-        < lim.speed_max_mps
-        < lim.fail_speed_max_mps
+        < lim.speed_min_cas_mps
+        < trim_cas
+        < lim.speed_max_cas_mps
+        < lim.vne_cas_mps
         <= MAX_SPEED_MPS,
-        "speeds must be ordered 0 < limits.fail_speed_min_mps < limits.speed_min_mps < "
-        "trim.speed_mps < limits.speed_max_mps < limits.fail_speed_max_mps "
-        f"(got {lim.fail_speed_min_mps}, {lim.speed_min_mps}, {t.speed_mps}, "
-        f"{lim.speed_max_mps}, {lim.fail_speed_max_mps})",
+        "speeds must be ordered 0 < limits.speed_min_cas_mps < the trim's calibrated airspeed < "
+        "limits.speed_max_cas_mps < limits.vne_cas_mps "
+        f"(got {lim.speed_min_cas_mps}, {trim_cas:.2f}, {lim.speed_max_cas_mps}, "
+        f"{lim.vne_cas_mps})",
+    )
+    st = a.stall
+    if st.identified:
+        need(
+            lim.alpha_max_deg < st.alpha_deg <= 45 and st.cl_max > 0,
+            f"limits.alpha_max_deg must be below the stall alpha stall.alpha_deg = {st.alpha_deg}",
+        )
+        need(
+            0 < st.speed_1g_cas_mps < lim.speed_min_cas_mps,
+            "the 1-g stall speed stall.speed_1g_cas_mps must lie below limits.speed_min_cas_mps",
+        )
+    lo = a.loading
+    need(
+        0 <= lo.mass_kg <= 1e6
+        and all(0 <= v <= 1e5 for v in (*lo.payload_kg, *lo.fuel_kg))
+        and len(lo.payload_kg) <= 64
+        and len(lo.fuel_kg) <= 64,
+        "loading: mass_kg, payload_kg and fuel_kg must be non-negative masses (kg)",
     )
     need(
         0 < lim.bank_max_deg < lim.fail_bank_deg <= 90,
         "bank limits must be ordered 0 < limits.bank_max_deg < limits.fail_bank_deg <= 90",
     )
-    need(
-        0 < lim.alpha_max_deg < lim.fail_alpha_deg <= 45,
-        "alpha limits must be ordered 0 < limits.alpha_max_deg < limits.fail_alpha_deg <= 45",
-    )
+    need(0 < lim.alpha_max_deg <= 45, "limits.alpha_max_deg must be in (0, 45]")
     need(
         0 <= lim.load_factor_min < 1 < lim.load_factor_max < lim.fail_load_factor <= 20,
         "load factors must be ordered 0 <= limits.load_factor_min < 1 < "
@@ -897,17 +986,26 @@ def _check_pointmass(pm, need) -> None:
     for key, lo, hi in (
         ("mass_kg", 0, 1e6),
         ("wing_area_m2", 0, 1e3),
-        ("air_density_kgpm3", 0, 2),
-        ("gravity_mps2", 0, 20),
         ("cl_alpha_per_rad", 0, 20),
         ("cl_alpha_max", 0, 5),
     ):
         value = getattr(pm, key)
         need(lo < value <= hi, f"pointmass.{key} must be in ({lo:g}, {hi:g}], got {value!r}")
-    need(0 <= pm.cd0 <= 1 and 0 <= pm.k_induced <= 1, "pointmass.cd0 and k_induced: [0, 1]")
+    need(
+        0 <= pm.cd0 <= 1 and 0 <= pm.k_induced <= 1 and 0 <= pm.k_turn <= 1,
+        "pointmass.cd0, k_induced and k_turn: [0, 1]",
+    )
     for key in ("tau_thrust_s", "tau_load_s", "tau_bank_s", "delay_thrust_s", "delay_load_s"):
         need(0 <= getattr(pm, key) <= 60, f"pointmass.{key} must be in [0, 60] s")
     need(0 <= pm.delay_bank_s <= 60, "pointmass.delay_bank_s must be in [0, 60] s")
+    need(0 <= pm.tau_engine_s <= 60, "pointmass.tau_engine_s must be in [0, 60] s")
+    alts = pm.thrust_altitudes_m
+    need(
+        len(alts) >= 1
+        and all(-500 <= h <= 20_000 for h in alts)
+        and all(a < b for a, b in itertools.pairwise(alts)),
+        "pointmass.thrust_altitudes_m must be altitudes in [-500, 20000] m, strictly increasing",
+    )
     speeds, throttles = pm.thrust_speeds_mps, pm.thrust_throttles
     need(
         len(speeds) >= 2 and speeds[0] > 0 and all(a < b for a, b in itertools.pairwise(speeds)),
@@ -921,9 +1019,10 @@ def _check_pointmass(pm, need) -> None:
         "pointmass.thrust_throttles must be at least 2 values in [0, 1], strictly increasing",
     )
     need(
-        len(pm.thrust_n) == len(speeds) and all(len(row) == len(throttles) for row in pm.thrust_n),
-        f"pointmass.thrust_n must be {len(speeds)} rows (one per speed) of {len(throttles)} "
-        "values (one per throttle)",
+        len(pm.thrust_n) == len(alts) * len(speeds)
+        and all(len(row) == len(throttles) for row in pm.thrust_n),
+        f"pointmass.thrust_n must be {len(alts) * len(speeds)} rows (one per altitude and "
+        f"speed) of {len(throttles)} values (one per throttle)",
     )
     need(
         all(abs(v) <= 1e6 for row in pm.thrust_n for v in row),
@@ -953,9 +1052,26 @@ def load_aircraft(name_or_path: str) -> AircraftConfig:
         physically ordered (speed band around the trim speed, protection inside failure).
     """
     table, where = read_toml(name_or_path, resources.files("wingman.aircraft"), "aircraft")
+    for derived in ("speed_min_mps", "speed_max_mps"):
+        if isinstance(table.get("limits"), dict) and derived in table["limits"]:
+            raise ScenarioError(
+                f"{where}: limits.{derived} is derived (true airspeed at the trim altitude): "
+                f"state the calibrated limits.{derived.replace('_mps', '_cas_mps')}"
+            )
     config = _build(AircraftConfig, table, "", where)
     _check_aircraft(config, where)
-    return config
+    return with_true_speed_band(config)
+
+
+def with_true_speed_band(config: AircraftConfig) -> AircraftConfig:
+    """The aircraft with its protection band also as true airspeed at the trim altitude (ISA)."""
+    lim, h = config.limits, config.trim.altitude_m
+    band = dataclasses.replace(
+        lim,
+        speed_min_mps=round(tas_mps(lim.speed_min_cas_mps, h), 3),
+        speed_max_mps=round(tas_mps(lim.speed_max_cas_mps, h), 3),
+    )
+    return dataclasses.replace(config, limits=band)
 
 
 def _read_table(name_or_path: str, chain: tuple[str, ...] = ()) -> tuple[dict[str, Any], str]:
