@@ -304,7 +304,8 @@ def safety(run: Run, hops: np.ndarray, spec, span_m: float | None = None) -> dic
     dict
         ``min_separation`` (m, pair, time), ``wake`` (time in a wake zone per aircraft),
         ``chain`` (each follower's hops, IAE and max error; whether errors grow down the chain)
-        and the errors in spans.
+        and the errors in spans, all over the scenario's horizon (``span_s``, the same span on
+        every plant of a comparison: an aircraft run that the criterion extends keeps it).
     """
     with np.errstate(over="ignore", invalid="ignore"):  # a diverged run's errors overflow
         return _safety(run, hops, spec, span_m)
@@ -312,10 +313,10 @@ def safety(run: Run, hops: np.ndarray, spec, span_m: float | None = None) -> dic
 
 def _safety(run: Run, hops: np.ndarray, spec, span_m: float | None) -> dict:
     span = span_m or spec.span_m
-    pos = np.concatenate([run.x0[:, None, :3], run.x[..., :3]], axis=1)
-    vel = np.concatenate([run.x0[:, None, 3:], run.x[..., 3:]], axis=1)
-    dt = float(run.t_s[1] - run.t_s[0]) if len(run.t_s) > 1 else 0.0
     horizon = run.t_s <= run.horizon_s + 1e-9
+    pos = np.concatenate([run.x0[:, None, :3], run.x[..., :3]], axis=1)[horizon]
+    vel = np.concatenate([run.x0[:, None, 3:], run.x[..., 3:]], axis=1)[horizon]
+    dt = float(run.t_s[1] - run.t_s[0]) if len(run.t_s) > 1 else 0.0
     err = position_error_norm(run)[horizon]
     t = run.t_s[horizon]
     iae_each = np.trapezoid(err, t, axis=0) if len(t) > 1 else np.zeros(err.shape[1])
@@ -323,8 +324,9 @@ def _safety(run: Run, hops: np.ndarray, spec, span_m: float | None) -> dict:
     finite = np.isfinite(hops)
     by_hop = {int(h): float(iae_each[hops == h].mean()) for h in np.unique(hops[finite])}
     grows = bool(len(by_hop) > 1 and all(np.diff([by_hop[h] for h in sorted(by_hop)]) > 0))
-    closest = min_separation(pos, run.t_s)
+    closest = min_separation(pos, t)
     return {
+        "span_s": [0.0, float(t[-1]) if len(t) else 0.0],
         "span_m": span,
         "min_separation": {**closest, "min_separation_spans": closest["min_separation_m"] / span},
         "wake": wake_time_s(

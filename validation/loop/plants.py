@@ -84,6 +84,14 @@ class IdealPlant:
     * ``velocity_disturbance``: the paper's ``d_nu`` in the velocity dynamics, ``v' = u + d``
       (position offset ``int int d``, velocity offset ``int d``).
 
+    The scenario's steady wind (``[wind]``) carries the vehicles the same way as a ``wind``
+    gust: the state is the motion through the air, the measured position gains the drift
+    ``int w(z) dt`` (trapezoidal over each step, ``w`` at each vehicle's height ``z``) and the
+    measured velocity ``w(z)``. The followers start at their inertial velocity (the air-relative
+    one less the wind). A uniform wind drifts every vehicle alike and so leaves the double
+    integrators' relative motion as it is; a profile in height does not. The leader is its
+    reference, which carries the wind itself on ``leader.reference = "air"``.
+
     Parameters
     ----------
     scenario : Scenario
@@ -117,6 +125,14 @@ class IdealPlant:
             else None
         )
         self._gusted = gusted
+        wind = scenario.wind.steady()
+        self._wind = None if wind.calm else wind
+        if self._wind is not None:
+            w0 = self._wind.at(self._x_air[..., 2])
+            self._x_air = self._x_air.copy()
+            self._x_air[..., 3:] -= w0
+            self._drift = np.zeros_like(self._x_air[..., :3])
+            self._w_now = w0
 
     def _disturbance(self, t_s: float) -> np.ndarray:
         """``(M, 6)`` position and velocity offsets of the gust at ``t_s``, leader first."""
@@ -144,6 +160,10 @@ class IdealPlant:
         else:
             x0 = self._reference.state(self._k).copy()
         x = self._x_air
+        if self._wind is not None:
+            x = x.copy()
+            x[..., :3] += self._drift
+            x[..., 3:] += self._w_now
         if self._front is not None:
             positions = np.concatenate([x0[None, :3], x[0, :, :3]])  # the runs fly alike
             self._front.update(t, positions)
@@ -155,7 +175,16 @@ class IdealPlant:
     def advance(self, u_mps2: np.ndarray) -> None:
         """Step every follower exactly over one control period."""
         self._x_air = step_double_integrator(self._x_air, u_mps2, self._dt)
+        self._carry()
         self._k += 1
+
+    def _carry(self) -> None:
+        """The steady wind's drift over the step just taken (trapezoidal in the wind)."""
+        if self._wind is None:
+            return
+        w_end = self._wind.at(self._x_air[..., 2] + self._drift[..., 2])
+        self._drift = self._drift + 0.5 * self._dt * (self._w_now + w_end)
+        self._w_now = w_end
 
 
 class LimitedIdealPlant(IdealPlant):
@@ -219,4 +248,5 @@ class LimitedIdealPlant(IdealPlant):
         self._x_air[..., :3] += dp
         self._x_air[..., 3:] += dv
         self._a = target + (a0 - target) * decay
+        self._carry()
         self._k += 1

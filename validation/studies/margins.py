@@ -22,7 +22,14 @@ Axes (value, search range, tolerance):
 * ``count``: the number of followers of a chained vee (``formation.shape``), 1-64, 1;
 * ``turn``: the rate of a sustained leader turn to the left from 10 s (deg/s), 0-10, 0.05; on an
   aircraft up to the rate its bank limit allows at trim speed, ``g tan(phi_max) / V`` (a row
-  held up to there says ``limit: bank``).
+  held up to there says ``limit: bank``);
+* ``wind:DIR``: the speed of a steady uniform wind (``[wind]``) blowing ``head``, ``tail``,
+  ``left`` or ``right`` relative to the leader's track, 0-30 m/s, 0.5 m/s, the leader holding
+  its airspeed and heading (``leader.reference = "air"``: on the paper's ground reference the
+  leader's airspeed moves with the wind, which the door bounds by the speed band);
+* ``mass``: each aircraft's mass as a factor on its ``[loading]`` (``loading.mass_factor``),
+  1-1.25, 0.01 (heavier climbs and accelerates less; beyond about 1.25 JSBSim cannot trim
+  the c172p at 3000 m).
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ from wingman.validation.loop.scenario import (
     MAX_FOLLOWERS,
     MAX_GAIN,
     MAX_GUST_MPS,
+    MAX_WIND_MPS,
     Scenario,
     ScenarioError,
     load_aircraft,
@@ -49,6 +57,7 @@ from wingman.validation.loop.scenario import (
 from wingman.validation.studies.workers import runner
 
 GUST_DIRECTIONS = ("head", "tail", "left", "right", "up", "down")
+WIND_DIRECTIONS = ("head", "tail", "left", "right")
 AXES = (
     "delay",
     "gust",
@@ -59,6 +68,8 @@ AXES = (
     "broadcast",
     "count",
     "turn",
+    "wind",
+    "mass",
 )
 DEFAULT_RANGE = {
     "gust": (0.0, 30.0),
@@ -69,6 +80,8 @@ DEFAULT_RANGE = {
     "broadcast": (0.0, 5.0),
     "count": (1.0, 64.0),
     "turn": (0.0, 10.0),
+    "wind": (0.0, 30.0),
+    "mass": (1.0, 1.25),
 }
 DEFAULT_TOLERANCE = {
     "gust": 0.5,
@@ -79,6 +92,8 @@ DEFAULT_TOLERANCE = {
     "broadcast": 0.1,
     "count": 1.0,
     "turn": 0.05,
+    "wind": 0.5,
+    "mass": 0.01,
 }
 LIMITS = {  # the physical range of each axis (units as in the scenario keys)
     "delay": (0.0, MAX_DELAY_S, "s"),
@@ -90,6 +105,8 @@ LIMITS = {  # the physical range of each axis (units as in the scenario keys)
     "broadcast": (0.0, MAX_DELAY_S, "s"),
     "count": (1.0, float(MAX_FOLLOWERS), "followers"),
     "turn": (0.0, MANOEUVRE_RANGE["turn"], "deg/s"),
+    "wind": (0.0, MAX_WIND_MPS, "m/s"),
+    "mass": (0.5, 1.5, "x [loading]"),
 }
 DELAY_SEARCH_FACTOR = 1.5  # the delay search goes up to this x the exact margin
 DELAY_TOLERANCE_STEPS = 2
@@ -119,7 +136,9 @@ class Axis:
 
 
 def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> list[Axis]:
-    """Axes from ``--axis`` values (``delay``, ``gust`` (all six directions), ``gust:tail``, ...).
+    """Axes from ``--axis`` values (``delay``, ``gust``, ``gust:tail``, ``wind:left``, ...).
+
+    ``gust`` alone means all six gust directions, ``wind`` all four wind directions.
 
     ``AXIS=LO:HI`` and ``AXIS=LO:HI:TOL`` set the range and tolerance.
 
@@ -135,10 +154,11 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
         name, _, direction = name.partition(":")
         if name not in AXES:
             raise ScenarioError(f"--axis {text}: unknown axis {name!r} (one of {', '.join(AXES)})")
-        if direction and (name != "gust" or direction not in GUST_DIRECTIONS):
+        directions = {"gust": GUST_DIRECTIONS, "wind": WIND_DIRECTIONS}.get(name, ())
+        if direction and direction not in directions:
             raise ScenarioError(
                 f"--axis {text}: unknown direction {direction!r}"
-                + (f" (gust takes {', '.join(GUST_DIRECTIONS)})" if name == "gust" else "")
+                + (f" ({name} takes {', '.join(directions)})" if directions else "")
             )
         rate = scenario.simulation.rate_hz
         if name == "delay":
@@ -166,14 +186,14 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
             raise ScenarioError(
                 f"--axis {text}: the {name} range lies in [{low:g}, {high:g}] {unit}"
             )
-        for d in GUST_DIRECTIONS if name == "gust" and not direction else (direction or None,):
+        for d in directions if directions and not direction else (direction or None,):
             out.append(Axis(name, d, lo, hi, tol))
     return out
 
 
 def applies(axis: Axis, plant: str) -> bool:
-    """Whether an axis can be searched on a plant (turbulence needs an aircraft plant)."""
-    return not (axis.name == "turbulence" and plant == "ideal")
+    """Whether an axis can be searched on a plant (turbulence and mass need an aircraft)."""
+    return not (axis.name in ("turbulence", "mass") and plant == "ideal")
 
 
 def within_airframe(axis: Axis, plant: str) -> Axis:
@@ -221,6 +241,18 @@ def axis_overrides(axis: Axis, value: float, scenario: Scenario) -> dict[str, An
         }
     if axis.name == "turbulence":
         return {"turbulence.kind": "milspec", "turbulence.severity": round(value)}
+    if axis.name == "wind":  # meteorological: the direction it blows from
+        v = np.array(scenario.leader.velocity_mps, float)
+        track_deg = math.degrees(math.atan2(v[0], v[1]))  # from north, clockwise
+        offset = {"head": 0.0, "tail": 180.0, "left": 90.0, "right": -90.0}[axis.direction]
+        return {
+            "wind.speed_mps": value,
+            "wind.from_deg": (track_deg + offset) % 360.0,
+            "wind.profile": "uniform",
+            "leader.reference": "air",
+        }
+    if axis.name == "mass":
+        return {"loading.mass_factor": value}
     if axis.name == "coupling":
         return {"controller.coupling_gain": value}
     if axis.name == "loss":  # Bernoulli per link, neighbours dropped after 1 s of silence
