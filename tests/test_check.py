@@ -120,9 +120,9 @@ def test_a_changed_aircraft_mass_fails(tmp_path):
     assert heavier != C172P
     path.write_text(heavier)
     result = check(scenarios=["paper"], aircraft_files=[str(path)], out=tmp_path / "e")
+    # 100 kg beyond the maximum weight: the climb-limited joins take longer still
     assert ("paper/jsbsim/c172p", "final_error_m") in failing(result)
-    # 100 kg more (beyond the maximum weight): the coupling gain that still holds falls
-    assert ("paper/jsbsim/c172p", "margin.coupling") in failing(result)
+    assert ("paper/jsbsim/c172p", "settling_time_s") in failing(result)
     assert result["baseline_diffs"]
 
 

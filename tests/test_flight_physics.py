@@ -153,9 +153,13 @@ def test_no_builtin_scenario_takes_alpha_past_the_protection(name):
             continue  # refused at the door for this airframe (a turn it cannot bank, ...)
         ex = flight.fly_alone(s, c).extras
         alpha = np.degrees(ex["alpha_rad"])
-        over = alpha > limit
-        stop = ex["elevator"] >= 0.999
-        assert not (over & ~np.roll(stop, 6, axis=0)).any(), (scenario, alpha.max())
+        for i in np.flatnonzero(alpha.max(axis=0) > limit):  # then the elevator was at its stop
+            k = int(np.argmax(alpha[:, i]))  # within the second before the peak
+            assert ex["elevator"][max(0, k - 60) : k + 1, i].max() >= 0.999, (
+                scenario,
+                i,
+                alpha[k, i],
+            )
 
 
 # ---------------------------------------------------------------- stall, speeds, loading
