@@ -1,6 +1,15 @@
 """Identify an aircraft from its JSBSim model (repeatable procedure, no hand-typed numbers).
 
-``wingman identify NAME [--write]`` trims ``aircraft/NAME.toml`` at its trim point in JSBSim.
+``wingman identify NAME [--write]`` trims ``aircraft/NAME.toml`` at its trim point in JSBSim,
+at the ``[loading]`` of the file (JSBSim's point masses and tanks) and with the apparent gravity
+of the rotating Earth (:mod:`aircraft.earth`: every weight is the mass times its vertical part).
+
+**Stall** (:func:`measure_stall`, the ``[stall]`` table): JSBSim's lift coefficient swept in
+angle of attack at the trim speed with the motion held and the elevator at trim, each alpha on
+two flight-path angles so that JSBSim's ``alpha_dot`` lift term is extrapolated away (a steady
+lift curve); the stall alpha and ``CL_max`` are its first maximum, the 1-g stall speed
+``sqrt(2 W / (rho0 S CL_max))`` (equivalent airspeed, taken as calibrated), cross-checked by the
+slowest level flight JSBSim trims at the trim altitude (and what ends it: power, lift, elevator).
 
 **Authority and gains** (the JSBSim inner loops), with open-loop steps from trim:
 
@@ -22,23 +31,29 @@ Finally the closed inner loops, flying east, get an acceleration step on each ax
 along track half the thrust authority); the slowest 63 % rise time is written as ``lag_s``
 (the inner-loop lag the gap decomposition uses).
 
-**Point mass** (Appendix A, Eq. A1-A4; :func:`identify_pointmass`, the ``[pointmass]`` table),
-all at the trim altitude:
+**Point mass** (Appendix A, Eq. A1-A4; :func:`identify_pointmass`, the ``[pointmass]`` table):
 
-* mass, wing area and density: JSBSim's ``inertia/mass-slugs``, ``metrics/Sw-sqft``,
-  ``atmosphere/rho-slugs_ft3`` at trim;
-* thrust map ``T(throttle, V)``: at each of ``N_SPEEDS`` speeds across ``[limits]``'
-  ``speed_min_mps..speed_max_mps`` the aircraft is trimmed level, its motion is then held
-  (JSBSim's translational and rotational integrators off, engine and propeller still running)
-  and the throttle is set to each of ``N_THROTTLES`` values until the propeller has settled;
-  the table holds the propulsion force along the wind axis, ``T cos(alpha)``;
-* drag polar ``CD = CD0 + k CL^2``: least squares on the relative drag error of the level trims
-  at the same speeds (``CL`` of the whole normal force, aerodynamic lift plus ``T sin(alpha)``,
-  as the point mass uses it);
+* mass and wing area: JSBSim's ``inertia/mass-slugs`` and ``metrics/Sw-sqft`` at trim (the
+  density is the ISA's at each aircraft's height, :mod:`aircraft.atmosphere`);
+* thrust map ``T(throttle, V, h)`` at ``MAP_ALTITUDE_OFFSETS_M`` around the trim altitude and
+  ``N_MAP_SPEEDS`` true airspeeds from the slowest level flight to ``MAP_TOP_SPEED_MARGIN``
+  times the top speed: the running engine placed there (``run_ic``) at the alpha of level
+  flight, its motion held (JSBSim's integrators off, engine and propeller running) and the
+  throttle set to each of ``N_THROTTLES`` values until the propeller has settled; the table
+  holds the propulsion force along the wind axis, ``T cos(alpha)``;
+* 1-g drag polar: JSBSim's drag coefficient of ``N_POLAR_SPEEDS`` level trims from the slowest
+  level flight to the top speed, as a table in ``CL`` (and the parabola ``CD0 + k CL^2``
+  fitted on it, for beyond its ends); ``CL`` of the whole normal force, aerodynamic lift plus
+  ``T sin(alpha)``, as the point mass uses it;
+* induced drag of turns ``k_turn``: level coordinated turns at the trim speed (JSBSim's
+  ``tTurn`` trim, ``TURN_BANKS_DEG``), the drag each adds over level flight against the lift
+  it adds (:func:`fit_turn_drag`);
 * lift curve: level trims below the band down to the speed whose trim angle of attack reaches
   ``limits.alpha_max_deg`` give ``CL`` at the protection alpha (measured, interpolated between
   trims); the point mass uses the line through the trim point and that point, and the report
   gives the least-squares slope over the band beside it;
+* engine: a throttle step to full with the motion held, a first-order lag fitted to the
+  thrust (:func:`engine_lag`);
 * channel lags: the closed inner loops (the JSBSim system, as flown) get an acceleration step on
   each axis; each channel's command and response are logged (along-track specific force
   ``wingman/a-t-c-mps2`` -> ``wingman/a-t-meas-mps2``; load factor ``wingman/n-cmd`` -> ``Nz``;
@@ -48,14 +63,15 @@ all at the trim altitude:
 * sustained authority: ``(T - D)/m`` with the trim speed held, at full throttle and idle, from
   the measured thrust and JSBSim's level-trim drag at the trim speed (less the induced drag the
   climb or descent saves, ``L = m g cos(gamma)``, ``a_t = g sin(gamma)``), and the best
-  sustained climb rate ``V sin(gamma)`` at full throttle;
-  cross-checked against the steepest climb and descent that JSBSim's own trim (``ic/gamma-deg``)
-  still solves at the trim speed.
+  sustained climb rate ``V sin(gamma)`` at full throttle, cross-checked against the steepest
+  climb and descent that JSBSim's own trim (``ic/gamma-deg``) still solves at the trim speed;
+  and the top speed, the fastest level trim at full throttle.
 
-``--write`` rewrites the ``[pointmass]`` table only (:func:`write_tables`); the ``[authority]``
-and ``[gains]`` tables feed the JSBSim inner loops and the stored baselines and are rewritten
-only by :func:`write_all_tables`. :func:`identify` with ``authority="sustained"`` puts the
-sustained along-track authority into the returned configuration.
+:func:`write_tables` rewrites the tables it is given (by default ``[pointmass]`` only);
+``--write`` rewrites ``[authority]``, ``[gains]``, ``[stall]`` and ``[pointmass]``
+(:func:`write_all_tables`): they feed the JSBSim inner loops and the stored baselines.
+:func:`identify` with ``authority="sustained"`` puts the sustained along-track authority into
+the returned configuration.
 """
 
 from __future__ import annotations

@@ -77,6 +77,14 @@ LOG_FIELDS = (
     "wind_steady_mps", "wind_gust_mps", "wind_turbulence_mps",
 )  # fmt: skip
 
+VECTOR_FIELDS = (
+    "u_mps2",
+    "achieved_mps2",
+    "wind_steady_mps",
+    "wind_gust_mps",
+    "wind_turbulence_mps",
+)
+
 if TYPE_CHECKING:
     from wingman.controllers.model import LeaderReference
 
@@ -721,7 +729,7 @@ class PointMassPlant:
                 now = getattr(self, name)
                 now[..., frozen, :] = old[..., frozen, :]
         if self._log_on:
-            self._log.append((np.moveaxis(u, 0, -1), *report))
+            self._log.append((u, *report))
 
     def extras(self) -> dict[str, np.ndarray]:
         """Per-step logs like :meth:`aircraft.plant.JSBSimPlant.extras`, leader first.
@@ -737,6 +745,8 @@ class PointMassPlant:
             return {}
         cols = list(zip(*self._log, strict=True))
         out = {name: np.stack(col) for name, col in zip(LOG_FIELDS, cols, strict=True)}
+        for name in VECTOR_FIELDS:  # logged component first: (K, 3, R, M) -> (K, R, M, 3)
+            out[name] = np.moveaxis(out[name], 1, -1)
         out["clipped"] = out["clipped"].astype(bool)
         if self._n_runs == 1:
             out = {k: v[:, 0] for k, v in out.items()}
@@ -790,20 +800,24 @@ class PointMassPlant:
         shape = 0.5 * (1.0 - np.cos((2 * math.pi / duration) * np.where(active, s, 0.0)))
         return np.where(active, shape, 0.0) * vec
 
-    def _acceleration(self, v, wind, thrust, cl, sin_phi, cos_phi, hrs, dg) -> np.ndarray:
+    def _acceleration(
+        self, v, wind, thrust, cl, sin_phi, cos_phi, hrs, dg, cd_w, clw2
+    ) -> np.ndarray:
         """Eq. A1-A3 in the wind axes of ``v - wind``: acceleration ``(3, R, M)``.
 
         ``thrust = (T_0, dT/dV, V_0)``: the thrust at the airspeed ``V`` is
         ``T_0 + dT/dV (V - V_0)`` (the map linearised over the period); lift ``q S CL``, drag
-        ``q S (CD0 + k CL^2)``, ``hrs = rho S / 2``; plus the apparent gravity at ``v`` (``dg``
-        the gravitation's change with height, :meth:`_gravitation_change`).
+        ``q S (CD_1g + k_turn (CL^2 - CL_W^2))`` with the 1-g polar ``cd_w`` and ``clw2 =
+        CL_W^2`` of the period's start, ``hrs = rho S / 2``; plus the apparent gravity at ``v``
+        (``dg`` the gravitation's change with height, :meth:`_gravitation_change`).
         """
         va = v - wind
         cg, sg, cc, sc, speed = _path_axes(va[0], va[1], va[2])
         t0, slope, v0 = thrust
-        qs = hrs * speed * speed
-        qs_m = qs * self._inv_mass
-        w1 = (t0 + slope * (speed - v0)) * self._inv_mass - qs_m * self._cd(cl, self._weight_n / qs)
+        qs_m = hrs * self._inv_mass * speed * speed
+        w1 = (t0 + slope * (speed - v0)) * self._inv_mass - qs_m * (
+            cd_w + self._k_turn * (cl * cl - clw2)
+        )
         lift_g = qs_m * cl
         w2, w3 = -lift_g * sin_phi, lift_g * cos_phi
         horizontal = cg * w1 - sg * w3
@@ -829,14 +843,17 @@ class PointMassPlant:
         va = v - wind
         airspeed = np.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
         altitude = self.p[2] + self._h0
-        rho = isa_density_kgpm3(altitude)
+        rho = self._rho  # the ISA at this state (_check computed it)
         hrs = 0.5 * rho * m.wing_area_m2
         qs = hrs * airspeed * airspeed
         cas = airspeed * np.sqrt(rho / RHO0_KGPM3)
         load_factor = qs * self.cl / (self._mass * G0_MPS2)
         g_app = self._g_app(v, altitude)
         a_t, n, phi = _invert(u, va, g_app)
-        cg, sg, _, _, _ = _path_axes(va[0], va[1], va[2])
+        cg, sg, cc, sc, _ = _path_axes(va[0], va[1], va[2])
+        cl_w = self._weight_n / qs
+        cd_w = m.spec.cd_1g(cl_w)  # the 1-g polar at this dynamic pressure, held over the period
+        self._period = (airspeed, hrs, cd_w, cl_w * cl_w)
         lo = np.maximum(
             auth.along_track_min_mps2, SPEED_PROTECTION_PER_S * (lim.speed_min_cas_mps - cas)
         )
@@ -887,7 +904,7 @@ class PointMassPlant:
         lift_c = n_c * G0_MPS2
         a_l_c, a_n_c = -lift_c * sin_pc, lift_c * cos_pc
         # Specific force now, in the wind axes: what the JSBSim loops measure.
-        drag = qs * self._cd(self.cl, self._weight_n / qs)
+        drag = qs * (cd_w + self._k_turn * (self.cl * self.cl - cl_w * cl_w))
         a_t_meas = (self.thrust - drag) * self._inv_mass
         lift_now = qs * self.cl * self._inv_mass
         a_l_meas, a_n_meas = -lift_now * np.sin(self.bank), lift_now * np.cos(self.bank)
@@ -917,15 +934,13 @@ class PointMassPlant:
             d2 = -lift_c * sin_pc + n * G0_MPS2 * np.sin(phi)
             d3 = lift_c * cos_pc - n * G0_MPS2 * np.cos(phi)
             clip_mps2 = np.where(clipped, np.sqrt(d1 * d1 + d2 * d2 + d3 * d3), 0.0)
-            _, _, cc, sc, _ = _path_axes(va[0], va[1], va[2])
             horizontal = cg * a_t_meas - sg * a_n_meas
             achieved = np.stack(
                 [
                     cc * horizontal - sc * a_l_meas + g_app[0],
                     sc * horizontal + cc * a_l_meas + g_app[1],
                     sg * a_t_meas + cg * a_n_meas + g_app[2],
-                ],
-                -1,
+                ]
             )
             steady = self._steady_now + np.zeros_like(va)
             gust = (self._gust_at(t) if self._gust is not None else 0.0) + np.zeros_like(va)
@@ -944,9 +959,9 @@ class PointMassPlant:
                 n_c,
                 phi_c,
                 gamma + alpha,
-                np.moveaxis(steady, 0, -1),
-                np.moveaxis(gust, 0, -1),
-                np.moveaxis(turb, 0, -1),
+                steady,
+                gust,
+                turb,
             )
         return throttle_c, (n_cmd, phi_cmd), report
 
@@ -971,10 +986,8 @@ class PointMassPlant:
         p, v = self.p, self.v
         thrust0, bank0 = self.thrust, self.bank
         altitude = p[2] + self._h0
-        hrs = m.half_rho_s(altitude)
+        speed0, hrs, cd_w, clw2 = self._period  # from _protect, the same state
         dg = self._gravitation_change(altitude)
-        va0 = v - self._wind(t0)
-        speed0 = np.sqrt(va0[0] * va0[0] + va0[1] * va0[1] + va0[2] * va0[2])
         t_c, s_c = m.lookup(throttle_c, speed0, altitude)
         cl_c = n_c * self._mass * G0_MPS2 / (hrs * speed0 * speed0)
         # The alpha limiter acts on the measured alpha, not through the load loop's dead time:
@@ -1009,6 +1022,8 @@ class PointMassPlant:
                         np.cos(phi),
                         hrs,
                         dg,
+                        cd_w,
+                        clw2,
                     )
                 )
             w_mid, w_end = self._wind(s0 + 0.5 * h), self._wind(s0 + h)
@@ -1039,7 +1054,7 @@ class PointMassPlant:
         va = self.v - self._wind(t)
         v2 = va[0] * va[0] + va[1] * va[1] + va[2] * va[2]
         altitude = self.p[2] + self._h0
-        rho = isa_density_kgpm3(altitude)
+        self._rho = rho = isa_density_kgpm3(altitude)
         cas = np.sqrt(v2 * rho / RHO0_KGPM3)
         alpha = (self.cl - self.model.spec.cl0) / self.model.spec.cl_alpha_per_rad
         agl = altitude

@@ -217,9 +217,10 @@ def test_isa_density_is_jsbsims():
 
 # ---------------------------------------------------------------- against JSBSim: the loop
 @pytest.mark.parametrize("scenario", ["small-signal", "paper"])
-def test_summed_iae_within_15_percent_of_jsbsim_on_c172p(scenario):
+def test_summed_iae_within_10_percent_of_jsbsim_on_c172p(scenario):
+    """The summed IAE over the horizon (the criterion's extension past it is not needed)."""
     c = load_aircraft("c172p")
-    s = adapt_to_aircraft(load_scenario(scenario), c)
+    s = adapt_to_aircraft(load_scenario(scenario, {"criterion.cap_s": 60.0}), c)
     jsb = simulate(s, jsbsim_factory(s, c))[0]
 
     def factory(sc, n_runs):
@@ -232,7 +233,7 @@ def test_summed_iae_within_15_percent_of_jsbsim_on_c172p(scenario):
         m = metrics.summary(run, s.metrics.settling_fraction, s.metrics.observer_fraction)
         return sum(m["iae"].values())
 
-    assert summed(pm) == pytest.approx(summed(jsb), rel=0.15)
+    assert summed(pm) == pytest.approx(summed(jsb), rel=0.10)
 
 
 def test_paper_gust_is_ridden_out_like_jsbsim_on_c172p():
@@ -240,7 +241,9 @@ def test_paper_gust_is_ridden_out_like_jsbsim_on_c172p():
     speed protections, the c172p rides it out on both plants, UAV1's alpha peaking within a
     degree of each other and 1.5 deg of the protection alpha."""
     c = load_aircraft("c172p")
-    s = adapt_to_aircraft(load_scenario("gust", {"criterion.cap_s": 30.0}), c)
+    s = adapt_to_aircraft(
+        load_scenario("gust", {"simulation.horizon_s": 20.0, "criterion.cap_s": 20.0}), c
+    )
     jsb = simulate(s, jsbsim_factory(s, c))[0]
     pm = simulate(s, pointmass_factory(s, c))[0]
     assert jsb.failure is None and pm.failure is None
