@@ -37,7 +37,7 @@ def short(value: Any) -> str:
 
 def _env() -> Environment:
     env = Environment(
-        loader=PackageLoader("reports", "templates"),
+        loader=PackageLoader("wingman.reports", "templates"),
         autoescape=select_autoescape(default=True, default_for_string=True),
     )
     env.filters["num"] = lambda v, d=3: (

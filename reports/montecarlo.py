@@ -154,7 +154,7 @@ def build_summary(
             }
         )
     env = Environment(
-        loader=PackageLoader("reports", "templates"),
+        loader=PackageLoader("wingman.reports", "templates"),
         autoescape=select_autoescape(default=True, default_for_string=True),
     )
     html = env.get_template("montecarlo.html.j2").render(
