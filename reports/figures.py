@@ -1,4 +1,4 @@
-"""Figures of the report (matplotlib, Agg), returned as PNG data URIs to embed in the HTML.
+"""Figures of the report (matplotlib, Agg): SVG files the pages show (PDF on request).
 
 Each function takes the decimated series of :mod:`validation.studies.validate` (dicts of arrays) and
 draws both plants on the same axes where both exist. Axes are labelled with units.
@@ -9,10 +9,14 @@ from __future__ import annotations
 import base64
 import io
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.text import Text
+from matplotlib.ticker import LogFormatter
+
+from wingman.folders import OutputFolder
 
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
@@ -23,26 +27,50 @@ def _new(figsize: tuple[float, float], *grid, **kwargs):
     return fig, fig.subplots(*grid, **kwargs)
 
 
-def to_data_uri(fig) -> str:
-    """Render a figure to a PNG data URI.
+class _PlainLog(LogFormatter):
+    """Log-axis tick labels as plain numbers (``0.5``, ``10``), where matplotlib puts one."""
 
-    Every text is drawn literally (no mathtext): names from user files may hold ``$``.
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        return f"{x:g}" if super().__call__(x, pos) else ""
+
+
+def _literal_text(fig) -> None:
+    """Draw every text literally: names from user files may hold ``$``.
+
+    Log axes get plain-number tick labels (``0.1``, ``10``, ``1e+04``): matplotlib's default
+    ones are mathtext (``10^{2}`` in dollars), printed raw once parsing is off.
     """
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", None)):
+            if axis is not None and axis.get_scale() in ("log", "symlog"):
+                base = axis.get_transform().base
+                axis.set_major_formatter(_PlainLog(base))
+                axis.set_minor_formatter(_PlainLog(base, labelOnlyBase=False))
     for text in fig.findobj(Text):
         text.set_parse_math(False)
+
+
+def to_data_uri(fig) -> str:
+    """Render a figure to a PNG data URI (every text literal, see :func:`_literal_text`)."""
+    _literal_text(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
-def embed(fig, name: str | None = None, folder: Path | None = None) -> str:
-    """The PNG data URI of a figure; with ``folder``, also ``NAME.svg`` and ``NAME.pdf`` there."""
-    uri = to_data_uri(fig)
-    if folder is not None and name is not None:
-        folder.mkdir(parents=True, exist_ok=True)
-        for fmt in ("svg", "pdf"):
-            fig.savefig(folder / f"{name}.{fmt}", format=fmt, bbox_inches="tight")
-    return uri
+def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> str:
+    """Write a figure as ``NAME.svg`` under ``folder`` (and ``NAME.pdf`` with ``"pdf"``).
+
+    Returns the SVG's path relative to the report's pages (``figures/NAME.svg``): the pages
+    show the vector figure itself, the PDF is for papers.
+    """
+    _literal_text(fig)
+    out = OutputFolder(folder)  # each file written whole, never through a link
+    for fmt in dict.fromkeys(("svg", *formats)):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, bbox_inches="tight")
+        out.write_bytes(f"{name}.{fmt}", buf.getvalue())
+    return f"{folder.name}/{name}.svg"
 
 
 def _both_plants(ax, ideal: dict, jsb: dict | None, series, plot: str = "plot", **kwargs) -> None:
@@ -253,23 +281,29 @@ def delay_comparison(by_label: dict[str, dict], title: str, follower: int = 0) -
 
 
 def ladder(rows: list[dict], labels: dict[str, str], title: str) -> Figure:
-    """The fidelity ladder as stacked bars: each rung's share of the summed-IAE gap.
+    """The fidelity ladder as stacked bars of summed IAE above the ideal model.
 
-    One bar per scenario and airframe; a row whose rung failed is drawn empty, with the rung
-    named (no shares over a failed run).
+    One bar per scenario and airframe: the limits' and the lag's order-averaged (Shapley)
+    contributions, then the cumulative increments of the rungs that contain them (point mass,
+    6-DoF, disturbance); the bar is the whole gap. A row whose rung failed is drawn empty, with
+    the rung named.
     """
     fig, ax = _new((9.6, 3.8))
     names = [f"{r['scenario']}\n{r['aircraft']}" for r in rows]
     rungs = [k for k in labels if k != "ideal"]
     bottom = np.zeros(len(rows))
     for j, rung in enumerate(rungs):
-        vals = np.array(
-            [
-                (r.get("increments") or {}).get(rung, 0.0) if r.get("shares") is not None else 0.0
-                for r in rows
-            ]
-        )
-        ax.bar(names, vals, bottom=bottom, color=COLORS[j % len(COLORS)], label=labels[rung])
+
+        def part(r: dict, rung: str = rung) -> float:
+            if r.get("first_failed"):
+                return 0.0
+            if r.get("shapley") and rung in r["shapley"]:
+                return r["shapley"][rung]
+            return (r.get("increments") or {}).get(rung, 0.0)
+
+        vals = np.array([part(r) for r in rows])
+        label = labels[rung] + (" (Shapley)" if rung in ("limits", "lag") else "")
+        ax.bar(names, vals, bottom=bottom, color=COLORS[j % len(COLORS)], label=label)
         bottom += vals
     for i, r in enumerate(rows):
         if r.get("first_failed"):
@@ -321,12 +355,14 @@ def validity_map(
 
 
 def bandwidth(rows: list[dict], title: str) -> Figure:
-    """The aircraft's delay margin and the lag theory's against the inner-loop bandwidth."""
+    """The aircraft's stability boundary and the lag theory's against the inner-loop bandwidth."""
     fig, ax = _new((6.4, 3.4))
     rows = sorted(rows, key=lambda r: r["scale"])
     scale = [r["scale"] for r in rows]
     observed = [r["observed"]["critical"] or r["observed"]["held_up_to"] for r in rows]
-    ax.plot(scale, observed, "o-", color="tab:blue", label="observed (JSBSim, held criterion)")
+    ax.plot(
+        scale, observed, "o-", color="tab:blue", label="stability boundary (JSBSim, small errors)"
+    )
     ax.plot(
         scale,
         [r["theory_s"] for r in rows],
@@ -369,7 +405,7 @@ def error_bars(
         for i, r in enumerate(rows):
             cell = r["observers"].get(key)
             crit = (cell or {}).get("criterion") or {}
-            value = crit.get("window_max_error_m")
+            value = crit.get("residual_max_m")
             if cell and cell.get("failure"):
                 failed.append(i)
             vals.append(np.nan if value is None else max(value, 1e-6))
@@ -385,4 +421,87 @@ def error_bars(
     ax.set_title(title)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.grid(alpha=0.3, axis="y")
+    return fig
+
+
+def limit_cycle(delay_figures: dict[str, dict], tolerance_m: float, title: str) -> Figure:
+    """Residual against the fixed delay, per plant: where a loop settles past its boundary.
+
+    ``delay_figures`` is the summary's ``delay_margins.figures``: per plant the points of the
+    precision search (``limit_cycle``) and the stability boundary (drawn dotted). A failed
+    run is a cross at the top; the tolerance is the dashed line.
+    """
+    fig, ax = _new((7.2, 4.0))
+    top = 1.0
+    for j, (plant, f) in enumerate(delay_figures.items()):
+        color = COLORS[j % len(COLORS)]
+        pts = f.get("limit_cycle") or []
+        ok = [p for p in pts if p["residual_max_m"] is not None and not p["failure"]]
+        x = [p["value"] for p in ok]
+        y = [max(p["residual_max_m"], 1e-6) for p in ok]
+        top = max([top, *y])
+        ax.plot(x, y, "o-", ms=3, color=color, label=plant)
+        failed = [p["value"] for p in pts if p["failure"]]
+        if failed:
+            ax.plot(failed, [top] * len(failed), "x", color=color)
+        boundary = (f.get("boundary") or {}).get("critical")
+        if boundary is not None:
+            ax.axvline(boundary, color=color, ls=":", lw=1)
+    ax.axhline(tolerance_m, color="k", ls="--", lw=0.8, label=f"tolerance {tolerance_m:g} m")
+    ax.set_yscale("log")
+    ax.set_xlabel("fixed delay tau (s)")
+    ax.set_ylabel("residual: largest error, last window (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def tolerance_curves(rows: list[dict], tolerance_m: float, title: str) -> Figure:
+    """Each axis's margin read at 0.25-4x the tolerance, one panel per axis, a line per plant.
+
+    The margin is the largest value held below the first crossing (``by_tolerance`` of a
+    margins row); held over the whole range is an open marker at the top of the range, held
+    nowhere a cross at its bottom.
+    """
+    axes = list(
+        dict.fromkeys(
+            r["axis"] + (f":{r['direction']}" if r["direction"] else "")
+            for r in rows
+            if r.get("by_tolerance")
+        )
+    )
+    ncol = 3
+    nrow = max(1, -(-len(axes) // ncol))
+    fig, grid = _new((3.3 * ncol, 2.6 * nrow), nrow, ncol, squeeze=False)
+    plants = list(dict.fromkeys((r["aircraft"] or "ideal") for r in rows))
+    for panel, label in zip(grid.flat, axes, strict=False):
+        for r in rows:
+            name = r["axis"] + (f":{r['direction']}" if r["direction"] else "")
+            if name != label or not r.get("by_tolerance"):
+                continue
+            color = COLORS[plants.index(r["aircraft"] or "ideal") % len(COLORS)]
+            ks = sorted(r["by_tolerance"], key=float)
+            x = [float(k) * tolerance_m for k in ks]
+            reads = [r["by_tolerance"][k] for k in ks]
+            y = [r["range"][0] if b["held_up_to"] is None else b["held_up_to"] for b in reads]
+            panel.plot(x, y, "-", color=color, lw=1, label=r["aircraft"] or "ideal")
+            for xi, yi, b in zip(x, y, reads, strict=True):
+                marker = "o" if b["critical"] is None else ("x" if b["held_up_to"] is None else ".")
+                panel.plot(xi, yi, marker, color=color, mfc="none" if marker == "o" else color)
+        panel.axvline(tolerance_m, color="k", ls="--", lw=0.6)
+        panel.set_xscale("log", base=2)
+        panel.set_title(label, fontsize=9)
+        panel.set_xlabel("tolerance (m)", fontsize=8)
+        panel.grid(alpha=0.3)
+    for panel in list(grid.flat)[len(axes) :]:
+        panel.set_visible(False)
+    seen: dict[str, Any] = {}
+    for panel in grid.flat:
+        for h, lab in zip(*panel.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="lower center", ncol=len(seen), fontsize=8)
     return fig

@@ -81,6 +81,27 @@ def test_unchanged_code_passes_and_is_deterministic(tmp_path):
     assert not (tmp_path / "a").exists()  # evidence only on failure
 
 
+def weak_gains() -> str:
+    weak = C172P
+    for key in GAINS:
+        weak = re.sub(
+            rf"^({key} = )([0-9.e-]+)",
+            lambda m: f"{m.group(1)}{float(m.group(2)) / 3:.6g}",
+            weak,
+            flags=re.M,
+        )
+    return weak
+
+
+def test_an_inner_loop_gain_cut_to_a_third_fails_the_run_bounds(tmp_path):
+    path = tmp_path / "c172p.toml"
+    path.write_text(weak_gains())
+    bounds = without_margins(tmp_path)
+    result = check(bounds, ["small-signal"], aircraft_files=[str(path)], out=tmp_path / "e")
+    assert ("small-signal/jsbsim/c172p", "final_error_m") in failing(result)
+
+
+@pytest.mark.slow
 def test_an_inner_loop_gain_cut_to_a_third_fails(tmp_path, capsys):
     weak = C172P
     for key in GAINS:
@@ -112,6 +133,7 @@ def test_a_delay_past_the_margin_fails(tmp_path):
     assert ("small-signal/jsbsim/c172p", "final_error_m") in failing(result)
 
 
+@pytest.mark.slow
 def test_a_changed_aircraft_mass_fails(tmp_path):
     path = tmp_path / "c172p.toml"
     heavier = C172P.replace("payload_kg = [81.65,", "payload_kg = [181.65,").replace(
@@ -126,14 +148,14 @@ def test_a_changed_aircraft_mass_fails(tmp_path):
     assert result["baseline_diffs"]
 
 
-def test_a_loop_with_less_delay_margin_fails_the_observed_margin_bound(tmp_path):
+def test_a_loop_with_less_delay_margin_fails_the_stability_boundary_bound(tmp_path):
     bounds = tmp_path / "bounds.toml"
     bounds.write_text(
         '[[bound]]\nscenario = "small-signal"\nplant = "ideal"\n'
-        'metric = "observed_delay_margin_s"\nmin = 1.80\nwhy = "exact margin 1.853 s"\n'
+        'metric = "margin.stability"\nmin = 1.80\nwhy = "exact margin 1.853 s"\n'
     )
     assert check(bounds, out=tmp_path / "a")["bounds"][0]["pass"]
-    # f_v doubled: the exact margin drops to 1.11 s, and the bisection must find it.
+    # f_v doubled: the exact margin drops to 1.11 s, and the scan and bisection must find it.
     result = check(bounds, overrides={"controller.velocity_gain": 0.2}, out=tmp_path / "b")
     row = result["bounds"][0]
     assert not row["pass"] and 1.0 < row["value"] < 1.3, row

@@ -12,8 +12,8 @@ from wingman.validation.studies import audit
 EVIL = "<script>alert(1)</script>"
 
 
-def summ(status="ok", verdict="converged", within=20.0, observer=0.5, final=0.1):
-    held = verdict in ("converged", "converging")
+def summ(status="ok", verdict="converging", within=20.0, observer=0.5, final=0.1, residual=0.2):
+    held = verdict in ("converging", "flat") and residual <= 1.1
     return {
         "status": status,
         "failure": {"reason": "stall", "time_s": 7.35, "aircraft": "UAV1"}
@@ -25,7 +25,10 @@ def summ(status="ok", verdict="converged", within=20.0, observer=0.5, final=0.1)
             "verdict": verdict,
             "held": held,
             "reason": verdict,
+            "residual_max_m": residual,
+            "tolerance_m": 1.1,
             "within_tolerance_from_s": within if held else None,
+            "within_from_s": {"1": within if held else None},
         },
     }
 
@@ -38,7 +41,10 @@ def test_convergence_verdicts_name_their_cause():
     assert slow["verdict"] == "slower" and "climb-limited: 150 m for UAV2" in slow["cause"]
     failed = audit.convergence(summ(status="failed"), ideal, join)
     assert failed["verdict"] == "fails" and "failed at 7.3 s (stall" in failed["cause"]
-    assert audit.convergence(summ(verdict="bounded"), ideal, join)["verdict"] == "fails"
+    limit_cycle = audit.convergence(summ(verdict="flat", residual=1.76), ideal, join)
+    assert limit_cycle["verdict"] == "fails" and "flat, residual 1.76 m" in limit_cycle["cause"]
+    assert limit_cycle["stability"] == "flat" and limit_cycle["residual_m"] == 1.76
+    assert audit.convergence(summ(verdict="growing"), ideal, join)["verdict"] == "fails"
     assert audit.convergence(None, ideal, join)["verdict"] == "not testable"
 
 
@@ -69,11 +75,21 @@ def test_the_minimum_join_time_of_a_climb():
 
 
 def test_coupling_against_its_control():
-    rows = lambda xs: [{"iae": x, "status": "ok"} for x in xs]  # noqa: E731
-    assert audit.coupling(rows([100, 101, 99]), rows([110, 111, 109]))["verdict"] == "holds"
-    assert audit.coupling(rows([110, 111, 109]), rows([100, 101, 99]))["verdict"] == "fails"
-    same = audit.coupling(rows([100.0, 110.0, 90.0]), rows([100.5, 109.0, 91.0]))
-    assert same["verdict"] == "no effect"
+    def rows(xs):
+        return {"near": [{"iae": x, "status": "ok"} for x in xs]}
+
+    assert audit.coupling(rows([100, 101, 99]), rows([110, 111, 109]), "c")["verdict"] == "holds"
+    assert audit.coupling(rows([110, 111, 109]), rows([100, 101, 99]), "c")["verdict"] == "fails"
+    # a 0.1 % difference, tightly paired: practically equivalent within the 1 % margin
+    same = audit.coupling(rows([1000.0, 1100.0, 900.0]), rows([1001.0, 1101.2, 900.8]), "c")
+    assert same["verdict"] == "no effect" and "coupling better in 3 of 3" in same["cause"]
+    # a spread wider than the margin: not resolved either way
+    wide = audit.coupling(rows([1000.0, 1100.0, 900.0]), rows([1030.0, 1060.0, 915.0]), "c")
+    assert wide["verdict"] == "unresolved"
+    # the weaker of two distributions decides the cell
+    both = {**rows([100, 101, 99]), "far": [{"iae": x, "status": "ok"} for x in (120, 121, 119)]}
+    ctrl = {**rows([110, 111, 109]), "far": [{"iae": x, "status": "ok"} for x in (100, 101, 99)]}
+    assert audit.coupling(both, ctrl, "c")["verdict"] == "fails"
 
 
 def test_a_failed_rung_gives_a_ladder_row_without_shares():
@@ -88,14 +104,31 @@ def test_a_failed_rung_gives_a_ladder_row_without_shares():
     }
     row = audit.ladder_row(rungs, ("ideal", "limits", "jsbsim"))
     assert row["shares"] is None and row["first_failed"]["rung"] == "jsbsim"
-    ok = dict(rungs, jsbsim={"iae": 200.0, "status": "ok"})
-    shares = audit.ladder_row(ok, ("ideal", "limits", "jsbsim"))["shares"]
-    assert shares == {"limits": 0.5, "jsbsim": 0.5}
+
+
+def test_ladder_shares_do_not_depend_on_the_order_of_limits_and_lag():
+    # ideal 100; limits alone 150; lag alone 90; both 170; JSBSim 300
+    rungs = {
+        "ideal": {"iae": 100.0, "status": "ok"},
+        "limits": {"iae": 150.0, "status": "ok"},
+        "lag": {"iae": 170.0, "status": "ok"},
+        "jsbsim": {"iae": 300.0, "status": "ok"},
+    }
+    names = ("ideal", "limits", "lag", "jsbsim")
+    row = audit.ladder_row(rungs, names, {"iae": 90.0, "status": "ok"})
+    # limits: (50 + 80) / 2 = 65; lag: (-10 + 20) / 2 = 5; interaction 170 - 150 - 90 + 100
+    assert row["shapley"] == {"limits": 65.0, "lag": 5.0, "interaction": 30.0}
+    assert row["shares"]["limits"] == pytest.approx(65 / 200)
+    assert row["shapley"]["limits"] + row["shapley"]["lag"] == 70.0  # both together
+    assert row["increments"]["jsbsim"] == 130.0  # cumulative, no share
+    assert set(row["shares"]) == {"limits", "lag", "interaction"}
 
 
 def test_a_failed_run_never_enters_an_iae_comparison():
     failed = {"status": "failed", "failure": {"reason": "stall", "time_s": 7.0, "aircraft": "UAV1"}}
-    cell = audit.coupling([{"iae": 1.0, "status": "ok"}], [{"iae": 9e9, **failed}])
+    cell = audit.coupling(
+        {"near": [{"iae": 1.0, "status": "ok"}]}, {"near": [{"iae": 9e9, **failed}]}, "c"
+    )
     assert cell["verdict"] == "fails" and "failed at 7.0 s" in cell["cause"]
 
 
@@ -129,9 +162,9 @@ def report(report_run):
 
 
 def test_pages_drawn_on_the_pool_equal_pages_drawn_in_one_process(report_run, tmp_path):
-    report, (_, summary, results, vset, pool) = report_run
+    report, (_, summary, results, vset, pool, formats) = report_run
     assert pool is not None  # validate drew the pages on its process pool
-    build.build_report(tmp_path, summary, results, vset)
+    build.build_report(tmp_path, summary, results, vset, None, formats)
     pages = sorted(p.name for p in report.glob("*.html"))
     assert pages == sorted(p.name for p in tmp_path.glob("*.html"))
     for name in pages:
@@ -141,26 +174,32 @@ def test_pages_drawn_on_the_pool_equal_pages_drawn_in_one_process(report_run, tm
 def test_report_builds_with_audit_and_pages(report):
     summary = json.loads((report / "summary.json").read_text())
     claims = {row["claim"] for row in summary["audit"]}
-    assert {"observer", "convergence", "coupling", "delay_margin"} <= claims
+    assert {"convergence", "coupling", "delay_margin"} <= claims
+    assert "observer" not in claims  # plant-independent: once, in the theory table
     for row in summary["audit"]:
         assert set(row["cells"]) == {"ideal", "c172p"}
     assert summary["margins"] == []  # a choice of scenarios runs them, not the set's studies
-    assert {t["claim"] for t in summary["theory"]}  # the plant-independent claims, once
+    theory = {t["claim"]: t for t in summary["theory"]}  # the plant-independent claims, once
+    observer = next(t for c, t in theory.items() if c.startswith("Observer converges"))
+    assert observer["verdict"] == "holds" and observer["value_s"] < 3.0
+    assert set(summary["legend"]) >= {"holds", "slower", "eroded", "no effect", "not testable"}
     html = (report / "index.html").read_text()
     for section in (
         "How far the guarantees hold",
         "Claims audit",
         "Table 4",
-        "Delay margin four ways",
+        "Delay margins four ways",
         "Fidelity ladder",
         "Predicted against measured",
     ):
         assert section in html, section
     pages = sorted(p.name for p in report.glob("*.html"))
-    assert len(pages) == 3  # index + two scenario pages
-    assert any(report.glob("data/run-observer-zero-c172p.npz"))
+    assert len(pages) == 5  # index + both scenarios on both plants
+    assert not any(report.glob("data/*.npz"))  # the series only with --series
     svgs = {p.stem for p in (report / "figures").glob("*.svg")}
-    assert "delay-margins" in svgs and svgs == {p.stem for p in (report / "figures").glob("*.pdf")}
+    assert "delay-margins" in svgs and not any((report / "figures").glob("*.pdf"))
+    for page in ("observer-zero-ideal.html", "observer-zero-c172p.html"):
+        assert f'href="{page}"' in html  # the runs table links every page
 
 
 def test_user_text_is_escaped(report):
@@ -252,3 +291,12 @@ def test_error_bars_draw_each_variant_the_tolerance_and_failures():
     assert labels == ["tolerance 1.1 m", "A", "B"]
     crosses = [line for line in ax.lines if line.get_marker() == "x"]
     assert len(crosses) == 1  # the failed run
+
+
+def test_no_figure_prints_raw_mathtext(report):
+    # log axes label their ticks as plain numbers; a "$" from a user's name stays literal
+    svgs = list((report / "figures").glob("*.svg"))
+    assert svgs
+    for svg in svgs:
+        text = svg.read_text()
+        assert "mathdefault" not in text and "$10^" not in text, svg.name

@@ -22,6 +22,8 @@ from wingman.validation.loop.scenario import Scenario, ScenarioError, require_js
 from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import safe_name
 
+from wingman.folders import OutputFolder
+
 FDM_RATE_HZ = 120
 FDM_DT_S = 1.0 / FDM_RATE_HZ
 
@@ -437,10 +439,11 @@ def run_table(run: Run):
 
 
 def save_runs(folder: Path, runs: dict[str, Run]) -> None:
-    """Write each run's :func:`run_table` as CSV (``%.6g``) into ``folder``, NAME.csv each."""
-    folder.mkdir(parents=True, exist_ok=True)
+    """Write each run's :func:`run_table` as CSV (``%.6g``) into ``folder``, NAME.csv each.
+
+    Each file is written whole under a temporary name, then renamed (never through a link).
+    """
+    out = OutputFolder(folder)
     for name, run in runs.items():
-        path = folder / f"{safe_name(name)}.csv"
-        tmp = path.with_name(path.name + ".tmp")
-        run_table(run).to_csv(tmp, index=False, float_format=SAVE_FLOAT_FORMAT)
-        tmp.replace(path)
+        text = run_table(run).to_csv(index=False, float_format=SAVE_FLOAT_FORMAT)
+        out.write_text(f"{safe_name(name)}.csv", text)

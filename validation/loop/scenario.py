@@ -14,6 +14,7 @@ import math
 import os
 import re
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field
 from importlib import resources
@@ -46,6 +47,7 @@ MAX_GAIN = 1.0e4
 MAX_DELAY_S = 600.0
 MAX_GUST_MPS = 100.0
 MAX_WIND_MPS = 60.0
+LAW_TIMEOUT_S = 60.0  # default budget of a law's code per simulation (built-ins: about 0.2 s)
 
 
 class ScenarioError(ValueError):
@@ -248,6 +250,7 @@ class ControllerSpec:
     coupling_form: CouplingForm = "plus_laplacian"
     law: str = "delay_aware"  # built-in, registered in wingman.laws, or package.module:factory
     params: dict = field(default_factory=dict)  # the law's own parameters, checked by the law
+    law_timeout_s: float = LAW_TIMEOUT_S  # the law's code over one simulation, at most
 
 
 @dataclass(frozen=True)
@@ -340,8 +343,14 @@ class CriterionSpec:
     """
 
     tolerance_m: float = 1.1  # 10 % of a C172's 11.0 m span: the close-formation benefit is lost
-    window_s: float = 20.0  # late window of the growth-rate fit and of the tolerance
-    growth_tol_per_s: float = 0.002  # envelope rates within +- this are neither growth nor decay
+    window_s: float = 20.0  # late window of the growth-rate fit and of the residual
+    # envelope rates whose interval lies within +- this are flat (a doubling in 23 min); below
+    # the ideal loop's +0.0013 1/s one step past its sampled margin, so that one is not flat
+    growth_tol_per_s: float = 0.0005
+    confidence: float = 0.9  # two-sided level of the growth rate's interval
+    # growth and flatness are judged on the envelope + this: an error floor smaller than it (a
+    # trim drifting with fuel burn) is not resolved; at most the smallest tolerance read, 0.25x
+    floor_m: float = 0.25
     cap_s: float = 180.0  # the longest a run goes on (at least the horizon)
 
 
@@ -483,6 +492,10 @@ class Scenario:
 
 def _type_name(tp: Any) -> str:
     origin = typing.get_origin(tp)
+    if _optional(tp) is not None:
+        return _type_name(_optional(tp))
+    if origin is dict:
+        return f"a table (of {_type_name(typing.get_args(tp)[1])} each)"
     if origin is Literal:
         return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
     if origin is tuple:
@@ -499,10 +512,30 @@ def _type_name(tp: Any) -> str:
     }.get(tp, str(tp))
 
 
+def _optional(tp: Any) -> Any:
+    """``T`` of an annotation ``T | None`` (a key that may be left out), else None."""
+    args = typing.get_args(tp)
+    if isinstance(tp, types.UnionType) and len(args) == 2 and type(None) in args:
+        return next(a for a in args if a is not type(None))
+    return None
+
+
 def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
-    """Check ``value`` against the annotation ``tp`` and convert it (lists become tuples)."""
+    """Check ``value`` against the annotation ``tp`` and convert it (lists become tuples).
+
+    Annotations: the scalars, ``Literal``, fixed and variable tuples, dataclasses (tables),
+    ``dict`` (any table) and ``dict[str, T]`` (a table of ``T``), ``T | None`` (``T`` when
+    given; TOML and JSON files leave such a key out).
+    """
     bad = ScenarioError(f"{where}: {key}: expected {_type_name(tp)}, got {value!r}")
     origin = typing.get_origin(tp)
+    if _optional(tp) is not None:
+        return None if value is None else _convert(value, _optional(tp), key, where)
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{where}: [{key}] must be {_type_name(tp)}, got {value!r}")
+        item = typing.get_args(tp)[1]
+        return {str(k): _convert(v, item, f"{key}.{k}", where) for k, v in value.items()}
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ScenarioError(f"{where}: [{key}] must be a table, got {value!r}")
@@ -546,6 +579,18 @@ def _convert(value: Any, tp: Any, key: str, where: str) -> Any:
             raise ScenarioError(f"{where}: [{key}] must be a table, got {value!r}")
         return dict(value)
     raise TypeError(f"unsupported annotation {tp!r}")  # pragma: no cover - programming error
+
+
+def typed(cls: type, table: Any, where: str, section: str = "") -> Any:
+    """Build the dataclass ``cls`` from a table read from a file, every key checked.
+
+    The one way Wingman types what it reads (scenarios, aircraft, bounds, baselines, Monte
+    Carlo manifests): an unknown key, a missing one, a wrong type or a number that is not
+    finite is a :class:`ScenarioError` naming ``where`` and the key.
+    """
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where}: {section or 'the file'} must be a table, got {table!r}")
+    return _build(cls, table, section, where)
 
 
 def _build(cls: type, table: dict[str, Any], section: str, where: str) -> Any:
@@ -611,8 +656,10 @@ def _check(s: Scenario, where: str) -> None:
         within(f"safety.{key}", getattr(s.safety, key), 0, 1e3, open_lo=True)
     cr = s.criterion
     within("criterion.tolerance_m", cr.tolerance_m, 0, 1e4, "m", open_lo=True)
-    within("criterion.window_s", cr.window_s, 0, 86_400, "s", open_lo=True)
+    within("criterion.window_s", cr.window_s, 2.0, 86_400, "s")  # 8 blocks of 2 samples or more
     within("criterion.growth_tol_per_s", cr.growth_tol_per_s, 0, 1, "1/s")
+    within("criterion.confidence", cr.confidence, 0.5, 0.999, "")
+    within("criterion.floor_m", cr.floor_m, 0, 1e4, "m")
     within("criterion.cap_s", cr.cap_s, 0, 86_400, "s", open_lo=True)
     if s.max_steps + 1 > MAX_SAMPLES:
         fail(
@@ -638,9 +685,11 @@ def _check(s: Scenario, where: str) -> None:
     fleet = s.formation.aircraft
     if fleet and len(fleet) != n + 1:
         fail(f"formation.aircraft needs {n + 1} airframes (the leader first), got {len(fleet)}")
-    for name in fleet:  # checked on every plant: a typo must not pass on the ideal model
-        if not (Path(name).is_file() if is_path(name) else aircraft_path(name).is_file()):
-            fail(f"formation.aircraft: no aircraft {name!r} (built-in names or .toml files)")
+    for i, name in enumerate(fleet):  # on every plant: a typo must not pass on the ideal model
+        try:
+            load_aircraft(name)
+        except ScenarioError as exc:
+            fail(f"formation.aircraft[{i}]: {exc}")
     each("formation.initial_position_m", s.formation.initial_position_m, MAX_POSITION_M, "m")
     each("formation.initial_velocity_mps", s.formation.initial_velocity_mps, MAX_SPEED_MPS, "m/s")
     c = s.controller
@@ -789,10 +838,36 @@ def _check(s: Scenario, where: str) -> None:
     if wind.profile == "log" and wind.roughness_m >= wind.reference_height_m:
         fail("wind.roughness_m must be below wind.reference_height_m (the log law)")
     within("loading.mass_factor", s.loading.mass_factor, 0.5, 1.5)
+    if o.design == "lqr":  # after the graph's own checks
+        _check_lqr(s, fail)
+    within("controller.law_timeout_s", c.law_timeout_s, 0, 86_400, "s", open_lo=True)
+    from wingman.validation.loop.guest import LawGuard  # guest imports this module
+
     try:
-        build_law(c.law, s.law_setup(1))
+        with LawGuard(f"{where}: controller.law {c.law!r}", c.law_timeout_s) as guard:
+            guard.build(lambda: build_law(c.law, s.law_setup(1)))
     except LawError as exc:
         fail(f"controller.law: {exc}")
+
+
+def _check_lqr(s: Scenario, fail) -> None:
+    """The Appendix B design must exist for the weights (the Riccati solve fails for some)."""
+    from wingman.controllers.observer import lqr_correction
+
+    o = s.observer
+    keys = "observer.lqr_q_position, lqr_q_velocity, lqr_r and lqr_c_factor"
+    try:
+        adjacency = np.array(s.topology.adjacency, dtype=float)
+        topology = Topology(adjacency, np.array(s.topology.pinning, dtype=float))
+        gain, _ = lqr_correction(
+            topology, o.lqr_q_position, o.lqr_q_velocity, o.lqr_r, o.lqr_c_factor
+        )
+    except TopologyError:
+        return  # the graph's own check names it
+    except Exception as exc:  # scipy's and python-control's errors: the weights are the cause
+        fail(f"{keys}: the Riccati equation of Appendix B cannot be solved ({type(exc).__name__})")
+    if not np.isfinite(gain).all():
+        fail(f"{keys}: the Appendix B correction gain is not finite for these weights")
 
 
 def _check_manoeuvres(s: Scenario, fail, within) -> None:
@@ -1080,7 +1155,10 @@ def _read_table(name_or_path: str, chain: tuple[str, ...] = ()) -> tuple[dict[st
     A ``base`` that is a path is read relative to the folder of the file that names it.
     """
     folder = resources.files("wingman.validation") / "scenarios"
-    identity = str(Path(name_or_path).resolve()) if is_path(name_or_path) else name_or_path
+    try:
+        identity = str(Path(name_or_path).resolve()) if is_path(name_or_path) else name_or_path
+    except (OSError, RuntimeError) as exc:  # a loop of symbolic links
+        raise ScenarioError(f"{name_or_path}: cannot read scenario file ({exc})") from None
     if identity in chain:
         raise ScenarioError(
             f"{name_or_path}: base includes itself ({' -> '.join([*chain, identity])})"
@@ -1123,6 +1201,42 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, table["v"]
 
 
+def merge_overrides(pairs: list[tuple[str, Any]], option: str = "--set") -> dict[str, Any]:
+    """Overrides given one by one (``--set``, ``--sweep``) as one table, by one rule.
+
+    A value that is a table for a whole section (``simulation={seed = 1}``) stands for its
+    keys (``simulation.seed = 1``), so it merges key by key with the section's other keys and
+    with the file's, as a ``base`` file's tables do. A key given twice, directly or inside a
+    table, is a conflict: bad input naming it (no silent last-one-wins).
+
+    Raises
+    ------
+    ScenarioError
+        On a key given twice.
+    """
+    merged: dict[str, Any] = {}
+    given: dict[str, str] = {}
+    for key, value in pairs:
+        leaves = (
+            [(f"{key}.{k}", v) for k, v in value.items()]
+            if isinstance(value, dict) and "." not in key and _is_section(key)
+            else [(key, value)]
+        )
+        for leaf, v in leaves:
+            if leaf in merged:
+                raise ScenarioError(
+                    f"{option} {key}: {leaf} is already set (by {given[leaf]}); give each key once"
+                )
+            merged[leaf], given[leaf] = v, f"{option} {key}"
+    return merged
+
+
+def _is_section(key: str) -> bool:
+    """Whether ``key`` names a table of the scenario (``simulation``, ``delay``, ...)."""
+    field_type = typing.get_type_hints(Scenario).get(key)
+    return field_type is not None and dataclasses.is_dataclass(field_type)
+
+
 def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) -> Scenario:
     """Load a built-in scenario by name, or a TOML file by path, applying overrides.
 
@@ -1149,7 +1263,10 @@ def load_scenario(name_or_path: str, overrides: dict[str, Any] | None = None) ->
         target = table.setdefault(section, {}) if section else table
         if not isinstance(target, dict):
             raise ScenarioError(f"--set {dotted}: {section} is not a table")
-        target[key] = value
+        if isinstance(value, dict) and isinstance(target.get(key), dict) and _is_section(dotted):
+            target[key] = {**target[key], **value}  # a section's table merges key by key
+        else:
+            target[key] = value
 
     def fail(msg: str) -> None:
         raise ScenarioError(f"{where}: {msg}")
