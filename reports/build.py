@@ -9,7 +9,6 @@ open offline; every figure is also written as SVG and PDF under ``figures/`` wit
 
 from __future__ import annotations
 
-import math
 from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
 from wingman.reports import figures
+from wingman.reports.numbers import number
 
 from wingman.folders import OutputFolder
 
@@ -36,28 +36,6 @@ def short(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:.4g}"
     return str(value)
-
-
-def number(value: Any, digits: int = 3) -> str:
-    """One number style for every table: ``digits`` significant figures, plain decimals.
-
-    A dash for a missing value; exponent notation only outside ``1e-4 <= |v| < 1e7``;
-    values below 1e-12 in magnitude (round-off of a fit's bound) print as 0.
-    """
-    if value is None:
-        return "-"
-    if not isinstance(value, float):
-        return str(value)
-    if not math.isfinite(value):
-        return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
-    if abs(value) < 1e-12:
-        return "0"
-    if not 1e-4 <= abs(value) < 1e7:
-        return f"{value:.{digits}g}"
-    rounded = float(f"{value:.{digits}g}")
-    decimals = max(0, digits - 1 - math.floor(math.log10(abs(rounded))))
-    text = f"{rounded:.{decimals}f}"
-    return text.rstrip("0").rstrip(".") if "." in text else text
 
 
 def _env() -> Environment:

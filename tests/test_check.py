@@ -8,6 +8,7 @@ from wingman.validation.cli import main
 from wingman.validation.loop.scenario import ScenarioError
 from wingman.validation.studies.check import (
     DEFAULT_BOUNDS,
+    baseline_key,
     baseline_path,
     check,
     compare,
@@ -145,7 +146,7 @@ def test_a_changed_aircraft_mass_fails(tmp_path):
     # 100 kg beyond the maximum weight: the climb-limited joins take longer still
     assert ("paper/jsbsim/c172p", "final_error_m") in failing(result)
     assert ("paper/jsbsim/c172p", "settling_time_s") in failing(result)
-    assert result["baseline_diffs"]
+    assert result["missing"][0].endswith(f"-{baseline_key({}, str(path))}.json")  # its own
 
 
 def test_a_loop_with_less_delay_margin_fails_the_stability_boundary_bound(tmp_path):
@@ -195,3 +196,53 @@ def test_per_channel_tolerance_overrides_the_default():
     val = {"t_s": [0.0, 1.0], "sigma_x_uav1_m": [0.4, 0.0], "sigma_z_uav1_m": [0.4, 0.0]}
     rows = compare(ref, val, 0.5, {"sigma_z": 0.3})
     assert [r["channel"] for r in rows] == ["sigma_z_uav1_m"]
+
+
+IDEAL_BOUND = (
+    '[[bound]]\nscenario = "no-delay"\nplant = "ideal"\n'
+    'metric = "final_error_m"\nmax = 1.0\nwhy = "test"\n'
+)
+
+
+def test_a_users_overrides_have_baselines_of_their_own_in_a_folder_of_theirs(tmp_path, capsys):
+    import xml.etree.ElementTree as ET
+
+    bounds, mine, junit = tmp_path / "b.toml", tmp_path / "mine", tmp_path / "ci" / "check.xml"
+    bounds.write_text(IDEAL_BOUND)
+    law = ["--bounds", str(bounds), "--set", "controller.coupling_gain=0.5", "--out", str(tmp_path)]
+    # the shipped baseline of no-delay/ideal is the paper's gain: not this run's
+    code, cap = run_check(capsys, *law, "--junit", str(junit))
+    key = baseline_key({"controller.coupling_gain": 0.5})
+    assert code == 1 and f"no-delay-ideal-{key}.json: write it with --write-baseline" in cap.out
+    suite = ET.parse(junit).getroot()
+    assert (suite.get("tests"), suite.get("failures")) == ("2", "1")
+    # writing needs a folder of the user's: never the package's
+    code, cap = run_check(capsys, *law, "--write-baseline")
+    assert code == 2 and "--write-baseline needs --baselines DIR" in cap.err
+    code, cap = run_check(capsys, *law, "--write-baseline", "--baselines", str(mine))
+    assert code == 0 and f"wrote {mine / f'no-delay-ideal-{key}.json'}" in cap.out
+    assert sorted(p.name for p in mine.glob("*.json")) == [f"no-delay-ideal-{key}.json"]
+    code, cap = run_check(capsys, *law, "--baselines", str(mine), "--junit", str(junit))
+    assert code == 0 and "check passed" in cap.out
+    suite = ET.parse(junit).getroot()
+    assert suite.get("failures") == "0"
+    assert [c.get("name") for c in suite] == ["final_error_m", "baseline"]
+    # another gain is another key: its baseline is missing, not compared with this one
+    other = [a.replace("0.5", "0.6") for a in law]
+    code, cap = run_check(capsys, *other, "--baselines", str(mine))
+    assert code == 1 and "no baseline" in cap.out
+
+
+def test_a_bounds_helper_asserts_a_laws_formation_in_a_users_test_suite():
+    from wingman.testing import assert_bounds
+
+    values = assert_bounds("no-delay", {"status_ok": (1, None), "final_error_m": (None, 1.0)})
+    assert values["final_error_m"] < 1.0
+    with pytest.raises(AssertionError, match=r"final_error_m = .*bound \[None, 0.001\]"):
+        assert_bounds(
+            "no-delay",
+            {"final_error_m": (None, 1e-3)},
+            overrides={"simulation.horizon_s": 5.0, "criterion.cap_s": 5.0},
+        )
+    with pytest.raises(KeyError, match="unknown metric"):
+        assert_bounds("no-delay", {"iae.w": (0, 1)})

@@ -551,7 +551,7 @@ def test_dollar_signs_in_names_do_not_break_figures():
 def test_exit_codes_are_documented_in_the_readme():
     readme = (ROOT / "README.md").read_text()
     for code, meaning in cli.EXIT_CODES.items():
-        assert re.search(rf"\|\s*{code}\s*\|\s*{meaning}", readme), (code, meaning)
+        assert re.search(rf"\|\s*{code}\s*\|\s*{re.escape(meaning)}", readme), (code, meaning)
 
 
 def test_nan_metrics_in_summaries_are_null(tmp_path):

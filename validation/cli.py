@@ -1,7 +1,8 @@
 """The ``wingman`` command line: thin wrappers over functions that tests call directly.
 
 Exit codes (:data:`EXIT_CODES`): 0 ok, 1 a check failed, 2 bad input (one line on stderr naming
-the file, key and problem), 3 an internal error (one line; the traceback only with ``--debug``).
+the file, key and problem), 3 an internal error (one line; the traceback only with ``--debug``),
+130 and 143 interrupted by SIGINT or SIGTERM (finished work kept, the way on printed).
 ``--json`` prints exactly one strict JSON object on stdout; progress goes to stderr. Python
 warnings never reach the terminal raw: they are counted in one note on stderr (``--debug`` shows
 them).
@@ -39,7 +40,10 @@ from wingman.validation.loop.scenario import (
 from wingman.validation.loop.simulate import simulate
 from wingman.validation.output import (
     FORMATS,
+    OutOfRange,
     dumps,
+    flatten,
+    format_record,
     format_table,
     owned_output,
     printable,
@@ -49,11 +53,22 @@ from wingman.validation.output import (
 from wingman.validation.studies.certify import stability_result
 from wingman.validation.studies.workers import Interrupted, interrupts, parse_scheduler
 
-EXIT_CODES = {0: "ok", 1: "a check failed", 2: "bad input", 3: "internal error"}
+from wingman.folders import OutputFolder
+
+EXIT_CODES = {
+    0: "ok",
+    1: "a check failed",
+    2: "bad input",
+    3: "internal error",
+    130: "interrupted (SIGINT)",
+    143: "terminated (SIGTERM)",
+    141: "stdout closed (its reader left)",
+}
 BAD_INPUT = (ScenarioError, TrimFailureError)
 MAX_SWEEP_POINTS = 1000
 MAX_WORKERS = 256
 MARGIN_RUNS = "runs"  # under margins' --out: the cache of its finished runs
+FORMAT_HELP = f"print the result as {'|'.join(FORMATS)} (LaTeX needs booktabs)"
 
 
 def folder(text: str) -> str:
@@ -136,26 +151,18 @@ def _overrides(pairs: Sequence[str]) -> dict[str, Any]:
     return merge_overrides([parse_override(p) for p in pairs])
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, dict):
-        return " ".join(f"{printable(str(k))}={_fmt(x)}" for k, x in v.items())
-    return "-" if v is None else printable(str(v))
-
-
-def _emit(result: dict[str, Any], as_json: bool) -> None:
-    if as_json:
+def _emit(result: dict[str, Any], args: argparse.Namespace) -> None:
+    """One result on stdout: ``--json``, ``--format FMT``, else an aligned key/value table."""
+    if args.json:
         print(dumps(result))
         return
-    for key, value in result.items():
-        print(f"{key:24s} {_fmt(value)}")
+    print(printable(format_record(result, args.format or "table"), keep_newlines=True))
 
 
 def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[str, Any]]) -> int:
     overrides = _overrides(args.set)
     if not args.sweep:
-        _emit(fn(load_scenario(args.scenario, overrides)), args.json)
+        _emit(fn(load_scenario(args.scenario, overrides)), args)
         return 0
     if len(args.sweep) > 1:
         raise ScenarioError(
@@ -176,10 +183,9 @@ def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[st
             dumps({"scenario": args.scenario, "sweep": key, "values": values, "results": results})
         )
     else:
-        cols = [k for k, v in results[0].items() if not isinstance(v, list | dict)]
-        print("  ".join(f"{printable(c):>14.14s}" for c in [key.split(".")[-1], *cols]))
-        for value, res in zip(values, results, strict=True):
-            print("  ".join(f"{_fmt(v):>14.14s}" for v in [value, *(res[c] for c in cols)]))
+        rows = [{key: value, **flatten(r)[0]} for value, r in zip(values, results, strict=True)]
+        text = format_table(rows, args.format or "table")
+        print(printable(text, keep_newlines=True))
     return 0
 
 
@@ -202,11 +208,11 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     config = load_aircraft(args.aircraft)
     scenario = load_scenario(args.scenario, _overrides(args.set))
     if not args.save:
-        _emit(fly_result(scenario, config, None, args.plant), args.json)
+        _emit(fly_result(scenario, config, None, args.plant), args)
         return 0
     with owned_output(Path(args.save), "--save", _command(args), args.wait) as save:
         result = fly_result(scenario, config, save.root, args.plant)
-    _emit(result, args.json)
+    _emit(result, args)
     return 0
 
 
@@ -236,8 +242,11 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from wingman.validation.studies.check import DEFAULT_BOUNDS, check, format_tables
+    from wingman.validation.studies.check import DEFAULT_BOUNDS, check, format_tables, junit_xml
 
+    junit = Path(args.junit) if args.junit else None
+    if junit is not None:
+        writable_dir(junit.parent if str(junit.parent) else Path(), "--junit")
     with owned_output(Path(args.out), "--out", _command(args), args.wait):
         result = check(
             Path(args.bounds) if args.bounds else DEFAULT_BOUNDS,
@@ -246,7 +255,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
             args.aircraft_file,
             args.write_baseline,
             Path(args.out),
+            Path(args.baselines) if args.baselines else None,
         )
+    if junit is not None:
+        OutputFolder(junit.parent).write_text(junit.name, junit_xml(result))
     if args.json:
         print(dumps(result, default=str))
     else:
@@ -325,16 +337,25 @@ def margins_frame(result: dict[str, Any]):
     rows = []
     for r in result["rows"]:
         lo, hi = r.get("bracket") or (None, None)
+        critical = r.get("critical")
+        if "held_up_to" in r and lo is None:  # no crossing in the range: beyond one end
+            critical = (
+                OutOfRange(">", r["range"][1])
+                if r["held_up_to"] is not None
+                else OutOfRange("<", r["range"][0])
+            )
         row = {
             "axis": r["axis"] + (f":{r['direction']}" if r["direction"] else ""),
             "plant": r["aircraft"] or r["plant"],
             "reading": r["reading"],
-            "critical": r.get("critical"),
+            "critical": critical,
             "held_up_to": r.get("held_up_to"),
             "bracket_lo": lo,
             "bracket_hi": hi,
             "held_set": r.get("held_set_text"),
             "monotone": r.get("monotone"),
+            "range_lo": r["range"][0],
+            "range_hi": r["range"][1],
             "runs": r["runs"],
         }
         if "gain_m_per_deg_s" in r:
@@ -481,6 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text)
         p.add_argument("scenario", help="built-in scenario name or path to a .toml file")
         p.add_argument("--json", action="store_true", help="print one JSON object")
+        p.add_argument("--format", choices=FORMATS, help=FORMAT_HELP)
         add_set(p, "override a scenario key (repeatable)")
         if sweep:
             p.add_argument(
@@ -538,8 +560,15 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument(
         "--write-baseline",
         action="store_true",
-        help="rewrite the stored baselines from this run (review the diff)",
+        help="write the baselines of this run to --baselines DIR (review the diff)",
     )
+    chk.add_argument(
+        "--baselines",
+        type=folder,
+        metavar="DIR",
+        help="read (and with --write-baseline write) baselines here; default: the shipped ones",
+    )
+    chk.add_argument("--junit", metavar="FILE", help="also write the result as JUnit XML")
     chk.add_argument("--json", action="store_true")
     chk.add_argument(
         "--out", type=folder, default="out/check", help="where a failure leaves its evidence"
@@ -556,7 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mcp.add_argument("--out", type=folder, help="results folder (default out/montecarlo/NAME)")
     mcp.add_argument("--resume", action="store_true", help="skip the runs already stored")
-    mcp.add_argument("--format", choices=FORMATS, help="print the summary as table|json|csv|...")
+    mcp.add_argument("--format", choices=FORMATS, help=FORMAT_HELP)
     add_wait(mcp)
     mcp.set_defaults(func=_cmd_montecarlo)
     mar = sub.add_parser("margins", help="how far the formation holds along each axis")
@@ -587,12 +616,12 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument(
         "--out", type=folder, help="write margins.json here, and keep every finished run"
     )
-    mar.add_argument("--format", choices=FORMATS, help="print the rows as table|json|csv|...")
+    mar.add_argument("--format", choices=FORMATS, help=FORMAT_HELP)
     add_wait(mar)
     mar.set_defaults(func=_cmd_margins)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
-    t4.add_argument("--format", choices=FORMATS, help="print the table as table|json|csv|...")
+    t4.add_argument("--format", choices=FORMATS, help=FORMAT_HELP)
     add_set(t4, "override a scenario key (repeatable)")
     t4.set_defaults(func=_cmd_table4)
     val = sub.add_parser("validate", help="run the built-in scenarios and write summary.json")
@@ -662,6 +691,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("wingman: interrupted", file=sys.stderr)
             code = 130
+        except BrokenPipeError:  # `wingman ... | head`: the reader has what it wanted
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            code = 141
         except Exception as exc:
             if debug:
                 traceback.print_exc()

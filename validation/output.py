@@ -14,10 +14,12 @@ import math
 import re
 import tempfile
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from wingman.reports.numbers import number
 from wingman.validation.loop.scenario import ScenarioError
 
 from wingman.folders import FolderError, FolderLock, OutputFolder
@@ -36,6 +38,8 @@ def strict(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return strict(obj.item())
     if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, OutOfRange):  # beyond a searched range: no number (see the class)
         return None
     return obj
 
@@ -115,21 +119,159 @@ def owned_output(
         raise ScenarioError(f"{option} {exc.strerror}") from None
 
 
-FORMATS = ("table", "json", "csv", "markdown", "latex")
+FORMATS = ("table", "csv", "markdown", "latex", "json")
+DIGITS = 4  # significant figures of a number in a printed table (CSV and JSON keep them all)
+LATEX_PACKAGES = ("booktabs",)
 
 
-def format_table(frame, fmt: str) -> str:
-    """A pandas DataFrame as text through pandas' own writers.
+@dataclass(frozen=True)
+class OutOfRange:
+    """A value known only to lie beyond a searched range: ``> HI`` or ``< LO``.
 
-    ``table`` (aligned text), ``json`` (records, strict: no NaN tokens), ``csv``, ``markdown``
-    (GitHub pipes) or ``latex`` (a ``tabular`` to paste into a paper).
+    A margin whose search found no crossing is not missing: the tables print the bound
+    (``> 30``); as a number it has none, so JSON gives ``null`` and CSV an empty cell (the
+    range travels in its own columns).
+    """
+
+    side: str  # ">" or "<"
+    limit: float
+
+    def __str__(self) -> str:
+        return f"{self.side} {number(float(self.limit), DIGITS)}"
+
+
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+def cell(value: Any, digits: int = DIGITS) -> str:
+    """One table cell as text: the report's number style, one missing-value convention.
+
+    A missing value (None, NaN) is an empty cell; booleans are ``true``/``false`` as in JSON;
+    lists are joined with commas; :class:`OutOfRange` is ``> HI`` / ``< LO``; text is
+    :func:`printable`.
+    """
+    if isinstance(value, np.generic):
+        value = value.item()
+    if _missing(value):
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return number(value, digits)
+    if isinstance(value, list | tuple | np.ndarray):
+        return ", ".join(cell(v, digits) for v in value)
+    if isinstance(value, dict):
+        return ", ".join(f"{printable(str(k))}={cell(v, digits)}" for k, v in value.items())
+    return printable(str(value))
+
+
+def _numeric(values: list[Any]) -> bool:
+    """Whether a column holds numbers only (it is then right-aligned)."""
+    present = [v.item() if isinstance(v, np.generic) else v for v in values]
+    present = [v for v in present if not _missing(v)]
+    return bool(present) and all(
+        isinstance(v, OutOfRange) or (isinstance(v, int | float) and not isinstance(v, bool))
+        for v in present
+    )
+
+
+def _csv_value(value: Any) -> Any:
+    if isinstance(value, OutOfRange):
+        return None
+    if isinstance(value, list | tuple | dict | np.ndarray):
+        return dumps(value)
+    return value
+
+
+def format_table(frame: Any, fmt: str, digits: int = DIGITS) -> str:
+    """A table (a pandas DataFrame, or a list of row dicts) as text in one of :data:`FORMATS`.
+
+    Every format has the same columns, named as the frame's. ``json``: the rows as records,
+    strict (a missing value is ``null``); ``csv``: every digit, a missing value empty;
+    ``table`` (aligned text), ``markdown`` (GitHub pipes) and ``latex`` (a booktabs
+    ``tabular``, text escaped, the packages it needs named in a comment line): numbers in
+    ``digits`` significant figures (:func:`cell`), a missing value empty, a value beyond a
+    searched range ``> HI`` / ``< LO``.
+    """
+    import pandas as pd
+    from tabulate import tabulate
+
+    if not isinstance(frame, pd.DataFrame):
+        frame = pd.DataFrame(list(frame))
+    columns = [str(c) for c in frame.columns]
+    rows = frame.astype(object).to_numpy().tolist()
+    if fmt == "json":
+        return dumps([dict(zip(columns, r, strict=True)) for r in rows])
+    if fmt == "csv":
+        out = pd.DataFrame([[_csv_value(v) for v in r] for r in rows], columns=columns)
+        return out.to_csv(index=False).rstrip("\n")
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown table format {fmt!r} (one of {', '.join(FORMATS)})")
+    align = ["right" if _numeric([r[i] for r in rows]) else "left" for i in range(len(columns))]
+    text = [[cell(v, digits) for v in r] for r in rows]
+    headers = [printable(c) for c in columns]
+    if fmt == "markdown":
+        text = [[c.replace("|", r"\|") for c in r] for r in text]
+        headers = [c.replace("|", r"\|") for c in headers]
+    tablefmt = {"table": "simple", "markdown": "github", "latex": "latex_booktabs"}[fmt]
+    body = tabulate(
+        text,
+        headers=headers,
+        tablefmt=tablefmt,
+        disable_numparse=True,
+        colalign=align or None,
+    )
+    if fmt == "latex":
+        needs = ", ".join(LATEX_PACKAGES)
+        return f"% wingman table: needs \\usepackage{{{needs}}} in the preamble\n{body}"
+    return body
+
+
+def flatten(record: dict[str, Any], prefix: str = "") -> tuple[dict[str, Any], dict[str, list]]:
+    """A nested result as flat ``{dotted.key: value}`` scalars and ``{dotted.key: rows}`` tables.
+
+    Tables nested in tables are flattened into dotted keys; a list of tables (rows of the same
+    kind, such as the followers of a chain) becomes a table of its own, its rows flattened.
+    """
+    scalars: dict[str, Any] = {}
+    tables: dict[str, list] = {}
+    for key, value in record.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            inner, more = flatten(value, f"{name}.")
+            scalars.update(inner)
+            tables.update(more)
+        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            tables[name] = [flatten(v)[0] for v in value]
+        else:
+            scalars[name] = value
+    return scalars, tables
+
+
+def format_record(record: dict[str, Any], fmt: str, digits: int = DIGITS) -> str:
+    """One result (``wingman ideal``, ``fly``, ``stability``) as text in one of :data:`FORMATS`.
+
+    ``json``: the record itself; ``csv``: one ``key,value`` table, rows of nested tables
+    under ``key.INDEX.column``; the other formats: a ``key``/``value`` table of the scalars,
+    then each list of rows (the followers of a chain, the modes of Pi) as a table of its own
+    under its key. Never a Python repr.
     """
     if fmt == "json":
-        return dumps(frame.to_dict(orient="records"))
+        return dumps(record)
+    scalars, tables = flatten(record)
     if fmt == "csv":
-        return frame.to_csv(index=False)
-    if fmt == "markdown":
-        return frame.to_markdown(index=False, floatfmt=".6g")
-    if fmt == "latex":
-        return frame.to_latex(index=False, float_format=lambda v: f"{v:.6g}", na_rep="--")
-    return frame.to_string(index=False, float_format=lambda v: f"{v:.6g}")
+        for name, rows in tables.items():
+            for i, row in enumerate(rows):
+                scalars.update({f"{name}.{i}.{k}": v for k, v in row.items()})
+        pairs = [{"key": k, "value": v} for k, v in scalars.items()]
+        return format_table(pairs, "csv", digits)
+    pairs = [{"key": k, "value": v} for k, v in scalars.items()]
+    parts = [format_table(pairs, fmt, digits)]
+    for name, rows in tables.items():
+        title = {"table": f"{name}:", "markdown": f"**{name}**\n", "latex": f"% {name}"}[fmt]
+        text = format_table(rows, fmt, digits)
+        if fmt == "latex":  # one comment line naming the packages is enough
+            text = text.split("\n", 1)[1]
+        parts.append(f"{printable(title)}\n{text}")
+    return "\n\n".join(parts)

@@ -5,11 +5,18 @@ aircraft), upper or lower bounds on metrics, each with its rationale, and the pe
 tolerance of the stored baselines: compact reference time series (the position errors of every
 follower, sampled at ``baseline.rate_hz``) in ``validation/baselines/``, compared sample by
 sample. Runs are deterministic, which is what allows tight bounds. A missing baseline fails.
+
+A run with ``--set`` overrides (a user's law is one: ``controller.law``) or an
+``--aircraft-file`` has baselines of its own: their names carry a key, the first 10 hex digits
+of the SHA-256 of the overrides and of the aircraft file's bytes (:func:`baseline_key`), so a
+user's law is never compared with the paper's series. ``--baselines DIR`` reads them from, and
+``--write-baseline`` writes them to, a folder of the user's; the shipped ones are read only.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -269,9 +276,24 @@ def check_baseline_channels(path: Path, n_followers: int) -> None:
         )
 
 
-def baseline_path(case: tuple[str, str, str]) -> Path:
-    """Where a case's baseline lives."""
-    return BASELINES / (safe_name("-".join(c for c in case if c)) + ".json")
+def baseline_key(overrides: dict, aircraft_file: str | None = None) -> str:
+    """The key of a case's baselines: ``""`` for the shipped inputs, else 10 hex digits.
+
+    The SHA-256 of the ``--set`` overrides (canonical JSON, the law's ``controller.law``
+    among them) and of the bytes of the aircraft file flown instead of the built-in one.
+    """
+    if not overrides and not aircraft_file:
+        return ""
+    h = hashlib.sha256(json.dumps(overrides, sort_keys=True, default=str).encode())
+    if aircraft_file:
+        h.update(read_file_bytes(Path(aircraft_file), "--aircraft-file"))
+    return h.hexdigest()[:10]
+
+
+def baseline_path(case: tuple[str, str, str], folder: Path = BASELINES, key: str = "") -> Path:
+    """Where a case's baseline lives: ``folder/SCENARIO-PLANT[-AIRCRAFT][-KEY].json``."""
+    name = "-".join(c for c in (*case, key) if c)
+    return Path(folder) / (safe_name(name) + ".json")
 
 
 def compare(
@@ -371,8 +393,23 @@ def check(
     aircraft_files: list[str] | None = None,
     write_baseline: bool = False,
     out: Path | None = None,
+    baselines: Path | None = None,
 ) -> dict[str, Any]:
-    """Run every case of the bounds file; returns the bound and baseline tables and ``ok``."""
+    """Run every case of the bounds file; returns the bound and baseline tables and ``ok``.
+
+    Baselines are read from ``baselines`` (default: the shipped ones) under each case's
+    :func:`baseline_key`; ``write_baseline`` writes them there instead of comparing, and needs
+    ``baselines`` (the shipped folder is part of the package). ``written`` lists the files
+    written, ``missing`` the cases without a baseline.
+    """
+    if write_baseline and baselines is None:
+        raise ScenarioError(
+            "--write-baseline needs --baselines DIR: the shipped baselines are part of the "
+            "package (in a checkout, refresh them with --baselines validation/baselines)"
+        )
+    folder = Path(baselines) if baselines is not None else BASELINES
+    if baselines is not None and not write_baseline and not folder.is_dir():
+        raise ScenarioError(f"--baselines {folder}: no such folder (write one: --write-baseline)")
     bounds, baseline = load_bounds(bounds_file)
     if scenarios:
         chosen = [b for b in bounds if b.scenario in scenarios]
@@ -391,11 +428,14 @@ def check(
             f"(its aircraft: {flown})"
         )
     cases = list(dict.fromkeys(b.case for b in bounds))
+    paths = {
+        c: baseline_path(c, folder, baseline_key(overrides or {}, configs.get(c[2]))) for c in cases
+    }
     for case in cases if not write_baseline else []:  # before any work: exit 2, not a fail
-        if baseline_path(case).exists():
+        if paths[case].exists():
             n = load_scenario(case[0], overrides or {}).n_followers
-            check_baseline_channels(baseline_path(case), n)
-    rows, diffs, runs = [], [], {}
+            check_baseline_channels(paths[case], n)
+    rows, diffs, runs, written, missing = [], [], {}, [], []
     for case in cases:
         wanted = {b.metric for b in bounds if b.case == case}
         run, values = run_case(case, overrides or {}, configs, wanted)
@@ -424,11 +464,13 @@ def check(
                 }
             )
         series = baseline_series(run, baseline["rate_hz"])
-        path = baseline_path(case)
+        path = paths[case]
         if write_baseline:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(series, separators=(",", ":")) + "\n")
+            text = json.dumps(series, separators=(",", ":")) + "\n"
+            OutputFolder(folder).write_text(path.name, text)
+            written.append(str(path))
         elif not path.exists():
+            missing.append(str(path))
             diffs.append(
                 {
                     "case": "/".join(c for c in case if c),
@@ -445,7 +487,14 @@ def check(
             for d in compare(read_baseline(path), series, tol, per_channel):
                 diffs.append({"case": "/".join(c for c in case if c), **d})
     ok = all(r["pass"] for r in rows) and not diffs
-    result = {"ok": ok, "bounds": rows, "baseline_diffs": diffs}
+    result = {
+        "ok": ok,
+        "bounds": rows,
+        "baseline_diffs": diffs,
+        "baselines": str(folder),
+        "written": written,
+        "missing": missing,
+    }
     if not ok and out is not None:
         _leave_evidence(out, result, runs)
     return result
@@ -486,6 +535,52 @@ def format_tables(result: dict, max_diffs: int = 20) -> str:
                 f"{d['case']:28s} {d['channel']:20s} {d['time_s']:8.2f} "
                 f"{d['reference']:12.5g} {d['value']:12.5g} {d['delta']:10.3g}"
             )
+    for path in result.get("missing", []):
+        lines.append(
+            f"no baseline {path}: write it with --write-baseline --baselines DIR "
+            "(a run with --set or --aircraft-file has baselines of its own)"
+        )
+    for path in result.get("written", []):
+        lines.append(f"wrote {path}")
     lines.append("")
     lines.append("check passed" if result["ok"] else "check FAILED")
     return "\n".join(lines)
+
+
+def junit_xml(result: dict) -> str:
+    """The check as JUnit XML for CI systems: one test case per bound and per baseline.
+
+    A bound that fails, or a baseline with samples over tolerance (or none stored), is a
+    ``<failure>`` naming the value, the bound and its rationale.
+    """
+    from xml.etree import ElementTree as ET
+
+    suite = ET.Element("testsuite", name="wingman check")
+    failures = 0
+    for r in result["bounds"]:
+        case = ET.SubElement(suite, "testcase", classname=r["case"], name=r["metric"])
+        if not r["pass"]:
+            failures += 1
+            ET.SubElement(
+                case,
+                "failure",
+                message=(f"{r['metric']} = {r['value']:.6g}, {r['kind']} {r['bound']:.6g}"),
+            ).text = r["why"]
+    cases = dict.fromkeys(r["case"] for r in result["bounds"])
+    for name in cases:
+        case = ET.SubElement(suite, "testcase", classname=name, name="baseline")
+        over = [d for d in result["baseline_diffs"] if d["case"] == name]
+        if over:
+            failures += 1
+            worst = max(over, key=lambda d: d["delta"])
+            ET.SubElement(
+                case,
+                "failure",
+                message=(
+                    f"{len(over)} samples over tolerance (worst: {worst['channel']} "
+                    f"at {worst['time_s']:.2f} s, delta {worst['delta']:.3g} m)"
+                ),
+            )
+    suite.set("tests", str(len(suite)))
+    suite.set("failures", str(failures))
+    return ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n"
