@@ -123,3 +123,27 @@ def test_every_format_is_offered_by_every_command_that_prints_a_table():
     for name in ("ideal", "stability", "fly", "margins", "montecarlo", "table4"):
         action = next(a for a in sub.choices[name]._actions if a.dest == "format")
         assert tuple(action.choices) == FORMATS, name
+
+
+@pytest.mark.parametrize(
+    ("argv", "hint"),
+    [
+        (["fli", "paper"], "did you mean fly?"),
+        (["ideal", "papr"], "did you mean paper?"),
+        (["ideal", "paper", "--set", "controller.coupling_gian=1"], "did you mean coupling_gain?"),
+        (["ideal", "paper", "--set", "controler.law=x"], "did you mean controller?"),
+        (["margins", "paper", "--plant", "pointmas"], "did you mean pointmass?"),
+    ],
+)
+def test_a_misspelt_name_gets_the_closest_one(argv, hint, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert hint in err and len(err.strip().splitlines()) == 1
+
+
+def test_margins_search_the_point_mass_on_its_own(capsys):
+    argv = ["margins", "small-signal", "--plant", "pointmass", "--axis", "coupling=0:1:0.5"]
+    assert main([*argv, "--format", "csv"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("axis,plant,reading,critical") and len(lines) == 2
+    assert lines[1].startswith("coupling,pointmass:c172p,held,,1.0,")  # > 1: no number in CSV

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shlex
 import sys
 import traceback
@@ -29,6 +30,7 @@ from wingman.validation.loop.scenario import (
     ScenarioError,
     aircraft_path,
     builtin_specs,
+    did_you_mean,
     is_path,
     load_aircraft,
     load_scenario,
@@ -346,7 +348,8 @@ def margins_frame(result: dict[str, Any]):
             )
         row = {
             "axis": r["axis"] + (f":{r['direction']}" if r["direction"] else ""),
-            "plant": r["aircraft"] or r["plant"],
+            "plant": (r["aircraft"] if r["plant"] == "jsbsim" else r["plant"])
+            + (f":{r['aircraft']}" if r["plant"] == "pointmass" else ""),
             "reading": r["reading"],
             "critical": critical,
             "held_up_to": r.get("held_up_to"),
@@ -379,8 +382,11 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     for name in args.aircraft:
         load_aircraft(name)
     kinds = args.plant or ["ideal", "jsbsim"]
-    plants = (["ideal"] if "ideal" in kinds else []) + (
-        (args.aircraft or ["c172p"]) if "jsbsim" in kinds else []
+    aircraft = args.aircraft or ["c172p"]
+    plants = (
+        (["ideal"] if "ideal" in kinds else [])
+        + (aircraft if "jsbsim" in kinds else [])
+        + ([f"pointmass:{a}" for a in aircraft] if "pointmass" in kinds else [])
     )
 
     def search(cache: ResultCache | None) -> dict[str, Any]:
@@ -601,8 +607,9 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument(
         "--plant",
         action="append",
-        choices=["ideal", "jsbsim"],
-        help="plants to search (repeatable; default ideal and jsbsim)",
+        choices=["ideal", "jsbsim", "pointmass"],
+        help="plants to search (repeatable; default ideal and jsbsim; pointmass: the "
+        "airframe's Appendix A point mass)",
     )
     mar.add_argument(
         "--aircraft", action="append", default=[], help="JSBSim aircraft (default c172p)"
@@ -659,8 +666,10 @@ class _OneLineParser(argparse.ArgumentParser):
     """argparse that reports a usage error in one line and exits 2 (the bad-input code)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        """Print ``wingman: error: ...`` (with where ``--help`` is) and exit 2."""
-        self.exit(2, f"wingman: error: {message} (see {self.prog} --help)\n")
+        """Print ``wingman: error: ...`` (a "did you mean", where ``--help`` is) and exit 2."""
+        bad = re.search(r"invalid choice: '(.*?)' \(choose from (.*)\)", message)
+        hint = did_you_mean(bad.group(1), re.findall(r"'(.*?)'", bad.group(2))) if bad else ""
+        self.exit(2, f"wingman: error: {message}{hint} (see {self.prog} --help)\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

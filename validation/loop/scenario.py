@@ -9,6 +9,7 @@ delay grid, the spanning tree of Lemma A1) name the keys involved.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import itertools
 import math
 import os
@@ -593,6 +594,12 @@ def typed(cls: type, table: Any, where: str, section: str = "") -> Any:
     return _build(cls, table, section, where)
 
 
+def did_you_mean(word: str, choices: Any) -> str:
+    """``"; did you mean X?"`` for the closest of ``choices`` (difflib), else ``""``."""
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
 def _build(cls: type, table: dict[str, Any], section: str, where: str) -> Any:
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -600,7 +607,8 @@ def _build(cls: type, table: dict[str, Any], section: str, where: str) -> Any:
     for key in table:
         if key not in fields:
             raise ScenarioError(
-                f"{where}: unknown key {prefix}{key} (known: {', '.join(sorted(fields))})"
+                f"{where}: unknown key {prefix}{key}{did_you_mean(key, fields)} "
+                f"(known: {', '.join(sorted(fields))})"
             )
     kwargs = {}
     for name, f in fields.items():
@@ -958,7 +966,10 @@ def read_toml(name_or_path: str, folder, kind: str) -> tuple[dict[str, Any], str
     else:
         names = _builtin(folder)
         if name_or_path not in names:
-            raise ScenarioError(f"unknown {kind} {name_or_path!r}; built-in: {', '.join(names)}")
+            raise ScenarioError(
+                f"unknown {kind} {name_or_path!r}{did_you_mean(name_or_path, names)}; "
+                f"built-in: {', '.join(names)}"
+            )
         where = f"{name_or_path}.toml"
         data = (folder / where).read_bytes()
     return decode_toml(data, where, kind), where

@@ -726,9 +726,10 @@ def margins_result(
     axes = parse_axes(axis_texts, scenario, exact_s)
     for p in plants:
         if p != "ideal":
-            from wingman.validation.loop.flight import check_flyable
+            from wingman.validation.loop.flight import check_flyable, parse_plant
 
-            check_flyable(scenario, load_aircraft(p))
+            kind, name = parse_plant(p)
+            check_flyable(scenario, load_aircraft(name), kind)
     for a in axes:
         if axis_texts and not any(applies(a, p) for p in plants):
             raise ScenarioError(
