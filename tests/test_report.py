@@ -251,6 +251,31 @@ def test_report_renders_in_headless_chromium(report, tmp_path):
             errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
             assert errors == [], errors
         browser.get((report / "index.html").as_uri())
+        from selenium.webdriver.common.by import By
+
+        # the table of contents leads to its sections, and a run's name to the run's page
+        toc = browser.find_elements(By.CSS_SELECTOR, "nav.toc a")
+        assert len(toc) >= 10
+        for link in toc:
+            target = link.get_attribute("href").split("#", 1)[1]
+            assert browser.find_elements(By.ID, target), target
+        toc[-1].click()
+        assert browser.current_url.endswith("#runs")
+        top, height = browser.execute_script(
+            "return [document.getElementById('runs').getBoundingClientRect().top, innerHeight]"
+        )
+        assert 0 <= top < height  # scrolled to the section (the last one: as far as the page goes)
+        runs = [
+            a
+            for a in browser.find_elements(By.CSS_SELECTOR, "#runs ~ * a, #runs a")
+            if a.get_attribute("href").endswith(".html")
+        ]
+        assert runs, "no link to a run's page"
+        name = runs[0].text
+        runs[0].click()
+        assert browser.current_url.endswith(".html") and "index.html" not in browser.current_url
+        assert browser.find_elements(By.TAG_NAME, "h1"), name
+        browser.get((report / "index.html").as_uri())
         shot = tmp_path / "index.png"
         browser.save_screenshot(str(shot))
         from PIL import Image
