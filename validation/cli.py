@@ -53,6 +53,7 @@ from wingman.validation.output import (
     writable_dir,
 )
 from wingman.validation.studies.certify import stability_result
+from wingman.validation.studies.margins import axes_help
 from wingman.validation.studies.workers import Interrupted, interrupts, parse_scheduler
 
 from wingman.folders import OutputFolder
@@ -601,8 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="AXIS[:DIR][=LO:HI[:TOL]]",
-        help="delay, gust (or gust:head|tail|left|right|up|down), turbulence, initial-error, "
-        "coupling (repeatable; default all)",
+        help=f"repeatable; default: the axes that apply to the plants. {axes_help()}",
     )
     mar.add_argument(
         "--plant",

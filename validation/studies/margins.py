@@ -121,6 +121,28 @@ LIMITS = {  # the physical range of each axis (units as in the scenario keys)
     "wind": (0.0, MAX_WIND_MPS, "m/s"),
     "mass": (0.5, 1.5, "x [loading]"),
 }
+
+
+def axes_help() -> str:
+    """Every axis with its default range and bisection tolerance, for ``wingman margins --help``."""
+    parts = []
+    for axis in AXES:
+        unit = LIMITS[axis][2]
+        if axis in DEFAULT_RANGE:
+            lo, hi = DEFAULT_RANGE[axis]
+            text = f"{axis} {lo:g}-{hi:g} {unit} by {DEFAULT_TOLERANCE[axis]:g}".rstrip()
+        else:
+            text = f"{axis} (s, to {DELAY_SEARCH_FACTOR:g}x the exact margin, "
+            steps = DELAY_TOLERANCE_STEPS[axis]
+            text += f"{steps} control step{'s' if steps != 1 else ''})"
+        if axis == "gust":
+            text = text.replace("gust", "gust:" + "|".join(GUST_DIRECTIONS), 1)
+        elif axis == "wind":
+            text = text.replace("wind", "wind:" + "|".join(WIND_DIRECTIONS), 1)
+        parts.append(text)
+    return "; ".join(parts)
+
+
 SCAN_POINTS = 9  # the coarse scan of every search: both ends and 7 points between, one batch
 DELAY_SEARCH_FACTOR = 1.5  # the delay search goes up to this x the exact margin
 DELAY_TOLERANCE_STEPS = {"delay": 2, "stability": 1}  # bisection ends at this many steps
