@@ -57,6 +57,18 @@ def factory(setup):
                 target[...] = ~target
             else:
                 target += 1.0
+        if kind == "unflag":  # around the read-only flag: only the law's own copy may change
+            target = getattr(step, arg)
+            target.setflags(write=True)
+            target += 1.0
+            if target.base is not None:
+                target.base.setflags(write=True)
+                target.base[...] += 1.0
+        if kind == "badstr":
+            class BadStr(Exception):
+                def __str__(self):
+                    raise RuntimeError("no message")
+            raise BadStr()
         if kind == "print":
             print("the law says", step.k)
             os.write(1, b"the law writes to fd 1\\n")
@@ -299,3 +311,21 @@ def test_a_laws_prints_in_monte_carlo_workers_stay_off_stdout(hostile, tmp_path,
     assert code == 0 and "the law says" in err and "the law" not in out
     assert [r["runs"] for r in json.loads(out)] == [2]
     assert (out_dir / "summary.html").exists()
+
+
+def test_a_law_that_unsets_the_read_only_flag_changes_only_its_own_copy(hostile, capsys):
+    base = ["ideal", "small-signal", *FAST, "--set", "controller.law=hostile:factory", "--json"]
+    results = []
+    for kind in ("none", "unflag"):
+        for arg in ("x", "xhat", "rho"):
+            at = STEPS + 1 if kind == "none" else 5
+            assert main([*base, "--set", params(kind, at, arg)]) == 0
+            results.append(json.loads(capsys.readouterr().out)["final_error_m"])
+    assert len(set(results)) == 1, results  # the loop's own arrays were never written
+
+
+def test_a_laws_exception_whose_message_fails_is_still_one_line(hostile, capfd):
+    argv = ["ideal", "small-signal", *FAST, "--set", "controller.law=hostile:factory"]
+    assert main([*argv, "--set", params("badstr", 3)]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "raised BadStr at step 3" in err[0], err

@@ -77,10 +77,14 @@ class _Overrun(BaseException):
 
 
 def read_only(array: np.ndarray) -> np.ndarray:
-    """A read-only view of ``array`` (the array itself stays writable for its owner)."""
-    view = array.view()
-    view.flags.writeable = False
-    return view
+    """A read-only copy of ``array``: the law's writes are an error, and cannot reach the loop.
+
+    A copy rather than a view: a view's ``setflags(write=True)`` (or its ``.base``) would
+    reach the loop's own array; a copy owns its data, so even then only the copy changes.
+    """
+    copy = np.array(array, copy=True)
+    copy.flags.writeable = False
+    return copy
 
 
 INPUT_ARRAYS = ("x", "xhat", "rho")
@@ -97,6 +101,14 @@ def _arrays(step: LawInput) -> dict[str, np.ndarray]:
     named = {f"step.{a}": getattr(step, a) for a in INPUT_ARRAYS}
     named.update({f"step.messages.{a}": getattr(step.messages, a) for a in MESSAGE_ARRAYS})
     return named
+
+
+def _text(exc: BaseException) -> str:
+    """An exception's message, even when its ``__str__`` raises (a law's own exception)."""
+    try:
+        return str(exc)
+    except Exception:
+        return f"its message could not be formed: {type(exc).__name__}.__str__ raised"
 
 
 def describe_command(u: Any) -> str:
@@ -240,14 +252,15 @@ class LawGuard:
                 raise  # an interrupt of the command line, or the interpreter's own exit
             if _genuine_interrupt(exc):
                 raise
-            if isinstance(exc, ValueError) and "read-only" in str(exc):
+            if isinstance(exc, ValueError) and "read-only" in _text(exc):
                 raise LawFault(
                     f"{self.label} wrote into {self._written(law, step, exc)} at step "
                     f"{step.k}: its inputs are read-only (copy an array before changing it)",
                     step.k,
                 ) from None
             raise LawFault(
-                f"{self.label} raised {type(exc).__name__} at step {step.k} ({exc})", step.k
+                f"{self.label} raised {type(exc).__name__} at step {step.k} ({_text(exc)})",
+                step.k,
             ) from None
         problem = command_problem(u, n_runs, n)
         if problem is not None:
