@@ -152,7 +152,10 @@ def test_malformed_scenarios_exit_2_with_one_clear_line(case, tmp_path, capsys):
         (["ideal", "paper", "--set", "controller.nope=1"], "unknown key controller.nope"),
         (["ideal", "paper", "--set", "delay.kind=sometimes"], "delay.kind"),
         (["ideal", "paper", "--set", "justtext"], "--set expects"),
-        (["ideal", "paper", "--sweep", "controller.coupling_gain=1:0:0.1"], "--sweep expects"),
+        (
+            ["ideal", "paper", "--sweep", "controller.coupling_gain=1:0:0.1"],
+            "stop must not be below",
+        ),
         (["validate", "--quick", "--workers", "0"], "--workers must be in [1, 256]"),
     ],
 )

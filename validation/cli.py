@@ -124,9 +124,11 @@ def parse_sweep(text: str) -> tuple[str, list[Any]]:
 
     At most :data:`MAX_SWEEP_POINTS` values; the bounds and step must be finite numbers.
     """
+    bad = ScenarioError(f"--sweep expects key=v1,v2,... or key=start:stop:step, got {text!r}")
+    if "=" not in text or not text.partition("=")[0].strip():
+        raise bad
     key, _ = parse_override(text)
     raw = text.partition("=")[2].strip()
-    bad = ScenarioError(f"--sweep expects key=v1,v2,... or key=start:stop:step, got {text!r}")
     if ":" not in raw:
         values = raw.split(",")
         if len(values) > MAX_SWEEP_POINTS:
@@ -138,8 +140,17 @@ def parse_sweep(text: str) -> tuple[str, list[Any]]:
         start, stop, step = (float(v) for v in raw.split(":"))
     except ValueError:
         raise bad from None
-    if not all(np.isfinite([start, stop, step])) or step <= 0 or stop < start:
-        raise bad
+    why = (
+        "the bounds and step must be finite numbers"
+        if not all(np.isfinite([start, stop, step]))
+        else "the step must be positive"
+        if step <= 0
+        else "the stop must not be below the start"
+        if stop < start
+        else ""
+    )
+    if why:
+        raise ScenarioError(f"--sweep {text}: {why}")
     points = (stop - start) / step + 1  # a float: a tiny step gives inf, not an overflow
     if not points <= MAX_SWEEP_POINTS + 1e-9:
         raise ScenarioError(
@@ -249,7 +260,11 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
     junit = Path(args.junit) if args.junit else None
     if junit is not None:
+        if junit.is_dir():
+            raise ScenarioError(f"--junit {junit}: is a folder (give the XML file's name)")
         writable_dir(junit.parent if str(junit.parent) else Path(), "--junit")
+    if args.baselines and args.write_baseline:
+        writable_dir(Path(args.baselines), "--baselines")
     with owned_output(Path(args.out), "--out", _command(args), args.wait):
         result = check(
             Path(args.bounds) if args.bounds else DEFAULT_BOUNDS,
@@ -685,6 +700,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, or a usage error already printed in one line
         return int(exc.code or 0)
     args.argv = argv
+    if getattr(args, "json", False) and getattr(args, "format", None):
+        print(
+            "wingman: error: --json and --format exclude each other (--format json is --json)",
+            file=sys.stderr,
+        )
+        return 2
+    if sys.stdout is None:  # started with stdout closed: nothing it prints could arrive
+        print("wingman: error: stdout is closed", file=sys.stderr)
+        return 141
     with warnings.catch_warnings(record=not debug) as caught:
         if not debug:
             warnings.simplefilter("always")

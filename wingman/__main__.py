@@ -1,5 +1,5 @@
 """``python -m wingman``: the ``wingman`` command line."""
 
-from wingman.validation.cli import console
+from wingman.console import console
 
 console()

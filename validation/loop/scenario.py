@@ -1184,7 +1184,12 @@ def _read_table(name_or_path: str, chain: tuple[str, ...] = ()) -> tuple[dict[st
             raise ScenarioError(f"{where}: base: expected a scenario name or path, got {base!r}")
         if is_path(base) and is_path(name_or_path) and not Path(base).is_absolute():
             base = str(Path(name_or_path).parent / base)
-        merged, _ = _read_table(base, (*chain, identity))
+        try:
+            merged, _ = _read_table(base, (*chain, identity))
+        except ScenarioError as exc:
+            if str(exc).startswith(f"{where}: base"):
+                raise
+            raise ScenarioError(f"{where}: base = {base!r}: {exc}") from None
         for key, value in table.items():
             if isinstance(value, dict) and isinstance(merged.get(key), dict):
                 merged[key] = {**merged[key], **value}

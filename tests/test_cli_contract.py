@@ -1,0 +1,62 @@
+"""The command line's contract at its edges: startup interrupts, conflicting options, messages."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from wingman.validation.cli import main
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupt_while_the_command_line_imports_is_one_line(sig):
+    exe = Path(sys.executable).parent / "wingman"  # the console script of this venv
+    assert exe.exists(), exe
+    proc = subprocess.Popen([exe, "ideal", "paper", "--json"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    time.sleep(0.5)  # importing numpy, scipy and pandas takes longer
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig and out == "", (proc.returncode, err)
+    assert err.strip().splitlines() == ["wingman: interrupted while starting; nothing was run"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["ideal", "paper", "--json", "--format", "csv"], "--json and --format exclude"),
+        (["ideal", "paper", "--sweep", "foo"], "--sweep expects key=v1,v2"),
+        (["ideal", "paper", "--sweep", "delay.tau_s=1:0:0.2"], "stop must not be below the start"),
+        (["ideal", "paper", "--sweep", "delay.tau_s=0:1:0"], "the step must be positive"),
+        (["ideal", "paper", "--sweep", "delay.tau_s=0:inf:0.1"], "must be finite numbers"),
+    ],
+)
+def test_conflicting_options_and_bad_sweeps_name_the_problem(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
+
+
+def test_a_missing_base_names_the_file_and_the_key(tmp_path, capsys):
+    child = tmp_path / "child.toml"
+    child.write_text('base = "nonexistent-base"\n')
+    assert main(["ideal", str(child)]) == 2
+    err = capsys.readouterr().err
+    assert f"{child}: base = 'nonexistent-base': unknown scenario" in err
+
+
+def test_check_refuses_a_junit_folder_and_a_baselines_file_at_the_door(tmp_path, capsys):
+    bounds = tmp_path / "b.toml"
+    bounds.write_text(
+        '[[bound]]\nscenario = "no-delay"\nplant = "ideal"\nmetric = "final_error_m"\n'
+        'max = 1.0\nwhy = "test"\n'
+    )
+    common = ["check", "--bounds", str(bounds), "--out", str(tmp_path / "o")]
+    assert main([*common, "--junit", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert main([*common, "--baselines", str(bounds), "--write-baseline"]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
