@@ -11,6 +11,7 @@ import io
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.text import Text
@@ -68,7 +69,10 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
     out = OutputFolder(folder)  # each file written whole, never through a link
     for fmt in dict.fromkeys(("svg", *formats)):
         buf = io.BytesIO()
-        fig.savefig(buf, format=fmt, bbox_inches="tight")
+        # SVG text as text, not glyph outlines: a quarter of every figure's size, and
+        # searchable in the page (the PDF keeps its embedded fonts)
+        with matplotlib.rc_context({"svg.fonttype": "none"}):
+            fig.savefig(buf, format=fmt, bbox_inches="tight")
         out.write_bytes(f"{name}.{fmt}", buf.getvalue())
     return f"{folder.name}/{name}.svg"
 

@@ -362,16 +362,21 @@ def _safety(run: Run, hops: np.ndarray, spec, span_m: float | None) -> dict:
     }
 
 
-def figure_series(run: Run, rate_hz: int | None = None, series_hz: float = 10.0) -> dict:
+def figure_series(
+    run: Run, rate_hz: int | None = None, series_hz: float = 10.0, max_points: int = 720
+) -> dict:
     """The decimated series the report's figures take (:mod:`reports.figures`), as arrays.
 
     Positions, velocities, errors (Figs 12-13), observer errors, the delay, and for an
     aircraft plant its commanded and achieved acceleration and inner-loop envelope, about
-    ``series_hz`` samples per second.
+    ``series_hz`` samples per second, and no more than ``max_points`` per line: a run that
+    goes on to its cap (180 s, 300 s) is drawn with fewer samples per second, as many as a
+    figure's width shows (the page's figures are SVG, whose size grows with every point;
+    ``--series`` keeps the runs' full series).
     """
     dt = float(run.t_s[1] - run.t_s[0]) if len(run.t_s) > 1 else 1.0
     rate_hz = rate_hz or round(1.0 / dt)
-    step = max(1, round(rate_hz / series_hz))
+    step = max(1, round(rate_hz / series_hz), math.ceil(len(run.t_s) / max_points))
     out = {
         "t_s": run.t_s[::step],
         "p_m": run.x[::step, :, :3],
