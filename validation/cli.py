@@ -1,7 +1,8 @@
 """The ``wingman`` command line: thin wrappers over functions that tests call directly.
 
 Exit codes (:data:`EXIT_CODES`): 0 ok, 1 a check failed, 2 bad input (one line on stderr naming
-the file, key and problem), 3 an internal error (one line; the traceback only with ``--debug``).
+the file, key and problem), 3 an internal error (one line; the traceback only with ``--debug``),
+130 and 143 interrupted by SIGINT or SIGTERM (finished work kept, the way on printed).
 ``--json`` prints exactly one strict JSON object on stdout; progress goes to stderr. Python
 warnings never reach the terminal raw: they are counted in one note on stderr (``--debug`` shows
 them).
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shlex
 import sys
 import traceback
@@ -28,6 +30,7 @@ from wingman.validation.loop.scenario import (
     ScenarioError,
     aircraft_path,
     builtin_specs,
+    did_you_mean,
     is_path,
     load_aircraft,
     load_scenario,
@@ -39,7 +42,10 @@ from wingman.validation.loop.scenario import (
 from wingman.validation.loop.simulate import simulate
 from wingman.validation.output import (
     FORMATS,
+    OutOfRange,
     dumps,
+    flatten,
+    format_record,
     format_table,
     owned_output,
     printable,
@@ -47,13 +53,25 @@ from wingman.validation.output import (
     writable_dir,
 )
 from wingman.validation.studies.certify import stability_result
+from wingman.validation.studies.margins import axes_help
 from wingman.validation.studies.workers import Interrupted, interrupts, parse_scheduler
 
-EXIT_CODES = {0: "ok", 1: "a check failed", 2: "bad input", 3: "internal error"}
+from wingman.folders import OutputFolder
+
+EXIT_CODES = {
+    0: "ok",
+    1: "a check failed",
+    2: "bad input",
+    3: "internal error",
+    130: "interrupted (SIGINT)",
+    143: "terminated (SIGTERM)",
+    141: "stdout closed (its reader left)",
+}
 BAD_INPUT = (ScenarioError, TrimFailureError)
 MAX_SWEEP_POINTS = 1000
 MAX_WORKERS = 256
 MARGIN_RUNS = "runs"  # under margins' --out: the cache of its finished runs
+FORMAT_HELP = f"print the result as {'|'.join(FORMATS)} (LaTeX needs booktabs)"
 
 
 def folder(text: str) -> str:
@@ -106,9 +124,11 @@ def parse_sweep(text: str) -> tuple[str, list[Any]]:
 
     At most :data:`MAX_SWEEP_POINTS` values; the bounds and step must be finite numbers.
     """
+    bad = ScenarioError(f"--sweep expects key=v1,v2,... or key=start:stop:step, got {text!r}")
+    if "=" not in text or not text.partition("=")[0].strip():
+        raise bad
     key, _ = parse_override(text)
     raw = text.partition("=")[2].strip()
-    bad = ScenarioError(f"--sweep expects key=v1,v2,... or key=start:stop:step, got {text!r}")
     if ":" not in raw:
         values = raw.split(",")
         if len(values) > MAX_SWEEP_POINTS:
@@ -120,8 +140,17 @@ def parse_sweep(text: str) -> tuple[str, list[Any]]:
         start, stop, step = (float(v) for v in raw.split(":"))
     except ValueError:
         raise bad from None
-    if not all(np.isfinite([start, stop, step])) or step <= 0 or stop < start:
-        raise bad
+    why = (
+        "the bounds and step must be finite numbers"
+        if not all(np.isfinite([start, stop, step]))
+        else "the step must be positive"
+        if step <= 0
+        else "the stop must not be below the start"
+        if stop < start
+        else ""
+    )
+    if why:
+        raise ScenarioError(f"--sweep {text}: {why}")
     points = (stop - start) / step + 1  # a float: a tiny step gives inf, not an overflow
     if not points <= MAX_SWEEP_POINTS + 1e-9:
         raise ScenarioError(
@@ -136,26 +165,18 @@ def _overrides(pairs: Sequence[str]) -> dict[str, Any]:
     return merge_overrides([parse_override(p) for p in pairs])
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, dict):
-        return " ".join(f"{printable(str(k))}={_fmt(x)}" for k, x in v.items())
-    return "-" if v is None else printable(str(v))
-
-
-def _emit(result: dict[str, Any], as_json: bool) -> None:
-    if as_json:
+def _emit(result: dict[str, Any], args: argparse.Namespace) -> None:
+    """One result on stdout: ``--json``, ``--format FMT``, else an aligned key/value table."""
+    if args.json:
         print(dumps(result))
         return
-    for key, value in result.items():
-        print(f"{key:24s} {_fmt(value)}")
+    print(printable(format_record(result, args.format or "table"), keep_newlines=True))
 
 
 def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[str, Any]]) -> int:
     overrides = _overrides(args.set)
     if not args.sweep:
-        _emit(fn(load_scenario(args.scenario, overrides)), args.json)
+        _emit(fn(load_scenario(args.scenario, overrides)), args)
         return 0
     if len(args.sweep) > 1:
         raise ScenarioError(
@@ -176,10 +197,9 @@ def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[st
             dumps({"scenario": args.scenario, "sweep": key, "values": values, "results": results})
         )
     else:
-        cols = [k for k, v in results[0].items() if not isinstance(v, list | dict)]
-        print("  ".join(f"{printable(c):>14.14s}" for c in [key.split(".")[-1], *cols]))
-        for value, res in zip(values, results, strict=True):
-            print("  ".join(f"{_fmt(v):>14.14s}" for v in [value, *(res[c] for c in cols)]))
+        rows = [{key: value, **flatten(r)[0]} for value, r in zip(values, results, strict=True)]
+        text = format_table(rows, args.format or "table")
+        print(printable(text, keep_newlines=True))
     return 0
 
 
@@ -202,11 +222,11 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     config = load_aircraft(args.aircraft)
     scenario = load_scenario(args.scenario, _overrides(args.set))
     if not args.save:
-        _emit(fly_result(scenario, config, None, args.plant), args.json)
+        _emit(fly_result(scenario, config, None, args.plant), args)
         return 0
     with owned_output(Path(args.save), "--save", _command(args), args.wait) as save:
         result = fly_result(scenario, config, save.root, args.plant)
-    _emit(result, args.json)
+    _emit(result, args)
     return 0
 
 
@@ -236,8 +256,15 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from wingman.validation.studies.check import DEFAULT_BOUNDS, check, format_tables
+    from wingman.validation.studies.check import DEFAULT_BOUNDS, check, format_tables, junit_xml
 
+    junit = Path(args.junit) if args.junit else None
+    if junit is not None:
+        if junit.is_dir():
+            raise ScenarioError(f"--junit {junit}: is a folder (give the XML file's name)")
+        writable_dir(junit.parent if str(junit.parent) else Path(), "--junit")
+    if args.baselines and args.write_baseline:
+        writable_dir(Path(args.baselines), "--baselines")
     with owned_output(Path(args.out), "--out", _command(args), args.wait):
         result = check(
             Path(args.bounds) if args.bounds else DEFAULT_BOUNDS,
@@ -246,7 +273,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
             args.aircraft_file,
             args.write_baseline,
             Path(args.out),
+            Path(args.baselines) if args.baselines else None,
         )
+    if junit is not None:
+        OutputFolder(junit.parent).write_text(junit.name, junit_xml(result))
     if args.json:
         print(dumps(result, default=str))
     else:
@@ -325,16 +355,26 @@ def margins_frame(result: dict[str, Any]):
     rows = []
     for r in result["rows"]:
         lo, hi = r.get("bracket") or (None, None)
+        critical = r.get("critical")
+        if "held_up_to" in r and lo is None:  # no crossing in the range: beyond one end
+            critical = (
+                OutOfRange(">", r["range"][1])
+                if r["held_up_to"] is not None
+                else OutOfRange("<", r["range"][0])
+            )
         row = {
             "axis": r["axis"] + (f":{r['direction']}" if r["direction"] else ""),
-            "plant": r["aircraft"] or r["plant"],
+            "plant": (r["aircraft"] if r["plant"] == "jsbsim" else r["plant"])
+            + (f":{r['aircraft']}" if r["plant"] == "pointmass" else ""),
             "reading": r["reading"],
-            "critical": r.get("critical"),
+            "critical": critical,
             "held_up_to": r.get("held_up_to"),
             "bracket_lo": lo,
             "bracket_hi": hi,
             "held_set": r.get("held_set_text"),
             "monotone": r.get("monotone"),
+            "range_lo": r["range"][0],
+            "range_hi": r["range"][1],
             "runs": r["runs"],
         }
         if "gain_m_per_deg_s" in r:
@@ -358,8 +398,11 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     for name in args.aircraft:
         load_aircraft(name)
     kinds = args.plant or ["ideal", "jsbsim"]
-    plants = (["ideal"] if "ideal" in kinds else []) + (
-        (args.aircraft or ["c172p"]) if "jsbsim" in kinds else []
+    aircraft = args.aircraft or ["c172p"]
+    plants = (
+        (["ideal"] if "ideal" in kinds else [])
+        + (aircraft if "jsbsim" in kinds else [])
+        + ([f"pointmass:{a}" for a in aircraft] if "pointmass" in kinds else [])
     )
 
     def search(cache: ResultCache | None) -> dict[str, Any]:
@@ -481,6 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text)
         p.add_argument("scenario", help="built-in scenario name or path to a .toml file")
         p.add_argument("--json", action="store_true", help="print one JSON object")
+        p.add_argument("--format", choices=FORMATS, help=FORMAT_HELP)
         add_set(p, "override a scenario key (repeatable)")
         if sweep:
             p.add_argument(
@@ -538,8 +582,15 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument(
         "--write-baseline",
         action="store_true",
-        help="rewrite the stored baselines from this run (review the diff)",
+        help="write the baselines of this run to --baselines DIR (review the diff)",
     )
+    chk.add_argument(
+        "--baselines",
+        type=folder,
+        metavar="DIR",
+        help="read (and with --write-baseline write) baselines here; default: the shipped ones",
+    )
+    chk.add_argument("--junit", metavar="FILE", help="also write the result as JUnit XML")
     chk.add_argument("--json", action="store_true")
     chk.add_argument(
         "--out", type=folder, default="out/check", help="where a failure leaves its evidence"
@@ -556,7 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mcp.add_argument("--out", type=folder, help="results folder (default out/montecarlo/NAME)")
     mcp.add_argument("--resume", action="store_true", help="skip the runs already stored")
-    mcp.add_argument("--format", choices=FORMATS, help="print the summary as table|json|csv|...")
+    mcp.add_argument("--format", choices=FORMATS, help=FORMAT_HELP)
     add_wait(mcp)
     mcp.set_defaults(func=_cmd_montecarlo)
     mar = sub.add_parser("margins", help="how far the formation holds along each axis")
@@ -566,14 +617,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="AXIS[:DIR][=LO:HI[:TOL]]",
-        help="delay, gust (or gust:head|tail|left|right|up|down), turbulence, initial-error, "
-        "coupling (repeatable; default all)",
+        help=f"repeatable; default: the axes that apply to the plants. {axes_help()}",
     )
     mar.add_argument(
         "--plant",
         action="append",
-        choices=["ideal", "jsbsim"],
-        help="plants to search (repeatable; default ideal and jsbsim)",
+        choices=["ideal", "jsbsim", "pointmass"],
+        help="plants to search (repeatable; default ideal and jsbsim; pointmass: the "
+        "airframe's Appendix A point mass)",
     )
     mar.add_argument(
         "--aircraft", action="append", default=[], help="JSBSim aircraft (default c172p)"
@@ -587,12 +638,12 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument(
         "--out", type=folder, help="write margins.json here, and keep every finished run"
     )
-    mar.add_argument("--format", choices=FORMATS, help="print the rows as table|json|csv|...")
+    mar.add_argument("--format", choices=FORMATS, help=FORMAT_HELP)
     add_wait(mar)
     mar.set_defaults(func=_cmd_margins)
     t4 = sub.add_parser("table4", help="Table 4: traditional vs proposed IAE/ITAE, paper vs ideal")
     t4.add_argument("--json", action="store_true")
-    t4.add_argument("--format", choices=FORMATS, help="print the table as table|json|csv|...")
+    t4.add_argument("--format", choices=FORMATS, help=FORMAT_HELP)
     add_set(t4, "override a scenario key (repeatable)")
     t4.set_defaults(func=_cmd_table4)
     val = sub.add_parser("validate", help="run the built-in scenarios and write summary.json")
@@ -630,8 +681,10 @@ class _OneLineParser(argparse.ArgumentParser):
     """argparse that reports a usage error in one line and exits 2 (the bad-input code)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        """Print ``wingman: error: ...`` (with where ``--help`` is) and exit 2."""
-        self.exit(2, f"wingman: error: {message} (see {self.prog} --help)\n")
+        """Print ``wingman: error: ...`` (a "did you mean", where ``--help`` is) and exit 2."""
+        bad = re.search(r"invalid choice: '(.*?)' \(choose from (.*)\)", message)
+        hint = did_you_mean(bad.group(1), re.findall(r"'(.*?)'", bad.group(2))) if bad else ""
+        self.exit(2, f"wingman: error: {message}{hint} (see {self.prog} --help)\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -647,6 +700,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, or a usage error already printed in one line
         return int(exc.code or 0)
     args.argv = argv
+    if getattr(args, "json", False) and getattr(args, "format", None):
+        print(
+            "wingman: error: --json and --format exclude each other (--format json is --json)",
+            file=sys.stderr,
+        )
+        return 2
+    if sys.stdout is None:  # started with stdout closed: nothing it prints could arrive
+        print("wingman: error: stdout is closed", file=sys.stderr)
+        return 141
     with warnings.catch_warnings(record=not debug) as caught:
         if not debug:
             warnings.simplefilter("always")
@@ -662,6 +724,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("wingman: interrupted", file=sys.stderr)
             code = 130
+        except BrokenPipeError:  # `wingman ... | head`: the reader has what it wanted
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            code = 141
         except Exception as exc:
             if debug:
                 traceback.print_exc()
