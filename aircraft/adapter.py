@@ -27,13 +27,29 @@ N_PER_LBF = 4.4482216153
 PA_PER_PSF = 47.8802589804
 M2_PER_SQFT = 0.09290304
 KGPM3_PER_SLUGFT3 = 515.378818
+RANKINE_PER_KELVIN = 1.8
 INTEGRATOR_NONE = 0  # JSBSim integrator type eNone: the state it integrates is held
 TRIM_FULL = 1  # JSBSim trim mode tFull
 TRIM_TURN = 5  # JSBSim trim mode tTurn: a level coordinated turn at the IC's bank
 GUST_FRAME_LOCAL = 3  # cosine-gust frame: local NED
 TURBULENCE_TYPES = {"milspec": 3, "tustin": 4}
 INNER_LOOPS_XML = Path(__file__).with_name("inner_loops.xml")  # JSBSim system, see that file
+MODELS_DIR = Path(__file__).with_name("models")  # JSBSim models written by this project
 INNER_LOOP_PARAM = "wingman/param/"  # prefix of the system's parameters
+SPIN_UP_S = 2.0  # Newton trim: the engine first runs this long at the model's step, motion held
+SETTLE_S = 0.5  # and this long at every evaluation (the Aerosonde's propeller follows in 0.03 s)
+TRIM_SOLVERS = ("jsbsim", "newton")
+# Newton trim: JSBSim's tolerances (FGTrim: 1e-3 ft/s^2 on udot, vdot, wdot, 1e-4 rad/s^2 on
+# pdot, qdot, rdot), finite-difference step, iterations
+NEWTON_TOL = (1e-3, 1e-3, 1e-3, 1e-4, 1e-4, 1e-4)
+NEWTON_STEP = 1e-5
+NEWTON_ITERATIONS = 40
+MOTION_INTEGRATORS = (
+    "integrator_rate_rot",
+    "integrator_rate_trans",
+    "integrator_pos_rot",
+    "integrator_pos_trans",
+)
 
 PROPERTIES = {
     "lat_rad": "position/lat-geod-rad",
@@ -122,6 +138,21 @@ PROPERTIES = {
     "cg_x_in": "inertia/cg-x-in",
     "rho_slugs_ft3": "atmosphere/rho-slugs_ft3",
     "gamma_rad": "flight-path/gamma-rad",
+    "propeller_rpm": "propulsion/engine/propeller-rpm",
+    "temperature_offset_r": "atmosphere/delta-T",
+    "ic_alpha_rad": "ic/alpha-rad",
+    "ic_beta_rad": "ic/beta-rad",
+    "ic_phi_rad": "ic/phi-rad",
+    "ic_theta_rad": "ic/theta-rad",
+    "ic_p_rad_s": "ic/p-rad_sec",
+    "ic_q_rad_s": "ic/q-rad_sec",
+    "ic_r_rad_s": "ic/r-rad_sec",
+    "udot_fps2": "accelerations/udot-ft_sec2",
+    "vdot_fps2": "accelerations/vdot-ft_sec2",
+    "wdot_fps2": "accelerations/wdot-ft_sec2",
+    "pdot_rad_s2": "accelerations/pdot-rad_sec2",
+    "qdot_rad_s2": "accelerations/qdot-rad_sec2",
+    "rdot_rad_s2": "accelerations/rdot-rad_sec2",
     "integrator_rate_rot": "simulation/integrator/rate/rotational",
     "integrator_rate_trans": "simulation/integrator/rate/translational",
     "integrator_pos_rot": "simulation/integrator/position/rotational",
@@ -221,13 +252,30 @@ def _quiet():
         os.close(devnull)
 
 
+def model_folder(model: str, root: str | os.PathLike | None = None) -> Path:
+    """The folder of a JSBSim aircraft model, this project's or the JSBSim wheel's.
+
+    This project's (``aircraft/models/NAME``) where it has one, else ``ROOT/aircraft/NAME``;
+    either holds ``NAME.xml`` and the ``Engines`` (and ``Systems``) folders JSBSim looks in.
+    """
+    own = MODELS_DIR / model
+    if (own / f"{model}.xml").is_file():
+        return own
+    if root is None:
+        import jsbsim
+
+        root = jsbsim.get_default_root_dir()
+    return Path(root) / "aircraft" / model
+
+
 def _with_inner_loops(root: str, model: str, work_dir: str) -> str:
     """An aircraft directory under ``work_dir`` holding ``model`` with the Wingman inner loops.
 
-    The model's own files are linked, not copied; its main XML gets the system of
-    ``inner_loops.xml`` (idle until ``wingman/go`` is set). Returns the new aircraft path.
+    The model's own files (:func:`model_folder`: the project's or the wheel's) are linked, not
+    copied; its main XML gets the system of ``inner_loops.xml`` (idle until ``wingman/go`` is
+    set). Returns the new aircraft path, JSBSim's aircraft path for this FDM.
     """
-    src = os.path.join(root, "aircraft", model)
+    src = str(model_folder(model, root))
     main = os.path.join(src, model + ".xml")
     if not os.path.isfile(main):
         raise ValueError(f"JSBSim has no aircraft model {model!r}")
@@ -339,6 +387,15 @@ class JSBSimAircraft:
         velocity is the air-relative velocity plus the wind.
     bank_rad : float, optional
         Bank of a level coordinated turn (JSBSim's ``tTurn`` trim); 0: straight flight.
+    trim_solver : {"jsbsim", "newton"}, optional
+        ``jsbsim``: JSBSim's trim (``FGTrim``, each acceleration paired with one control and
+        solved in turn). ``newton``: the same accelerations and controls solved together by
+        Newton's method on JSBSim's own derivatives (:meth:`_newton_trim`), for a model whose
+        cross-coupled controls make the paired solution diverge (the Aerosonde's rudder rolls
+        more than its ailerons do).
+    temperature_offset_k : float, optional
+        Offset of the atmosphere's temperature from the ISA at every height (JSBSim's
+        ``atmosphere/delta-T``): a hot or cold day, or a source's stated density.
     """
 
     def __init__(
@@ -356,7 +413,11 @@ class JSBSimAircraft:
         gamma_rad: float = 0.0,
         wind_enu_mps=(0.0, 0.0, 0.0),
         bank_rad: float = 0.0,
+        trim_solver: str = "jsbsim",
+        temperature_offset_k: float = 0.0,
     ) -> None:
+        if trim_solver not in TRIM_SOLVERS:
+            raise ValueError(f"trim_solver must be one of {TRIM_SOLVERS}, got {trim_solver!r}")
         self.model = model
         self._tmp = tempfile.TemporaryDirectory(prefix="wingman-jsbsim-")
         self.fdm = new_fdm(model, dt_s, self._tmp.name)
@@ -373,6 +434,8 @@ class JSBSimAircraft:
         self._steady_wind = tuple(node(k).set_double_value for k in STEADY_WIND_KEYS)
         fdm = self.fdm
         fdm[PROPERTIES["random_seed"]] = seed
+        if temperature_offset_k:
+            fdm[PROPERTIES["temperature_offset_r"]] = temperature_offset_k * RANKINE_PER_KELVIN
         if loading is not None:
             self._load(loading)
         fdm[PROPERTIES["ic_lat_deg"]] = math.degrees(lat_rad)
@@ -401,7 +464,10 @@ class JSBSimAircraft:
         with _quiet():
             fdm.run()
             try:
-                fdm.do_trim(TRIM_TURN if bank_rad else TRIM_FULL)
+                if trim_solver == "newton":
+                    self._newton_trim(bank_rad, dt_s)
+                else:
+                    fdm.do_trim(TRIM_TURN if bank_rad else TRIM_FULL)
             except Exception as exc:  # JSBSim raises its own TrimFailureError type
                 self.fdm = None
                 self._tmp.cleanup()
@@ -416,6 +482,108 @@ class JSBSimAircraft:
         self.mass_kg = float(fdm[PROPERTIES["mass_slugs"]]) * KG_PER_SLUG
         self.state = AircraftState()
         self.read()
+
+    def _newton_trim(self, bank_rad: float, dt_s: float) -> None:
+        """Trim by Newton's method: the six body accelerations to zero, all controls at once.
+
+        The unknowns are JSBSim's trim controls: alpha, throttle, the pitch trim, aileron,
+        rudder and, straight (``bank_rad == 0``), the bank with no sideslip (JSBSim's ``tFull``)
+        or, in a level turn at ``bank_rad``, the sideslip with the turn's body rates
+        ``psi_dot = g tan(phi) / V`` (JSBSim's ``tTurn``), reached from the straight trim in
+        steps of at most 10 deg of bank. Each evaluation is JSBSim's own: the initial condition
+        re-run with the trim status on (actuators pass their command), then the engine run
+        :data:`SETTLE_S` with the motion held (:meth:`_run_engine`), the accelerations those of
+        its last frame. The Jacobian is a forward difference;
+        steps stay within the controls' ranges, with a backtracking line search. The tolerances
+        are JSBSim's (:data:`NEWTON_TOL`).
+
+        Raises
+        ------
+        RuntimeError
+            When the accelerations are not within the tolerances after
+            :data:`NEWTON_ITERATIONS` steps.
+        """
+        fdm, p = self.fdm, PROPERTIES
+        acc = ("udot_fps2", "vdot_fps2", "wdot_fps2", "pdot_rad_s2", "qdot_rad_s2", "rdot_rad_s2")
+        tol = np.array(NEWTON_TOL)
+        alpha_lo, alpha_hi = fdm["aero/alpha-min-rad"], fdm["aero/alpha-max-rad"]
+        lo = np.array([alpha_lo, -0.5, 0.0, -1.0, -1.0, -1.0])
+        hi = np.array([alpha_hi, 0.5, 1.0, 1.0, 1.0, 1.0])
+
+        def residual(keys, x, phi):
+            for k, v in zip(keys, x, strict=True):
+                fdm[p[k]] = float(v)
+            if phi:
+                fdm[p["ic_phi_rad"]] = phi
+                psi_dot = fdm[p["gravity_fps2"]] * math.tan(phi) / fdm[p["ic_vt_fps"]]
+                th = fdm[p["ic_theta_rad"]]
+                fdm[p["ic_p_rad_s"]] = -psi_dot * math.sin(th)
+                fdm[p["ic_q_rad_s"]] = psi_dot * math.sin(phi) * math.cos(th)
+                fdm[p["ic_r_rad_s"]] = psi_dot * math.cos(phi) * math.cos(th)
+            fdm.run_ic()
+            self._run_engine(SETTLE_S, dt_s)
+            return np.array([fdm[p[k]] for k in acc]) / tol
+
+        def solve(keys, x, phi):
+            r = residual(keys, x, phi)
+            for _ in range(NEWTON_ITERATIONS):
+                if np.max(np.abs(r)) < 1.0:
+                    return x
+                jac = np.empty((6, 6))
+                for j in range(6):
+                    dx = np.zeros(6)
+                    dx[j] = NEWTON_STEP if x[j] + NEWTON_STEP <= hi[j] else -NEWTON_STEP
+                    jac[:, j] = (residual(keys, x + dx, phi) - r) / dx[j]
+                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+                for scale in (1.0, 0.5, 0.25, 0.125, 0.0625):  # backtracking line search
+                    x_new = np.clip(x + scale * step, lo, hi)
+                    r_new = residual(keys, x_new, phi)
+                    if np.linalg.norm(r_new) < np.linalg.norm(r):
+                        break
+                x, r = x_new, r_new
+            if np.max(np.abs(r)) >= 1.0:
+                raise RuntimeError(
+                    "Newton trim failed: accelerations / tolerances "
+                    + ", ".join(f"{k} {v:.3g}" for k, v in zip(acc, r, strict=True))
+                )
+            return x
+
+        straight = ("ic_alpha_rad", "ic_phi_rad", "throttle", "pitch_trim", "aileron", "rudder")
+        turning = ("ic_alpha_rad", "ic_beta_rad", "throttle", "pitch_trim", "aileron", "rudder")
+        keys, phi, x = straight, 0.0, np.zeros(6)
+        fdm.set_trim_status(True)
+        try:
+            self._run_engine(SPIN_UP_S, dt_s)
+            fdm[p["ic_phi_rad"]] = 0.0
+            fdm[p["ic_beta_rad"]] = 0.0
+            alpha0 = float(np.clip(fdm[p["ic_alpha_rad"]], alpha_lo, alpha_hi))
+            x = solve(straight, np.array([alpha0, 0.0, fdm[p["throttle"]], 0, 0, 0]), 0.0)
+            if bank_rad:
+                keys, x[1] = turning, 0.0
+                steps = math.ceil(abs(bank_rad) / math.radians(10.0))
+                for k in range(1, steps + 1):
+                    phi = bank_rad * k / steps
+                    x = solve(keys, x, phi)
+        finally:
+            residual(keys, x, phi)
+            fdm.set_trim_status(False)
+
+    def _run_engine(self, seconds: float, dt_s: float) -> None:
+        """Run the engine and FCS ``seconds`` at the model's step, the motion held.
+
+        Position, velocity and attitude are not integrated (JSBSim's ``eNone`` integrators);
+        the propeller's speed is. How the Newton trim brings the engine to its steady state:
+        JSBSim's own search (``FGPropulsion::GetSteadyState``) marches in 0.5 s steps, which a
+        stiff electric motor does not survive.
+        """
+        fdm = self.fdm
+        saved = {k: fdm[PROPERTIES[k]] for k in MOTION_INTEGRATORS}
+        for k in MOTION_INTEGRATORS:
+            fdm[PROPERTIES[k]] = INTEGRATOR_NONE
+        for _ in range(round(seconds / dt_s)):
+            fdm.run()
+        for k, v in saved.items():
+            fdm[PROPERTIES[k]] = v
 
     def _load(self, loading: LoadingSpec) -> None:
         """Point-mass weights and tank contents of a :class:`LoadingSpec` (before the IC)."""
@@ -653,12 +821,7 @@ class JSBSimAircraft:
         The airframe then stays at its current airspeed, alpha and altitude while the
         propeller settles: how the thrust map is measured at fixed speed.
         """
-        for key in (
-            "integrator_rate_rot",
-            "integrator_rate_trans",
-            "integrator_pos_rot",
-            "integrator_pos_trans",
-        ):
+        for key in MOTION_INTEGRATORS:
             self.fdm[PROPERTIES[key]] = INTEGRATOR_NONE
 
     def loop_channels(self) -> tuple[float, float, float, float, float, float]:

@@ -10,15 +10,22 @@ that module).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 
 @dataclass(frozen=True)
 class TrimSpec:
-    """Cruise trim point: the leader's speed (true airspeed) and altitude for this aircraft."""
+    """Cruise trim point: the leader's speed (true airspeed) and altitude for this aircraft.
+
+    ``solver`` is how JSBSim's model is trimmed (:class:`aircraft.adapter.JSBSimAircraft`):
+    ``jsbsim`` (JSBSim's own trim) or ``newton`` (all controls at once, for a model whose
+    cross-coupled controls defeat JSBSim's one-control-per-axis iteration).
+    """
 
     speed_mps: float
     altitude_m: float
     mixture: float = 1.0
+    solver: Literal["jsbsim", "newton"] = "jsbsim"
 
 
 @dataclass(frozen=True)

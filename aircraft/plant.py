@@ -237,6 +237,7 @@ class JSBSimPlant:
                 seeds[i],
                 loaded(config, mass_factor),
                 wind_enu_mps=w,
+                trim_solver=config.trim.solver,
             )
             if turbulence is not None and turbulence.kind != "none":
                 ac.set_turbulence(turbulence.kind, turbulence.severity, turbulence.wind_20ft_mps)

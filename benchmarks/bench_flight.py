@@ -61,6 +61,7 @@ def _trimmed(config, seed: int) -> JSBSimAircraft:
         math.radians(90),
         config.trim.mixture,
         seed,
+        trim_solver=config.trim.solver,
     )
 
 

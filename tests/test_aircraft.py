@@ -39,6 +39,7 @@ def trimmed(name: str, seed: int = 1) -> JSBSimAircraft:
         math.radians(90.0),
         c.trim.mixture,
         seed,
+        trim_solver=c.trim.solver,
     )
 
 

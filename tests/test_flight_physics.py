@@ -38,7 +38,7 @@ def trimmed(name: str, heading_deg: float = 90.0) -> JSBSimAircraft:
     t = c.trim
     return JSBSimAircraft(
         c.model, FDM_DT_S, LAT, LON, t.altitude_m, t.speed_mps, math.radians(heading_deg),
-        t.mixture, 1, c.loading,
+        t.mixture, 1, c.loading, trim_solver=t.solver,
     )  # fmt: skip
 
 

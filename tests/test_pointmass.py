@@ -50,7 +50,7 @@ def trimmed(
     h = t.altitude_m if altitude_m is None else altitude_m
     return JSBSimAircraft(
         config.model, FDM_DT_S, LAT, LON, h, speed_mps, math.radians(90.0),
-        t.mixture, seed, config.loading, gamma_rad,
+        t.mixture, seed, config.loading, gamma_rad, trim_solver=t.solver,
     )  # fmt: skip
 
 

@@ -33,7 +33,7 @@ def trimmed(name: str = "c172p") -> JSBSimAircraft:
     c = load_aircraft(name)
     return JSBSimAircraft(
         c.model, FDM_DT_S, LAT, LON, c.trim.altitude_m, c.trim.speed_mps, math.radians(90.0),
-        c.trim.mixture, 1,
+        c.trim.mixture, 1, trim_solver=c.trim.solver,
     )  # fmt: skip
 
 

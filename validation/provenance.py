@@ -52,12 +52,14 @@ def model_files(model: str) -> list[Path]:
     """The JSBSim files an aircraft model is built from: the model and the files it names.
 
     Each ``file="NAME"`` of the model XML is looked up where JSBSim looks: the model's
-    ``Engines`` and ``Systems`` folders, then the root's ``engine`` and ``systems`` folders.
+    ``Engines`` and ``Systems`` folders, then the root's ``engine`` and ``systems`` folders. The
+    model is this project's (``aircraft/models/NAME``) where it has one, else the wheel's.
     """
     import jsbsim
+    from wingman.aircraft.adapter import model_folder
 
     root = Path(jsbsim.get_default_root_dir())
-    folder = root / "aircraft" / model
+    folder = model_folder(model, root)
     main = folder / f"{model}.xml"
     files = [main]
     for name in sorted(set(FILE_REF.findall(main.read_text(errors="replace")))):
@@ -70,10 +72,20 @@ def model_files(model: str) -> list[Path]:
 
 
 def file_hashes(paths: list[Path], base: Path | None = None) -> dict[str, str]:
-    """SHA-256 of each file, keyed by its path relative to ``base`` (or its name)."""
+    """SHA-256 of each file, keyed by its path relative to ``base`` (or its name).
+
+    A file of a model this project writes (outside ``base``) is keyed ``models/NAME/...``.
+    """
+    from wingman.aircraft.adapter import MODELS_DIR
+
     out = {}
     for p in paths:
-        key = str(p.relative_to(base)) if base is not None else p.name
+        if base is None:
+            key = p.name
+        elif p.is_relative_to(base):
+            key = str(p.relative_to(base))
+        else:
+            key = str(p.relative_to(MODELS_DIR.parent))
         out[key] = hashlib.sha256(p.read_bytes()).hexdigest()
     return out
 

@@ -1106,10 +1106,10 @@ def _check_pointmass(pm, need) -> None:
 
 
 def require_jsbsim_model(config: AircraftConfig) -> None:
-    """The aircraft's JSBSim model must be in the installed wheel (exit 2 otherwise)."""
-    import jsbsim
+    """The aircraft's JSBSim model must be this project's or the wheel's (exit 2 otherwise)."""
+    from wingman.aircraft.adapter import model_folder
 
-    root = Path(jsbsim.get_default_root_dir()) / "aircraft" / config.model
+    root = model_folder(config.model)
     if not (root / f"{config.model}.xml").is_file():
         raise ScenarioError(
             f"{config.name}: JSBSim has no aircraft model {config.model!r} "
