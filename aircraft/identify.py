@@ -26,7 +26,10 @@ loop a chosen bandwidth: bank ``1.5 / k_a`` (1.5 rad/s), roll damping ``0.3 / k_
 ``0.15 / |k_e|`` proportional and ``2.0 / |k_e|`` integral, pitch damping ``0.5 / |k_e|``,
 the alpha limiter ``4 / |k_ea|`` (elevator per rad of alpha beyond the protection alpha),
 throttle feed-forward ``1 / k_t`` with ``3 / k_t`` proportional and ``1 / k_t`` integral on the
-along-track error, and a slow integral (``LIFT_I_PER_S``) on the measured lift-vector error.
+along-track error (the proportional loop gain held within what the engine's lag over one
+control period ``T`` allows, ``0.5 / (1 - exp(-T / tau_engine))``: 33-44 for the piston
+engines, 1.23 for the Aerosonde's electric motor, whose thrust follows in 0.03 s), and a slow
+integral (``LIFT_I_PER_S``) on the measured lift-vector error.
 Finally the closed inner loops, flying east, get an acceleration step on each axis (1 m/s^2;
 along track half the thrust authority); the slowest 63 % rise time is written as ``lag_s``
 (the inner-loop lag the gap decomposition uses).
@@ -103,6 +106,8 @@ LAT_RAD, LON_RAD = math.radians(47.0), math.radians(8.0)
 STEP_MPS2 = 1.0
 ELEVATOR_STEP = 0.1
 LIFT_I_PER_S = 0.1
+THRUST_LOOP_GAIN = 3.0  # throttle P: along-track loop gain (x 1 / k_t) ...
+THRUST_LOOP_MARGIN = 0.5  # ... at most this over the share of a step the engine makes in a period
 N_SPEEDS = 7  # polar: speeds across the band
 N_MAP_SPEEDS = 9  # thrust map: speeds from the slowest level flight to past the top speed
 N_POLAR_SPEEDS = 17  # the 1-g drag polar: level trims from the slowest to the top speed
@@ -195,9 +200,18 @@ def measure_authority(config: AircraftConfig) -> tuple[AuthoritySpec, dict[str, 
     return auth, {"k_t": k_t, "k_a": k_a, "k_e": k_e, "k_ea": k_ea}
 
 
-def gains_from(sens: dict[str, float], lag_s: float = 0.0) -> GainsSpec:
-    """Inner-loop gains from the identified sensitivities (the rules of the module docstring)."""
+def gains_from(sens: dict[str, float], lag_s: float = 0.0, tau_engine_s: float = 0.0) -> GainsSpec:
+    """Inner-loop gains from the identified sensitivities (the rules of the module docstring).
+
+    ``tau_engine_s`` (the engine's first-order lag; 0: not known) bounds the throttle's
+    proportional loop gain: the inner loops see the thrust one control period late, and a fast
+    engine with the gain of a slow one limit-cycles.
+    """
     k_t, k_a, k_e = float(sens["k_t"]), float(sens["k_a"]), abs(float(sens["k_e"]))
+    thrust_loop = THRUST_LOOP_GAIN
+    if tau_engine_s > 0:
+        settled = 1.0 - math.exp(-CONTROL_DT_S / tau_engine_s)  # of a step, in one period
+        thrust_loop = min(thrust_loop, THRUST_LOOP_MARGIN / settled)
     return GainsSpec(
         bank_p=round(1.5 / k_a, 4),
         roll_rate_d=round(0.3 / k_a, 4),
@@ -205,7 +219,7 @@ def gains_from(sens: dict[str, float], lag_s: float = 0.0) -> GainsSpec:
         load_i=round(2.0 / k_e, 4),
         pitch_rate_d=round(0.5 / k_e, 4),
         thrust_ff=round(1.0 / k_t, 4),
-        thrust_p=round(3.0 / k_t, 4),
+        thrust_p=round(thrust_loop / k_t, 4),
         thrust_i=round(1.0 / k_t, 4),
         sideslip_p=2.0,
         lift_i=LIFT_I_PER_S,
@@ -284,6 +298,7 @@ def _trimmed_at(
         config.loading,
         gamma_rad,
         bank_rad=bank_rad,
+        trim_solver=t.solver,
     )
 
 
@@ -953,7 +968,8 @@ def identify(
     auth = step_auth
     if authority == "sustained":
         auth = sustained_authority(dataclasses.replace(config, authority=auth), pointmass)
-    updated = dataclasses.replace(config, authority=auth, gains=gains_from(sens))
+    tau_e = pointmass.tau_engine_s
+    updated = dataclasses.replace(config, authority=auth, gains=gains_from(sens, 0.0, tau_e))
     rises = {}
     for axis, name in enumerate(("east", "north", "up")):
         step = step_size_mps2(updated, axis)
@@ -961,7 +977,7 @@ def identify(
         rises[name] = rise_time_s(t, a, step)
     lag = round(max(rises.values()), 3)
     updated = dataclasses.replace(
-        updated, gains=gains_from(sens, lag), pointmass=pointmass, stall=stall
+        updated, gains=gains_from(sens, lag, tau_e), pointmass=pointmass, stall=stall
     )
 
     def along(a: AuthoritySpec) -> dict[str, float]:
