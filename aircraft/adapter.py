@@ -37,7 +37,10 @@ INNER_LOOPS_XML = Path(__file__).with_name("inner_loops.xml")  # JSBSim system, 
 MODELS_DIR = Path(__file__).with_name("models")  # JSBSim models written by this project
 INNER_LOOP_PARAM = "wingman/param/"  # prefix of the system's parameters
 SPIN_UP_S = 2.0  # Newton trim: the engine first runs this long at the model's step, motion held
-SETTLE_S = 0.5  # and this long at every evaluation (the Aerosonde's propeller follows in 0.03 s)
+SETTLE_S = 0.25  # and at every evaluation in chunks of this long until the thrust settles ...
+SETTLE_TOL_LBS = 1e-6  # ... changing by less than this over a chunk ...
+SETTLE_MAX_S = 30.0  # ... or this long (a piston engine settles in seconds, an electric motor
+# in tenths of a second)
 TRIM_SOLVERS = ("jsbsim", "newton")
 # Newton trim: JSBSim's tolerances (FGTrim: 1e-3 ft/s^2 on udot, vdot, wdot, 1e-4 rad/s^2 on
 # pdot, qdot, rdot), finite-difference step, iterations
@@ -144,6 +147,7 @@ PROPERTIES = {
     "ic_beta_rad": "ic/beta-rad",
     "ic_phi_rad": "ic/phi-rad",
     "ic_theta_rad": "ic/theta-rad",
+    "ic_gamma_rad": "ic/gamma-rad",
     "ic_p_rad_s": "ic/p-rad_sec",
     "ic_q_rad_s": "ic/q-rad_sec",
     "ic_r_rad_s": "ic/r-rad_sec",
@@ -492,7 +496,8 @@ class JSBSimAircraft:
         ``psi_dot = g tan(phi) / V`` (JSBSim's ``tTurn``), reached from the straight trim in
         steps of at most 10 deg of bank. Each evaluation is JSBSim's own: the initial condition
         re-run with the trim status on (actuators pass their command), then the engine run
-        :data:`SETTLE_S` with the motion held (:meth:`_run_engine`), the accelerations those of
+        with the motion held until its thrust has settled (:meth:`_settle_engine`), the
+        accelerations those of
         its last frame. The Jacobian is a forward difference;
         steps stay within the controls' ranges, with a backtracking line search. The tolerances
         are JSBSim's (:data:`NEWTON_TOL`).
@@ -507,21 +512,24 @@ class JSBSimAircraft:
         acc = ("udot_fps2", "vdot_fps2", "wdot_fps2", "pdot_rad_s2", "qdot_rad_s2", "rdot_rad_s2")
         tol = np.array(NEWTON_TOL)
         alpha_lo, alpha_hi = fdm["aero/alpha-min-rad"], fdm["aero/alpha-max-rad"]
+        gamma = fdm[p["ic_gamma_rad"]]
         lo = np.array([alpha_lo, -0.5, 0.0, -1.0, -1.0, -1.0])
         hi = np.array([alpha_hi, 0.5, 1.0, 1.0, 1.0, 1.0])
 
         def residual(keys, x, phi):
+            if phi:
+                fdm[p["ic_phi_rad"]] = phi  # first: alpha and beta then keep the path level
             for k, v in zip(keys, x, strict=True):
                 fdm[p[k]] = float(v)
+            fdm[p["ic_gamma_rad"]] = gamma  # the attitude setters may move the path angle
             if phi:
-                fdm[p["ic_phi_rad"]] = phi
                 psi_dot = fdm[p["gravity_fps2"]] * math.tan(phi) / fdm[p["ic_vt_fps"]]
                 th = fdm[p["ic_theta_rad"]]
                 fdm[p["ic_p_rad_s"]] = -psi_dot * math.sin(th)
                 fdm[p["ic_q_rad_s"]] = psi_dot * math.sin(phi) * math.cos(th)
                 fdm[p["ic_r_rad_s"]] = psi_dot * math.cos(phi) * math.cos(th)
             fdm.run_ic()
-            self._run_engine(SETTLE_S, dt_s)
+            self._settle_engine(dt_s)
             return np.array([fdm[p[k]] for k in acc]) / tol
 
         def solve(keys, x, phi):
@@ -567,6 +575,17 @@ class JSBSimAircraft:
         finally:
             residual(keys, x, phi)
             fdm.set_trim_status(False)
+
+    def _settle_engine(self, dt_s: float) -> None:
+        """Run the engine, the motion held, until its thrust settles (:data:`SETTLE_TOL_LBS`)."""
+        thrust = self.fdm.get_property_manager().get_node(PROPERTIES["thrust_x_lbs"], False)
+        last = thrust.get_double_value()
+        for _ in range(round(SETTLE_MAX_S / SETTLE_S)):
+            self._run_engine(SETTLE_S, dt_s)
+            now = thrust.get_double_value()
+            if abs(now - last) < SETTLE_TOL_LBS:
+                return
+            last = now
 
     def _run_engine(self, seconds: float, dt_s: float) -> None:
         """Run the engine and FCS ``seconds`` at the model's step, the motion held.
