@@ -44,7 +44,7 @@ def trimmed(name: str, seed: int = 1) -> JSBSimAircraft:
 
 
 def test_supported_aircraft():
-    assert {"c172p", "c172x", "J3Cub"} <= set(AIRCRAFT)
+    assert {"c172p", "c172x", "J3Cub", "aerosonde"} <= set(AIRCRAFT)
 
 
 @pytest.mark.parametrize("name", AIRCRAFT)
