@@ -270,6 +270,9 @@ class AircraftConfig:
     formation errors and separations are also given (close-formation benefit is lost at about
     10 % of it); 0 means not given. ``model_note`` says what the JSBSim model carries that is
     a property of that model rather than of the airframe class (printed with its results).
+    ``validate`` says whether ``wingman validate`` flies it by default (``--aircraft NAME``
+    flies it either way): an airframe whose column would cost more than the full set's time
+    budget is kept out of the default set.
     """
 
     name: str
@@ -284,3 +287,4 @@ class AircraftConfig:
     loading: LoadingSpec = LoadingSpec()
     span_m: float = 0.0
     model_note: str = ""
+    validate: bool = True

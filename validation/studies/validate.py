@@ -111,7 +111,8 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
     chosen = tuple(scenarios) or (
         base if quick else (*base, "no-delay", "gust-x", "gust-formed", "turbulence")
     )
-    fleet = tuple(aircraft) or (("c172p",) if quick else tuple(builtin_aircraft()))
+    default = tuple(n for n in builtin_aircraft() if load_aircraft(n).validate)
+    fleet = tuple(aircraft) or (("c172p",) if quick else default)
     if scenarios:  # the user's scenarios: their runs, without the set's studies
         return ValidationSet(
             chosen,
