@@ -31,9 +31,9 @@
   * Stall: [BM]'s own, the blending of the linear lift into a flat plate (Sec. 4.2) with
     M = 50 and alpha0 = 0.4712 rad (27 deg), as published. It puts C_L,max at about 1.6 near
     24 deg, beyond what a 0.19 m chord wing at a Reynolds number of 3e5 reaches (C_L,max 1.0-1.3
-    at 13-16 deg); kept because it is the source's: with a break at 16 deg the model's C_L,max is
-    1.0 and its 1-g stall speed 19.9 m/s (measured with alpha0 = 0.2793 rad), so that at the
-    paper's 3000 m the source's 25 m/s would be 1.08 times the stall speed.
+    at 13-16 deg); kept because it is the source's. With a break at 16 deg (alpha0 = 0.2793 rad)
+    the model's C_L,max is 1.0 at 13.1 deg and its 1-g stall speed 19.9 m/s (measured), the
+    trim at 25 m/s and 300 m 1.24 times that: flyable, but not what the source publishes.
   * Drag: [BM] Sec. 4.2, C_D = C_D,p + (C_L0 + C_L,alpha alpha)^2 / (pi e AR) with C_D,p = 0.0437
     (Table E.2); past the stall it is blended (the same sigma) into the flat plate's
     C_D,p + 2 |sin^3 alpha| (the normal force of [BM]'s flat plate, 2 sin^2 alpha, resolved
