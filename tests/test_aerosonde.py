@@ -385,3 +385,11 @@ def test_newton_trim_is_jsbsims_trim_where_jsbsims_converges(bank_deg):
     assert all(
         abs(a - b) <= t for a, b, t in zip(got["jsbsim"], got["newton"], tol, strict=True)
     ), got
+
+
+def test_validate_flies_it_only_when_asked():
+    from wingman.validation.studies.validate import validation_set
+
+    assert "aerosonde" not in validation_set(False, [], []).aircraft  # validate = false
+    assert {"c172p", "c172x", "J3Cub"} <= set(validation_set(False, [], []).aircraft)
+    assert validation_set(False, [], ["aerosonde"]).aircraft == ("aerosonde",)
