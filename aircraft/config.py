@@ -10,15 +10,22 @@ that module).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 
 @dataclass(frozen=True)
 class TrimSpec:
-    """Cruise trim point: the leader's speed (true airspeed) and altitude for this aircraft."""
+    """Cruise trim point: the leader's speed (true airspeed) and altitude for this aircraft.
+
+    ``solver`` is how JSBSim's model is trimmed (:class:`aircraft.adapter.JSBSimAircraft`):
+    ``jsbsim`` (JSBSim's own trim) or ``newton`` (all controls at once, for a model whose
+    cross-coupled controls defeat JSBSim's one-control-per-axis iteration).
+    """
 
     speed_mps: float
     altitude_m: float
     mixture: float = 1.0
+    solver: Literal["jsbsim", "newton"] = "jsbsim"
 
 
 @dataclass(frozen=True)
@@ -263,6 +270,9 @@ class AircraftConfig:
     formation errors and separations are also given (close-formation benefit is lost at about
     10 % of it); 0 means not given. ``model_note`` says what the JSBSim model carries that is
     a property of that model rather than of the airframe class (printed with its results).
+    ``validate`` says whether ``wingman validate`` flies it by default (``--aircraft NAME``
+    flies it either way): an airframe whose column would cost more than the full set's time
+    budget is kept out of the default set.
     """
 
     name: str
@@ -277,3 +287,4 @@ class AircraftConfig:
     loading: LoadingSpec = LoadingSpec()
     span_m: float = 0.0
     model_note: str = ""
+    validate: bool = True

@@ -39,11 +39,12 @@ def trimmed(name: str, seed: int = 1) -> JSBSimAircraft:
         math.radians(90.0),
         c.trim.mixture,
         seed,
+        trim_solver=c.trim.solver,
     )
 
 
 def test_supported_aircraft():
-    assert {"c172p", "c172x", "J3Cub"} <= set(AIRCRAFT)
+    assert {"c172p", "c172x", "J3Cub", "aerosonde"} <= set(AIRCRAFT)
 
 
 @pytest.mark.parametrize("name", AIRCRAFT)
