@@ -5,6 +5,9 @@ front (a plane normal to the gust's direction) moving along that direction at
 ``front_speed_mps`` and reaching the leader's reference position at ``start_s``, each aircraft
 is hit at the first control step at which the front has reached its position. With speed 0
 every gusted aircraft is hit at ``start_s`` (the paper's case). Every plant uses this rule.
+
+The direction and the leader's reference position may be given per aircraft (``(M, 3)``): a
+batch of runs flattened to ``M = R x (N + 1)`` aircraft, each run with its own gust.
 """
 
 from __future__ import annotations
@@ -18,13 +21,14 @@ class GustFront:
     Parameters
     ----------
     peak_enu_mps : numpy.ndarray
-        ``(3,)`` peak gust vector; its direction is the front's.
+        ``(3,)`` peak gust vector, or ``(M, 3)`` one per aircraft; its direction is the front's.
     start_s : float
         When the front passes the leader's starting point (or hits everyone, at speed 0).
     front_speed_mps : float
         Speed of the front along the gust's direction; 0 for all at once.
     leader_at_start_m : numpy.ndarray
-        ``(3,)`` where the leader's reference is at ``start_s`` (ENU): the front is there then.
+        ``(3,)`` or ``(M, 3)``: where the leader's reference (of each aircraft's run) is at
+        ``start_s`` (ENU): the front is there then.
     gusted : numpy.ndarray
         ``(M,)`` bool, which aircraft the gust acts on (leader first).
     """
@@ -38,7 +42,8 @@ class GustFront:
         gusted: np.ndarray,
     ) -> None:
         peak = np.asarray(peak_enu_mps, float)
-        self.unit = peak / np.linalg.norm(peak) if np.any(peak) else peak
+        norm = np.linalg.norm(peak, axis=-1, keepdims=True)
+        self.unit = np.divide(peak, norm, out=np.zeros_like(peak), where=norm > 0)
         self._start, self._speed = start_s, front_speed_mps
         self._ref = np.asarray(leader_at_start_m, float)
         self._gusted = np.asarray(gusted, bool)
@@ -56,7 +61,9 @@ class GustFront:
         if self._speed == 0:
             reached = waiting & (t_s >= self._start - 1e-9)
         else:
-            ahead = (np.asarray(positions_m) - self._ref) @ self.unit
+            rel = np.asarray(positions_m) - self._ref
+            unit = self.unit
+            ahead = rel @ unit if unit.ndim == 1 else np.einsum("mi,mi->m", rel, unit)
             reached = waiting & (ahead <= self._speed * (t_s - self._start) + 1e-9)
         self.start_s[reached] = t_s
         return reached

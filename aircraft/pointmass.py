@@ -513,6 +513,10 @@ class PointMassPlant:
         Steady wind at each aircraft's ENU height ``z`` (the scenario's heights).
     mass_factor : float, optional
         The aircraft's mass over its identified one (the aerodynamics and thrust unchanged).
+    gust_peaks_mps : numpy.ndarray, optional
+        ``(R, 3)`` each run's peak gust vector (ENU, m/s; zero: none), in place of
+        ``gust.vector_enu_mps`` (the points of a gust search flown as one batch); ``gust``
+        still gives the start, duration, front speed and whether the leader is hit.
 
     Notes
     -----
@@ -546,6 +550,7 @@ class PointMassPlant:
         reference: LeaderReference | None = None,
         wind: SteadyWind | None = None,
         mass_factor: float = 1.0,
+        gust_peaks_mps: np.ndarray | None = None,
     ) -> None:
         if substeps < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps}")
@@ -613,12 +618,17 @@ class PointMassPlant:
             for d, init in zip(self._delay_steps, initial, strict=True)
         ]
         self._gust = None
-        if gust is not None and any(gust.vector_enu_mps):
+        peaks = None if gust_peaks_mps is None else np.asarray(gust_peaks_mps, float)
+        if gust is not None and (any(gust.vector_enu_mps) if peaks is None else np.any(peaks)):
             gusted = np.ones((r, self._m), bool)
             gusted[:, 0] = gust.on_leader
             vec = np.asarray(gust.vector_enu_mps, float)
+            if peaks is not None:  # one peak per run, for each of its aircraft (run-major)
+                if peaks.shape != (r, 3):
+                    raise ValueError(f"gust_peaks_mps {peaks.shape}, expected {(r, 3)}")
+                vec = peaks.T[:, :, None]
             front = GustFront(
-                vec,
+                vec if peaks is None else np.repeat(peaks, self._m, axis=0),
                 gust.start_s,
                 gust.front_speed_mps,
                 leader_x0[:3] + gust.start_s * leader_x0[3:]
@@ -626,7 +636,7 @@ class PointMassPlant:
                 else reference.at(gust.start_s)[:3],
                 gusted.ravel(),
             )
-            self._gust = (front, vec[:, None, None], gust.duration_s, gusted)
+            self._gust = (front, vec.reshape(3, -1, 1), gust.duration_s, gusted)
         self._turb = None
         self._turb_now: np.ndarray | float = 0.0
         if turbulence is not None and turbulence.kind != "none":

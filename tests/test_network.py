@@ -167,7 +167,7 @@ def test_delayed_observer_messages_arrive_exactly_tau_late():
     from wingman.validation.loop.simulate import _Comms
 
     s = load_scenario("paper", {"network.observer_messages": "delayed"})
-    comms = _Comms(s, 1, [s.simulation.seed])
+    comms = _Comms([s], [s.simulation.seed])
     n, steps = s.n_followers, round(s.delay.tau_s * s.simulation.rate_hz)
     rng = np.random.default_rng(0)
     sent = []

@@ -364,7 +364,15 @@ def _cmd_margins(args: argparse.Namespace) -> int:
 
     def search(cache: ResultCache | None) -> dict[str, Any]:
         return margins_result(
-            args.scenario, args.axis, plants, args.workers, args.scheduler, args.seeds, True, cache
+            args.scenario,
+            args.axis,
+            plants,
+            args.workers,
+            args.scheduler,
+            args.seeds,
+            True,
+            cache,
+            guided=args.fidelity == "multi",
         )
 
     if args.out:  # every finished run is kept there, and reused by the same command
@@ -579,6 +587,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--aircraft", action="append", default=[], help="JSBSim aircraft (default c172p)"
     )
     mar.add_argument("--seeds", type=int, default=5, help="seeds per point of a stochastic axis")
+    mar.add_argument(
+        "--fidelity",
+        choices=["multi", "single"],
+        default="multi",
+        help="multi: a JSBSim search flies the point mass's scan first and JSBSim only where "
+        "it changes (default); single: JSBSim flies the whole search",
+    )
     mar.add_argument("--json", action="store_true", help="print one JSON object")
     mar.add_argument("--workers", type=int, help="local processes (default: one per core)")
     mar.add_argument(

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -16,10 +17,10 @@ import numpy as np
 from wingman.aircraft.config import AircraftConfig
 from wingman.aircraft.earth import G0_MPS2
 from wingman.aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
-from wingman.validation.loop import metrics
+from wingman.validation.loop import batch, metrics
 from wingman.validation.loop.plants import LimitedIdealPlant
 from wingman.validation.loop.scenario import Scenario, ScenarioError, require_jsbsim_model
-from wingman.validation.loop.simulate import Run, simulate
+from wingman.validation.loop.simulate import Run, simulate, simulate_batch
 from wingman.validation.output import safe_name
 
 from wingman.folders import OutputFolder
@@ -243,6 +244,50 @@ def pointmass_factory(scenario: Scenario, config: AircraftConfig, log: bool = Tr
         )
 
     return factory
+
+
+def pointmass_batch(runs: Sequence[Scenario], config: AircraftConfig, log: bool = True):
+    """The point-mass factory flying the runs of a batch (:mod:`validation.loop.batch`).
+
+    ``runs`` are adapted to the aircraft already (:func:`adapt_to_aircraft`); each run takes
+    its own initial positions and gust peak, the rest is the first run's.
+    """
+    from wingman.aircraft.pointmass import PointMassPlant
+
+    s0 = runs[0]
+    g = s0.gust
+    peaks = batch.gust_peaks_mps(runs)
+    gust = GustSetup((1.0, 0.0, 0.0), g.start_s, g.duration_s, g.apply_to_leader, g.front_speed_mps)
+    _, turb = disturbances(s0)
+    followers = batch.followers_initial(runs)
+
+    def factory(s: Scenario, n_runs: int) -> PointMassPlant:
+        return PointMassPlant(
+            config,
+            s.leader_initial(),
+            followers,
+            s.dt_s,
+            n_runs,
+            gust if np.any(peaks) else None,
+            turb,
+            seed=s.simulation.seed,
+            log=log,
+            reference=s.leader_reference() if s.leader.manoeuvres else None,
+            wind=s.wind.steady(),
+            mass_factor=s.loading.mass_factor,
+            gust_peaks_mps=peaks,
+        )
+
+    return factory
+
+
+def fly_batch(runs: Sequence[Scenario], config: AircraftConfig) -> list[Run]:
+    """The points of a search flown on the point mass in one batch, each as :func:`fly_alone`."""
+    adapted = []
+    for s in runs:
+        check_flyable(s, config, "pointmass")
+        adapted.append(adapt_to_aircraft(s, config))
+    return simulate_batch(adapted, pointmass_batch(adapted, config))
 
 
 def plant_factory(scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim"):

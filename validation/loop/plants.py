@@ -97,23 +97,44 @@ class IdealPlant:
     scenario : Scenario
         Initial states, time grid and gust.
     n_runs : int, optional
-        Number of identical runs stepped together (batch axis ``R``).
+        Number of runs stepped together (batch axis ``R``), identical unless given below.
+    followers_x : numpy.ndarray, optional
+        ``(R, N, 6)`` each run's follower initial states (a batch of search points,
+        :mod:`validation.loop.batch`); default the scenario's in every run.
+    gust_peaks_mps : numpy.ndarray, optional
+        ``(R, 3)`` each run's peak gust vector (zero: none); the gust front then moves through
+        each run's own formation. Default the scenario's gust in every run.
     """
 
     name = "ideal"
 
-    def __init__(self, scenario: Scenario, n_runs: int = 1) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        n_runs: int = 1,
+        followers_x: np.ndarray | None = None,
+        gust_peaks_mps: np.ndarray | None = None,
+    ) -> None:
         self._dt = scenario.dt_s
         self._k = 0
         g = scenario.gust
         self._gust = g
+        self._per_run = gust_peaks_mps is not None
         self._peak = g.peak_vector_mps()
-        self._x0_initial = scenario.leader_initial()
-        self._reference = scenario.leader_reference() if scenario.leader.manoeuvres else None
-        self._x_air = np.repeat(scenario.followers_initial()[None], n_runs, axis=0)
-        self._n_runs = n_runs
         n = scenario.n_followers
         gusted = np.array([g.apply_to_leader] + [True] * n)
+        if self._per_run:  # one front per run, over M = R x (N + 1) aircraft, leader first
+            self._peak = np.repeat(np.asarray(gust_peaks_mps, float), n + 1, axis=0)
+            gusted = np.tile(gusted, n_runs)
+        self._x0_initial = scenario.leader_initial()
+        self._reference = scenario.leader_reference() if scenario.leader.manoeuvres else None
+        if followers_x is None:
+            self._x_air = np.repeat(scenario.followers_initial()[None], n_runs, axis=0)
+        else:
+            self._x_air = np.array(followers_x, float)
+            if self._x_air.shape != (n_runs, n, 6):
+                raise ValueError(f"followers_x {self._x_air.shape}, expected {(n_runs, n, 6)}")
+        self._n_runs = n_runs
         x0_at_start = (
             self._reference.at(g.start_s)[:3]
             if self._reference is not None
@@ -148,8 +169,9 @@ class IdealPlant:
         else:
             pos = one_minus_cosine_double_integral(since, unit)
             vel = one_minus_cosine_integral_m(since, unit)
-        out[hit, :3] = pos[:, None] * self._peak
-        out[hit, 3:] = vel[:, None] * self._peak
+        peak = self._peak[hit] if self._per_run else self._peak
+        out[hit, :3] = pos[:, None] * peak
+        out[hit, 3:] = vel[:, None] * peak
         return out
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
@@ -165,11 +187,19 @@ class IdealPlant:
             x[..., :3] += self._drift
             x[..., 3:] += self._w_now
         if self._front is not None:
-            positions = np.concatenate([x0[None, :3], x[0, :, :3]])  # the runs fly alike
-            self._front.update(t, positions)
-            d = self._disturbance(t)
-            x = x + d[1:]
-            x0 = x0 + d[0]
+            if self._per_run:
+                lead = np.broadcast_to(x0[:3], (self._n_runs, 1, 3))
+                positions = np.concatenate([lead, x[..., :3]], axis=1).reshape(-1, 3)
+                self._front.update(t, positions)
+                d = self._disturbance(t).reshape(self._n_runs, -1, 6)
+                x = x + d[:, 1:]
+                x0 = x0 + d[:, 0]
+            else:
+                positions = np.concatenate([x0[None, :3], x[0, :, :3]])  # the runs fly alike
+                self._front.update(t, positions)
+                d = self._disturbance(t)
+                x = x + d[1:]
+                x0 = x0 + d[0]
         return x, np.broadcast_to(x0, (self._n_runs, 6))
 
     def advance(self, u_mps2: np.ndarray) -> None:

@@ -12,7 +12,7 @@ state stopped being finite). The paper's metrics cover the horizon only.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 
@@ -27,6 +27,7 @@ from wingman.controllers.observer import (
     lqr_correction,
     scalar_correction,
 )
+from wingman.validation.loop import batch
 from wingman.validation.loop.criterion import (
     TRACK_HZ,
     Verdict,
@@ -118,13 +119,15 @@ class Run:
         return pd.DataFrame(cols)
 
 
-def _delay_table(scenario: Scenario, n_runs: int, seeds: list[int]) -> np.ndarray:
+def _delay_table(runs: Sequence[Scenario], seeds: list[int]) -> np.ndarray:
     """``(K+1, R)`` delay in control steps at every step of every run."""
+    scenario = runs[0]
     d, rate, n = scenario.delay, scenario.simulation.rate_hz, scenario.max_steps + 1
     if d.kind == "none":
-        return np.zeros((n, n_runs), dtype=np.int64)
+        return np.zeros((n, len(runs)), dtype=np.int64)
     if d.kind == "fixed":
-        return np.full((n, n_runs), delay_steps(d.tau_s, rate), dtype=np.int64)
+        steps = [delay_steps(tau_s, rate) for tau_s in batch.fixed_delays_s(runs)]
+        return np.repeat(np.array([steps], dtype=np.int64), n, axis=0)
     rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(1)[0]) for s in seeds]
     return random_delay_steps(rngs, d.min_s, d.max_s, delay_steps(d.period_s, rate), n, rate)
 
@@ -158,10 +161,11 @@ class _Comms:
     ``navigation`` (None when exact) gives what each follower knows of its own state.
     """
 
-    def __init__(self, scenario: Scenario, n_runs: int, seeds: list[int]) -> None:
+    def __init__(self, runs: Sequence[Scenario], seeds: list[int]) -> None:
+        scenario, n_runs = runs[0], len(runs)
         n, rate = scenario.n_followers, scenario.simulation.rate_hz
         net = scenario.network
-        self.delays = _delay_table(scenario, n_runs, seeds)
+        self.delays = _delay_table(runs, seeds)
         self._dt = scenario.dt_s
         exact = scenario.navigation.is_exact()
         self.navigation = (
@@ -348,22 +352,26 @@ class _Outcome:
 
 
 def _loop(
-    scenario: Scenario,
+    runs: Sequence[Scenario],
     plant_factory: Callable[[Scenario, int], Plant],
     seeds: list[int],
     sink: Callable[..., None],
 ) -> _Outcome:
     """Step observer + Eq. 11 + delay lines around a plant; hand every sample to ``sink``.
 
+    ``runs`` holds one scenario per run: the same one for a batch of seeds, or the points of
+    a search (:mod:`validation.loop.batch`), which differ only in what the plant and the delay
+    lines take per run; everything else is the first run's.
+
     A run fails, and records no further samples, when its plant leaves the envelope
     (:class:`~aircraft.envelope.EnvelopeExceeded` for a one-run plant, or the plant's own
     ``failures()`` for a batched one) or when its state stops being finite (reason ``nan``);
     the other runs of the batch go on.
     """
-    n_runs = len(seeds)
+    scenario, n_runs = runs[0], len(seeds)
     c = scenario.controller
     offsets = scenario.offsets()
-    comms = _Comms(scenario, n_runs, seeds)
+    comms = _Comms(runs, seeds)
     plant = plant_factory(scenario, n_runs)
     setup = scenario.law_setup(n_runs, getattr(plant, "limits", None))
     omega = stiffest_crossing_frequency_rad_s(setup.pi, c.position_gain, c.velocity_gain)
@@ -551,8 +559,46 @@ def simulate(
         One recorded :class:`Run` per seed, in order.
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
+    return _recorded([scenario] * len(seeds), plant_factory, seeds)
+
+
+def simulate_batch(
+    runs: Sequence[Scenario], plant_factory: Callable[[Scenario, int], Plant]
+) -> list[Run]:
+    """Fly the points of a search, scenarios that differ per run, in one loop.
+
+    The runs may differ only in :data:`validation.loop.batch.VARIED` (the fixed delay, the
+    gust, the initial positions); ``plant_factory`` must build the batch's plant with each
+    run's own values (:func:`ideal_batch`, :func:`validation.loop.flight.pointmass_batch`).
+    Each run equals :func:`simulate` of its scenario alone, to round-off.
+
+    Raises
+    ------
+    ValueError
+        When the runs differ in anything else (:func:`validation.loop.batch.check_batch`).
+    """
+    runs = list(runs)
+    batch.check_batch(runs)
+    return _recorded(runs, plant_factory, [s.simulation.seed for s in runs])
+
+
+def ideal_batch(runs: Sequence[Scenario]) -> Callable[[Scenario, int], Plant]:
+    """The factory of the ideal plant flying the runs of a batch, each with its own values."""
+    followers = batch.followers_initial(runs)
+    peaks = batch.gust_peaks_mps(runs)
+
+    def factory(scenario: Scenario, n_runs: int) -> IdealPlant:
+        return IdealPlant(scenario, n_runs, followers_x=followers, gust_peaks_mps=peaks)
+
+    return factory
+
+
+def _recorded(
+    runs: list[Scenario], plant_factory: Callable[[Scenario, int], Plant], seeds: list[int]
+) -> list[Run]:
+    scenario = runs[0]
     rec = _Recorder(scenario.max_steps + 1, len(seeds), scenario.n_followers)
-    out = _loop(scenario, plant_factory, seeds, rec)
+    out = _loop(runs, plant_factory, seeds, rec)
     offsets = scenario.offsets()
     return [
         Run(
@@ -592,7 +638,7 @@ def simulate_summaries(
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
     sink = _Summariser(scenario, len(seeds), chunk_steps)
-    out = _loop(scenario, plant_factory, seeds, sink)
+    out = _loop([scenario] * len(seeds), plant_factory, seeds, sink)
     sink.flush()
     return [
         {**diverged(r, f), "failure": f, "criterion": v.as_dict()}

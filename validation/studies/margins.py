@@ -52,6 +52,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from wingman.validation.loop.batch import batchable
 from wingman.validation.loop.criterion import STABLE, TOLERANCE_FACTORS, describe, held_at
 from wingman.validation.loop.scenario import (
     MANOEUVRE_RANGE,
@@ -127,6 +128,8 @@ DELAY_TOLERANCE_STEPS = {"delay": 2, "stability": 1}  # bisection ends at this m
 STOCHASTIC = ("turbulence",)
 GAIN_AXES = ("turn",)  # axes whose effect is a gain (the steady turn error), scanned only
 SMALL_ERRORS = 0.25  # initial errors x this for the stability boundary (out of saturation)
+BATCHED_AXES = ("delay", "stability", "gust", "initial-error")  # points differ in batch.VARIED
+MAX_BATCH = 64  # points per batched task (the ideal model, the point mass)
 
 
 @dataclass(frozen=True)
@@ -312,13 +315,62 @@ def run_point(name: str, overrides: dict, plant: str, seed: int | None) -> dict[
     s = load_scenario(name, ov)
     kind, aircraft = parse_plant(plant)
     run = simulate(s)[0] if kind == "ideal" else fly_alone(s, load_aircraft(aircraft), kind)
+    return _verdict(run, (run.extras or {}).get("clipped"), s.criterion.window_s)
+
+
+def run_points(name: str, overrides: list[dict], plant: str) -> list[dict[str, Any]]:
+    """The points of one round of a search flown as one batch; :func:`run_point` for each.
+
+    For the plants that step runs together, ``ideal`` and ``pointmass:NAME``, and points that
+    differ only in what :mod:`validation.loop.batch` lets a batch's runs differ in (fixed
+    delay, gust, initial positions; :func:`batched_axis`). Each verdict equals
+    :func:`run_point`'s of the same point to round-off.
+    """
+    from wingman.validation.loop.flight import fly_batch, parse_plant
+    from wingman.validation.loop.simulate import ideal_batch, simulate_batch
+
+    runs = [load_scenario(name, ov) for ov in overrides]
+    kind, aircraft = parse_plant(plant)
+    if kind == "ideal":
+        flown = simulate_batch(runs, ideal_batch(runs))
+    elif kind == "pointmass":
+        flown = fly_batch(runs, load_aircraft(aircraft))
+    else:
+        raise ValueError(f"plant {plant!r} flies one run at a time (ideal or pointmass:NAME)")
+    out = []
+    for r, run in enumerate(flown):
+        clipped = (run.extras or {}).get("clipped")
+        if clipped is not None and clipped.ndim == 3:  # (K, R, M): this run's, as if alone
+            clipped = clipped[: len(run.t_s) - (run.failure is None), r]
+        out.append(_verdict(run, clipped, runs[r].criterion.window_s))
+    return out
+
+
+def batch_shared(overrides: dict) -> dict:
+    """The overrides a batch's runs must share: all but the keys a batch may vary."""
+    return {k: v for k, v in overrides.items() if not batchable([k]) or k == "delay.kind"}
+
+
+def _verdict(run, clipped: np.ndarray | None, window_s: float) -> dict[str, Any]:
+    """The verdict of a run as a dict, with its saturation fractions on an aircraft plant."""
     out = run.verdict.as_dict()
-    clipped = (run.extras or {}).get("clipped")
     if clipped is not None and len(clipped):
-        late = run.t_s[: len(clipped)] >= run.t_s[len(clipped) - 1] - s.criterion.window_s
+        late = run.t_s[: len(clipped)] >= run.t_s[len(clipped) - 1] - window_s
         out["saturation_fraction"] = float(np.mean(clipped[:, 1:]))
         out["late_saturation_fraction"] = float(np.mean(clipped[late, 1:]))
     return out
+
+
+def batched_axis(axis: Axis, plant: str) -> bool:
+    """Whether a search's points fly as batches (:func:`run_points`) on ``plant``.
+
+    On the plants that step runs together (ideal, point mass), for the axes whose points
+    differ only in what a batch's runs may (:data:`BATCHED_AXES`), under base overrides (a
+    validity map's) that every point shares.
+    """
+    if plant != "ideal" and not plant.startswith("pointmass:"):
+        return False
+    return axis.name in BATCHED_AXES
 
 
 def reading(kind: str, tolerance_m: float | None = None) -> Callable[[list[dict]], bool]:
@@ -422,21 +474,32 @@ class Search:
         a = self.axis
         return sorted({self._snap(x) for x in np.linspace(a.lo, a.hi, SCAN_POINTS)})
 
+    @property
+    def flying(self) -> str:
+        """The plant the points asked now are for (a guided search's locator, then its own)."""
+        return self.plant
+
     def ask(self) -> list[float]:
         """Points to run now (none while the last batch is still running)."""
         if self.done or self._pending:
             return []
         todo = [x for x in self._scan() if x not in self.points]
         if not todo and not self._scan_only:
-            values = sorted(self.points)
-            held = [self._reading(self.points[x]) for x in values]
-            for (a, ha), (b, hb) in itertools.pairwise(zip(values, held, strict=True)):
-                mid = self._snap(0.5 * (a + b))
-                if ha != hb and not self._narrow(a, b) and mid not in self.points:
-                    todo.append(mid)
+            todo = self._bisect()
         if not todo:
             self.done = True
         self._pending |= set(todo)
+        return todo
+
+    def _bisect(self) -> list[float]:
+        """The midpoint of every bracket (neighbours read differently) wider than the tolerance."""
+        todo = []
+        values = sorted(self.points)
+        held = [self._reading(self.points[x]) for x in values]
+        for (a, ha), (b, hb) in itertools.pairwise(zip(values, held, strict=True)):
+            mid = self._snap(0.5 * (a + b))
+            if ha != hb and not self._narrow(a, b) and mid not in self.points:
+                todo.append(mid)
         return todo
 
     def _narrow(self, lo: float, hi: float) -> bool:
@@ -489,6 +552,122 @@ class Search:
                 )
                 for k in TOLERANCE_FACTORS
             }
+        return row
+
+
+class Guided(Search):
+    """A JSBSim search guided by the point mass of the same airframe (multi-fidelity).
+
+    The point mass (the ``locator``) flies the coarse scan, all its points in one batch.
+    JSBSim then flies the two ends of the range and both ends of every pair of neighbouring
+    scan points whose reading on the point mass differs, at the mission tolerance or at any of
+    :data:`TOLERANCE_FACTORS` x it (the brackets a row reports). Where JSBSim reads all of
+    them as the point mass does, it bisects inside each of its brackets as :class:`Search`
+    does: the scan cells without a change on the point mass are not flown on JSBSim. Where
+    JSBSim reads any of them differently, the search goes on as the unguided one on JSBSim,
+    reusing the scan points already flown: its row is then the unguided row itself. On a
+    reading monotone between the JSBSim points, the guided row's brackets are the unguided
+    one's (the same scan, the same bisection). The row keeps the locator's reading
+    (``locator``), the scan points at which the two plants disagree (``disagreements``) and
+    whether the search fell back to the unguided one (``widened``); ``runs`` counts the
+    JSBSim runs.
+
+    The point mass is no cheaper than JSBSim run for run; it pays in a batch, and so it flies
+    only the scan (one batch), not the bisection (a batch per round).
+    """
+
+    def __init__(self, axis: Axis, plant: str, step: float | None, read: str, locator: Search):
+        super().__init__(axis, plant, step, read)
+        self.locator = locator
+        self._started = False
+        self._plain: Search | None = None  # the unguided search, after a disagreement
+
+    @property
+    def flying(self) -> str:
+        """The point mass while the locator searches, then the JSBSim aircraft."""
+        return self.locator.plant if not self.locator.done else self.plant
+
+    def tell(self, x: float, verdicts: list[dict]) -> None:
+        """A point's verdicts, for the locator while it searches."""
+        if not self.locator.done:
+            self.locator.tell(x, verdicts)
+            return
+        super().tell(x, verdicts)
+        if self._plain is not None:
+            self._plain.tell(x, verdicts)
+
+    def signature(self, verdicts: list[dict]) -> tuple[bool, ...]:
+        """What a point reads: the search's reading, and held at each tolerance factor."""
+        mission = verdicts[0].get("tolerance_m") if verdicts else None
+        if self.read != "held" or not mission:
+            return (self._reading(verdicts),)
+        return (
+            self._reading(verdicts),
+            *(reading("held", k * mission)(verdicts) for k in TOLERANCE_FACTORS),
+        )
+
+    def disagreements(self) -> list[float]:
+        """The points flown on both plants whose readings differ."""
+        loc = self.locator.points
+        return [
+            x
+            for x in sorted(self.points)
+            if x in loc and self.signature(self.points[x]) != self.signature(loc[x])
+        ]
+
+    def ask(self) -> list[float]:
+        """The locator's points while it searches, then JSBSim's (see the class)."""
+        if not self.locator.done:
+            todo = self.locator.ask()
+            if todo or not self.locator.done:
+                return todo
+        if self.done or self._pending:
+            return []
+        if not self._started:
+            self._started = True
+            grid = sorted(self.locator.points)
+            sig = [self.signature(self.locator.points[x]) for x in grid]
+            confirm = {grid[0], grid[-1]}
+            for i in range(len(grid) - 1):
+                if sig[i] != sig[i + 1]:
+                    confirm |= {grid[i], grid[i + 1]}
+            out = sorted(confirm)
+            self._pending |= set(out)
+            return out
+        if self._plain is None and self.disagreements():
+            self._plain = Search(self.axis, self.plant, self._step, self.read)
+        if self._plain is None:
+            out = self._bisect()
+            if not out:
+                self.done = True
+            self._pending |= set(out)
+            return out
+        while True:  # the unguided search, its points already flown on JSBSim read back
+            todo = self._plain.ask()
+            if self._plain.done:
+                self.done = True
+                return []
+            fresh = [x for x in todo if x not in self.points]
+            for x in todo:
+                if x in self.points:
+                    self._plain.tell(x, self.points[x])
+            if fresh:
+                self._pending |= set(fresh)
+                return fresh
+
+    def result(self) -> dict[str, Any]:
+        """The JSBSim row, with the locator's reading and the disagreements."""
+        row = super().result() if self._plain is None else self._plain.result()
+        row["runs"] = self.runs
+        values = sorted(self.locator.points)
+        read = read_points(values, [self._reading(self.locator.points[x]) for x in values])
+        row["locator"] = {
+            "plant": self.locator.plant,
+            "runs": self.locator.runs,
+            **{k: read[k] for k in ("critical", "bracket", "held_set_text")},
+        }
+        row["disagreements"] = self.disagreements()
+        row["widened"] = self._plain is not None
         return row
 
 
@@ -553,6 +732,24 @@ def turn_gain(points: list[dict]) -> dict[str, Any]:
     return out
 
 
+def guide(scenario: Scenario, plant: str) -> str | None:
+    """The locator of a JSBSim plant's searches: its airframe's point mass, where it has one.
+
+    None for the ideal model and the point mass themselves, and for an aircraft whose point
+    mass cannot fly the scenario (not identified, a mixed fleet).
+    """
+    from wingman.validation.loop.flight import check_flyable, parse_plant
+
+    kind, aircraft = parse_plant(plant)
+    if kind != "jsbsim":
+        return None
+    try:
+        check_flyable(scenario, load_aircraft(aircraft), "pointmass")
+    except ScenarioError:
+        return None
+    return f"pointmass:{aircraft}"
+
+
 @dataclass(frozen=True)
 class Job:
     """One search: an axis on a plant, under base overrides (a validity map's row has some)."""
@@ -573,15 +770,18 @@ def search_all(
     progress: bool = True,
     overrides: dict | None = None,
     cache=None,
+    guided: bool = True,
 ) -> list[dict[str, Any]]:
     """Run every (axis, plant) search on one pool or cluster; returns one row per search.
 
     ``overrides`` are scenario keys set under every point (``--set``); ``cache`` keeps the
-    finished runs (:func:`run_jobs`).
+    finished runs, ``guided`` the multi-fidelity searches (:func:`run_jobs`).
     """
     base = tuple(sorted((overrides or {}).items()))
     jobs = [Job(a, p, base) for a in axes for p in plants if applies(a, p)]
-    return run_jobs(scenario_name, scenario, jobs, workers, scheduler, seeds, progress, cache)
+    return run_jobs(
+        scenario_name, scenario, jobs, workers, scheduler, seeds, progress, cache, guided
+    )
 
 
 def run_jobs(
@@ -593,26 +793,34 @@ def run_jobs(
     seeds: int = 5,
     progress: bool = True,
     cache=None,
+    guided: bool = True,
 ) -> list[dict[str, Any]]:
     """Advance every search of ``jobs`` together on one pool or cluster; one row per job.
 
     With a ``cache`` (:class:`~wingman.validation.studies.cache.ResultCache`) a point already
-    flown with the same inputs is read instead of flown.
+    flown with the same inputs is read instead of flown. The points of a search on the ideal
+    model or a point mass fly as one batch per round (:func:`run_points`, for
+    :data:`BATCHED_AXES`); with ``guided``, a JSBSim search on those axes is located on the
+    airframe's point mass first (:class:`Guided`, :func:`guide`).
     """
     jobs = [Job(within_airframe(j.axis, j.plant), j.plant, j.overrides) for j in jobs]
     rate = scenario.simulation.rate_hz
-    searches = [
-        Search(
-            j.axis,
-            j.plant,
+    guides = {p: guide(scenario, p) for p in {j.plant for j in jobs}} if guided else {}
+
+    def search(j: Job) -> Search:
+        step = (
             1.0 / rate
             if j.axis.name in ("delay", "stability")
-            else (1.0 if j.axis.integer else None),
-            "stable" if j.axis.name == "stability" else "held",
-            scan=j.axis.name in GAIN_AXES,
+            else (1.0 if j.axis.integer else None)
         )
-        for j in jobs
-    ]
+        read = "stable" if j.axis.name == "stability" else "held"
+        locator = guides.get(j.plant)
+        if locator is not None and batched_axis(j.axis, locator):
+            scan = Search(j.axis, locator, step, read, scan=True)
+            return Guided(j.axis, j.plant, step, read, scan)
+        return Search(j.axis, j.plant, step, read, scan=j.axis.name in GAIN_AXES)
+
+    searches = [search(j) for j in jobs]
     started = time.perf_counter()
     total = 0
     with runner(workers, scheduler) as pool:
@@ -625,27 +833,42 @@ def run_jobs(
             again = True
             while again:  # points read from the cache may settle a search's next batch
                 again = False
+                batches: dict[tuple, list[tuple[Search, float, dict, str]]] = {}
                 for job, search in zip(jobs, searches, strict=True):
-                    for x in search.ask():
+                    xs = search.ask()
+                    plant = search.flying
+                    together = batched_axis(search.axis, plant)
+                    for x in xs:
                         ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
                         stochastic = search.axis.name in STOCHASTIC
                         need = seeds if stochastic else 1
                         for k in range(need):
                             seed = scenario.simulation.seed + k if stochastic else None
-                            args = (scenario_name, ov, search.plant, seed)
-                            key = cache.key("run_point", args) if cache is not None else ""
+                            args = (scenario_name, ov, plant, seed)
+                            fn = "run_points" if together else "run_point"
+                            key = cache.key(fn, args) if cache is not None else ""
                             hit = cache.get(key) if cache is not None else None
                             if hit is not None:
-                                again |= settle(search, x, need, hit)
+                                again |= settle(search, x, need, hit, plant)
+                                continue
+                            if together:  # with the points that share everything else
+                                shared = repr(sorted(batch_shared(ov).items()))
+                                batches.setdefault((plant, shared), []).append((search, x, ov, key))
                                 continue
                             fut = pool.submit(run_point, *args)
-                            running[fut] = (search, x, need)
-                            keys[fut] = key
+                            running[fut] = ([(search, x)], need, plant)
+                            keys[fut] = [key]
+                for (plant, _), points in batches.items():  # one task per MAX_BATCH points
+                    for c in range(0, len(points), MAX_BATCH):
+                        chunk = points[c : c + MAX_BATCH]
+                        fut = pool.submit(run_points, scenario_name, [p[2] for p in chunk], plant)
+                        running[fut] = ([(p[0], p[1]) for p in chunk], 1, plant)
+                        keys[fut] = [p[3] for p in chunk]
 
-        def settle(search: Search, x: float, need: int, verdict: dict) -> bool:
+        def settle(search: Search, x: float, need: int, verdict: dict, plant: str) -> bool:
             """One seed's verdict of a point; True when the point is complete."""
             nonlocal total
-            got = partial.setdefault((id(search), x), [])
+            got = partial.setdefault((id(search), plant, x), [])
             got.append(verdict)
             total += 1
             if len(got) < need:
@@ -655,7 +878,7 @@ def run_jobs(
                 p = _point(x, got, search._reading)
                 print(
                     f"[{total} runs, {time.perf_counter() - started:.0f} s] "
-                    f"{search.axis.label} {search.plant}: {x:g} "
+                    f"{search.axis.label} {plant}: {x:g} "
                     f"{search.read if p['reading'] else 'not ' + search.read} "
                     f"({', '.join(p['verdicts'])})",
                     file=sys.stderr,
@@ -665,11 +888,13 @@ def run_jobs(
         feed()
         while running:
             for fut in pool.wait_any(running):
-                search, x, need = running.pop(fut)
-                verdict = fut.result()
-                if cache is not None:
-                    cache.put(keys.pop(fut), verdict)
-                settle(search, x, need, verdict)
+                points, need, plant = running.pop(fut)
+                verdicts = fut.result()
+                verdicts = verdicts if isinstance(verdicts, list) else [verdicts]
+                for (search, x), key, verdict in zip(points, keys.pop(fut), verdicts, strict=True):
+                    if cache is not None:
+                        cache.put(key, verdict)
+                    settle(search, x, need, verdict, plant)
             feed()
     rows = [s.result() for s in searches]
     for job, row in zip(jobs, rows, strict=True):
@@ -679,11 +904,17 @@ def run_jobs(
 
 
 def axis_margin(
-    name: str, overrides: dict, plant: str, axis_text: str, workers: int | None = 0
+    name: str,
+    overrides: dict,
+    plant: str,
+    axis_text: str,
+    workers: int | None = 0,
+    guided: bool = True,
 ) -> dict[str, Any]:
     """One axis (``delay``, ``gust:tail``, ...) for one plant: its row (``critical``, ...).
 
-    ``workers=0`` runs the bisection in this process (``wingman check``).
+    ``workers=0`` runs the bisection in this process (``wingman check``); ``guided`` locates
+    a JSBSim search on the point mass first (:class:`Guided`).
     """
     from wingman.controllers.stability import exact_delay_margin
     from wingman.validation.studies.certify import closed_loop
@@ -691,9 +922,9 @@ def axis_margin(
     s = load_scenario(name, overrides)
     exact_s, _, _ = exact_delay_margin(closed_loop(s))
     axis = parse_axes([axis_text], s, exact_s)[0]
-    return search_all(name, s, [axis], [plant], workers, None, progress=False, overrides=overrides)[
-        0
-    ]
+    return search_all(
+        name, s, [axis], [plant], workers, None, progress=False, overrides=overrides, guided=guided
+    )[0]
 
 
 def margins_result(
@@ -705,8 +936,11 @@ def margins_result(
     seeds: int = 5,
     progress: bool = True,
     cache=None,
+    guided: bool = True,
 ) -> dict[str, Any]:
     """``wingman margins`` as a JSON-ready dict: the criterion, the predictions and the rows.
+
+    ``guided``: JSBSim searches are located on the point mass first (:class:`Guided`).
 
     ``cache`` (:class:`~wingman.validation.studies.cache.ResultCache`) keeps every finished
     run as it ends and gives it back instead of flying it again: after an interrupt, the same
@@ -738,7 +972,16 @@ def margins_result(
     if not 1 <= seeds <= 100:
         raise ScenarioError(f"--seeds must be in [1, 100], got {seeds}")
     rows = search_all(
-        scenario_name, scenario, axes, plants, workers, scheduler, seeds, progress, cache=cache
+        scenario_name,
+        scenario,
+        axes,
+        plants,
+        workers,
+        scheduler,
+        seeds,
+        progress,
+        cache=cache,
+        guided=guided,
     )
     for row in rows:
         if row["axis"] in ("delay", "stability"):

@@ -418,7 +418,8 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
         shutil.copyfile(aircraft_path(aircraft), path)
         write_tables(path, dataclasses.replace(config, gains=scaled), ("gains",))
         row = {
-            **axis_margin("small-signal", {}, str(path), "stability", workers=0),
+            # the point mass knows nothing of the scaled loops: JSBSim alone
+            **axis_margin("small-signal", {}, str(path), "stability", workers=0, guided=False),
             "aircraft": aircraft,
         }
     base = closed_loop(load_scenario("small-signal"))
