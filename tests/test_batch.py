@@ -104,7 +104,8 @@ SAME_KEYS = ("critical", "held_up_to", "bracket", "monotone", "held_set_text", "
     ("jsbsim_below", "point_mass_below", "widened"),
     [
         (12.3, 12.9, False),  # the point mass's crossing in the same scan cell: confirmed
-        (12.3, 21.0, True),  # two cells away: the unguided search, its scan points reused
+        (12.3, 16.0, True),  # the next cell: widened by one scan point
+        (12.3, 21.0, True),  # two cells away: widened along the scan until they agree
         (None, None, False),  # held everywhere on both: the two ends only
         (None, 5.0, True),
     ],

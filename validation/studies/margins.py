@@ -491,13 +491,19 @@ class Search:
         self._pending |= set(todo)
         return todo
 
-    def _bisect(self) -> list[float]:
-        """The midpoint of every bracket (neighbours read differently) wider than the tolerance."""
+    def _bisect(self, pairs: list[tuple[float, float]] | None = None) -> list[float]:
+        """The midpoint of every bracket (neighbours read differently) wider than the tolerance.
+
+        ``pairs``: only these pairs of neighbouring points (default all).
+        """
         todo = []
         values = sorted(self.points)
         held = [self._reading(self.points[x]) for x in values]
+        allowed = None if pairs is None else set(pairs)
         for (a, ha), (b, hb) in itertools.pairwise(zip(values, held, strict=True)):
             mid = self._snap(0.5 * (a + b))
+            if allowed is not None and (a, b) not in allowed:
+                continue
             if ha != hb and not self._narrow(a, b) and mid not in self.points:
                 todo.append(mid)
         return todo
@@ -559,17 +565,18 @@ class Guided(Search):
     """A JSBSim search guided by the point mass of the same airframe (multi-fidelity).
 
     The point mass (the ``locator``) flies the coarse scan, all its points in one batch.
-    JSBSim then flies the two ends of the range and both ends of every pair of neighbouring
-    scan points whose reading on the point mass differs, at the mission tolerance or at any of
-    :data:`TOLERANCE_FACTORS` x it (the brackets a row reports). Where JSBSim reads all of
-    them as the point mass does, it bisects inside each of its brackets as :class:`Search`
-    does: the scan cells without a change on the point mass are not flown on JSBSim. Where
-    JSBSim reads any of them differently, the search goes on as the unguided one on JSBSim,
-    reusing the scan points already flown: its row is then the unguided row itself. On a
-    reading monotone between the JSBSim points, the guided row's brackets are the unguided
-    one's (the same scan, the same bisection). The row keeps the locator's reading
-    (``locator``), the scan points at which the two plants disagree (``disagreements``) and
-    whether the search fell back to the unguided one (``widened``); ``runs`` counts the
+    JSBSim then flies the two ends of the range and both ends of every scan cell in which the
+    point mass's reading changes, at the mission tolerance or at any of
+    :data:`TOLERANCE_FACTORS` x it (the brackets a row reports). Where JSBSim reads a scan
+    point differently from the point mass, the search widens on JSBSim: it flies that point's
+    neighbours on the scan, until every disagreeing point has both flown. It bisects inside
+    every scan cell whose two ends JSBSim reads differently, as :class:`Search` does. So every
+    bracket is a cell of the unguided search's scan and bisection, with JSBSim's reading
+    changing inside it: on a reading that does not change between neighbouring JSBSim points
+    without the point mass's changing too, the rows are the unguided search's, with the scan
+    cells where neither plant changes left unflown on JSBSim. The row keeps the locator's
+    reading (``locator``), the scan points at which the two plants disagree
+    (``disagreements``) and whether the search widened (``widened``); ``runs`` counts the
     JSBSim runs.
 
     The point mass is no cheaper than JSBSim run for run; it pays in a batch, and so it flies
@@ -580,7 +587,7 @@ class Guided(Search):
         super().__init__(axis, plant, step, read)
         self.locator = locator
         self._started = False
-        self._plain: Search | None = None  # the unguided search, after a disagreement
+        self._widened = False
 
     @property
     def flying(self) -> str:
@@ -591,10 +598,8 @@ class Guided(Search):
         """A point's verdicts, for the locator while it searches."""
         if not self.locator.done:
             self.locator.tell(x, verdicts)
-            return
-        super().tell(x, verdicts)
-        if self._plain is not None:
-            self._plain.tell(x, verdicts)
+        else:
+            super().tell(x, verdicts)
 
     def signature(self, verdicts: list[dict]) -> tuple[bool, ...]:
         """What a point reads: the search's reading, and held at each tolerance factor."""
@@ -607,7 +612,7 @@ class Guided(Search):
         )
 
     def disagreements(self) -> list[float]:
-        """The points flown on both plants whose readings differ."""
+        """The scan points flown on both plants whose readings differ."""
         loc = self.locator.points
         return [
             x
@@ -616,49 +621,43 @@ class Guided(Search):
         ]
 
     def ask(self) -> list[float]:
-        """The locator's points while it searches, then JSBSim's (see the class)."""
+        """The locator's scan, then JSBSim's points (see the class)."""
         if not self.locator.done:
             todo = self.locator.ask()
             if todo or not self.locator.done:
                 return todo
         if self.done or self._pending:
             return []
+        scan = sorted(self.locator.points)
         if not self._started:
             self._started = True
-            grid = sorted(self.locator.points)
-            sig = [self.signature(self.locator.points[x]) for x in grid]
-            confirm = {grid[0], grid[-1]}
-            for i in range(len(grid) - 1):
+            sig = [self.signature(self.locator.points[x]) for x in scan]
+            todo = {scan[0], scan[-1]}
+            for i in range(len(scan) - 1):
                 if sig[i] != sig[i + 1]:
-                    confirm |= {grid[i], grid[i + 1]}
-            out = sorted(confirm)
-            self._pending |= set(out)
-            return out
-        if self._plain is None and self.disagreements():
-            self._plain = Search(self.axis, self.plant, self._step, self.read)
-        if self._plain is None:
-            out = self._bisect()
-            if not out:
-                self.done = True
-            self._pending |= set(out)
-            return out
-        while True:  # the unguided search, its points already flown on JSBSim read back
-            todo = self._plain.ask()
-            if self._plain.done:
-                self.done = True
-                return []
-            fresh = [x for x in todo if x not in self.points]
-            for x in todo:
-                if x in self.points:
-                    self._plain.tell(x, self.points[x])
-            if fresh:
-                self._pending |= set(fresh)
-                return fresh
+                    todo |= {scan[i], scan[i + 1]}
+        else:
+            todo = set()
+            for x in self.disagreements():  # widen: the point's neighbours on the scan
+                i = scan.index(x)
+                todo |= {scan[j] for j in (i - 1, i + 1) if 0 <= j < len(scan)}
+            todo -= set(self.points)
+            self._widened |= bool(todo)
+            within = [
+                (a, b)
+                for a, b in itertools.pairwise(sorted(self.points))
+                if not any(a < x < b for x in scan)
+            ]
+            todo |= set(self._bisect(within))
+        out = sorted(todo)
+        if not out:
+            self.done = True
+        self._pending |= set(out)
+        return out
 
     def result(self) -> dict[str, Any]:
         """The JSBSim row, with the locator's reading and the disagreements."""
-        row = super().result() if self._plain is None else self._plain.result()
-        row["runs"] = self.runs
+        row = super().result()
         values = sorted(self.locator.points)
         read = read_points(values, [self._reading(self.locator.points[x]) for x in values])
         row["locator"] = {
@@ -667,7 +666,7 @@ class Guided(Search):
             **{k: read[k] for k in ("critical", "bracket", "held_set_text")},
         }
         row["disagreements"] = self.disagreements()
-        row["widened"] = self._plain is not None
+        row["widened"] = self._widened
         return row
 
 
