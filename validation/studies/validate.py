@@ -608,6 +608,25 @@ def margins_and_maps(
     return {"rows": margins, "maps": maps}
 
 
+def work_counts(tasks: list[tuple], margins: dict[str, Any]) -> dict[str, int]:
+    """What a validate flew: its tasks and its margin searches' runs by plant.
+
+    ``margin_runs_jsbsim`` counts the JSBSim runs of the searches, ``margin_runs_locator``
+    the point-mass runs that located the guided ones (:class:`~validation.studies.margins.
+    Guided`), ``margin_runs_cheap`` the runs of the searches on the ideal model and the
+    point mass themselves.
+    """
+    rows = margins["rows"] + margins["maps"]
+    jsbsim = [r for r in rows if r["plant"] == "jsbsim"]
+    return {
+        "tasks": len(tasks),
+        "margin_searches": len(rows),
+        "margin_runs_jsbsim": sum(r["runs"] for r in jsbsim),
+        "margin_runs_locator": sum((r.get("locator") or {}).get("runs", 0) for r in jsbsim),
+        "margin_runs_cheap": sum(r["runs"] for r in rows if r["plant"] != "jsbsim"),
+    }
+
+
 def lag_theory(aircraft: tuple[str, ...]) -> dict[str, Any]:
     """The double integrator with each airframe's identified lag: exact margin and LMI."""
     from wingman.controllers.stability import (
@@ -1106,7 +1125,9 @@ def validate(
     theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
     cache = ResultCache(cache_dir or out.parent / ".wingman-cache", fresh)
+    timing = {"setup_s": time.perf_counter() - started}
     results = run_tasks(tasks, workers, cache)  # each finished task is in the cache at once
+    timing["tasks_s"] = time.perf_counter() - started - timing["setup_s"]
     print("margins of every axis and plant", file=sys.stderr)
     exact_s = stability["exact_delay_margin_s"]
     margins = (
@@ -1114,6 +1135,7 @@ def validate(
         if vset.margin_axes
         else {"rows": [], "maps": []}
     )
+    timing["margins_s"] = time.perf_counter() - started - timing["setup_s"] - timing["tasks_s"]
     table4 = {"paper": paper_table4()}
     for plant in ("ideal", *vset.aircraft):
         rows = {}
@@ -1202,6 +1224,8 @@ def validate(
             if key[0] in ("run", "sweep", "beyond")
         },
         "elapsed_s": time.perf_counter() - started,
+        "timing_s": timing,
+        "work": work_counts(tasks, margins),
         "cache": cache.counts(),
     }
     summary = strict(summary)

@@ -1,0 +1,101 @@
+"""``wingman validate --quick`` wall time, its split and its work rate; the full set's size.
+
+Runs the quick validation set from an empty cache (``--workers`` 2 by default; ``--workers 1
+2`` gives the ratio in one run) and prints per run: the wall time of the whole command (the
+pages included), its split (setup, tasks, margin searches, summary and pages), the tasks and
+margin runs it flew (JSBSim, the point mass that located the guided searches, the ideal model
+and point-mass searches) and tasks and runs per second. Then the full set's task count and
+margin searches, from its definition (nothing is flown). The machine's load average is printed
+beside, as a shared machine's wall times mean little without it. Targets (issue 29): quick
+under 75 s, full under 8 min on 2 cores. ``--json`` prints one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from contextlib import redirect_stderr
+from io import StringIO
+from pathlib import Path
+
+from wingman.validation.studies import validate as v
+
+
+def _timed(workers: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        load = os.getloadavg()[0]
+        start = time.perf_counter()
+        with redirect_stderr(StringIO()):
+            summary = v.validate(
+                Path(tmp) / "out", quick=True, workers=workers, cache_dir=Path(tmp) / "cache"
+            )
+        wall = time.perf_counter() - start
+    timing, work = summary["timing_s"], summary["work"]
+    runs = (
+        work["tasks"]
+        + work["margin_runs_jsbsim"]
+        + work["margin_runs_locator"]
+        + work["margin_runs_cheap"]
+    )
+    return {
+        "workers": workers,
+        "wall_s": wall,
+        "split_s": {**timing, "summary_and_pages_s": wall - sum(timing.values())},
+        "work": work,
+        "tasks_per_s": work["tasks"] / timing["tasks_s"],
+        "runs_per_s": runs / wall,
+        "load_average_1min_before": load,
+    }
+
+
+def full_set() -> dict:
+    """The full validation set's size, from its definition."""
+    vset = v.validation_set(False, [], [])
+    return {
+        "tasks": len(v.tasks_for(vset)),
+        "aircraft": len(vset.aircraft),
+        "margin_axes": list(vset.margin_axes),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--workers", type=int, nargs="+", default=[2])
+    args = parser.parse_args()
+    res = {"quick": [_timed(w) for w in args.workers], "full": full_set()}
+    if len(res["quick"]) > 1:
+        walls = {r["workers"]: r["wall_s"] for r in res["quick"]}
+        res["speedup"] = walls[min(walls)] / walls[max(walls)]
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    for r in res["quick"]:
+        w, s = r["work"], r["split_s"]
+        print(
+            f"validate --quick, {r['workers']} workers: {r['wall_s']:.0f} s (target < 75 s; "
+            f"load average {r['load_average_1min_before']:.1f} before)"
+        )
+        print("  split: " + ", ".join(f"{k.removesuffix('_s')} {t:.0f} s" for k, t in s.items()))
+        print(
+            f"  {w['tasks']} tasks ({r['tasks_per_s']:.2f}/s), {w['margin_searches']} margin "
+            f"searches: {w['margin_runs_jsbsim']} JSBSim runs, {w['margin_runs_locator']} "
+            f"point-mass locator runs, {w['margin_runs_cheap']} ideal/point-mass runs; "
+            f"{r['runs_per_s']:.2f} tasks+runs/s"
+        )
+    if "speedup" in res:
+        print(f"  speedup {min(args.workers)} -> {max(args.workers)} workers: {res['speedup']:.2f}")
+    f = res["full"]
+    print(
+        f"full validate: {f['tasks']} tasks on {f['aircraft']} aircraft, margin axes "
+        f"{', '.join(f['margin_axes'])} (target < 8 min on 2 cores)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
