@@ -2,12 +2,13 @@
 
 Runs the quick validation set from an empty cache (``--workers`` 2 by default; ``--workers 1
 2`` gives the ratio in one run) and prints per run: the wall time of the whole command (the
-pages included), its split (setup, tasks, margin searches, summary and pages), the tasks and
-margin runs it flew (JSBSim, the point mass that located the guided searches, the ideal model
-and point-mass searches) and tasks and runs per second. Then the full set's task count and
-margin searches, from its definition (nothing is flown). The machine's load average is printed
-beside, as a shared machine's wall times mean little without it. Targets (issue 29): quick
-under 75 s, full under 8 min on 2 cores. ``--json`` prints one JSON object.
+pages included), its split (setup; the tasks with the margin searches beside them on one
+pool; summary and pages), the tasks and margin runs it flew (JSBSim, the point mass that
+located the guided searches, the ideal model and point-mass searches) and tasks and runs per
+second. Then the full set's task count and margin axes, from its definition (nothing is
+flown). The machine's load average is printed beside, as a shared machine's wall times mean
+little without it. Targets (issue 29): quick under 75 s, full under 8 min on 2 cores.
+``--json`` prints one JSON object.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ def _timed(workers: int) -> dict:
         "wall_s": wall,
         "split_s": {**timing, "summary_and_pages_s": wall - sum(timing.values())},
         "work": work,
-        "tasks_per_s": work["tasks"] / timing["tasks_s"],
+        "tasks_per_s": work["tasks"] / timing["tasks_and_margins_s"],
         "runs_per_s": runs / wall,
         "load_average_1min_before": load,
     }

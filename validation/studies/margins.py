@@ -802,104 +802,138 @@ def run_jobs(
     :data:`BATCHED_AXES`); with ``guided``, a JSBSim search on those axes is located on the
     airframe's point mass first (:class:`Guided`, :func:`guide`).
     """
-    jobs = [Job(within_airframe(j.axis, j.plant), j.plant, j.overrides) for j in jobs]
-    rate = scenario.simulation.rate_hz
-    guides = {p: guide(scenario, p) for p in {j.plant for j in jobs}} if guided else {}
-
-    def search(j: Job) -> Search:
-        step = (
-            1.0 / rate
-            if j.axis.name in ("delay", "stability")
-            else (1.0 if j.axis.integer else None)
-        )
-        read = "stable" if j.axis.name == "stability" else "held"
-        locator = guides.get(j.plant)
-        if locator is not None and batched_axis(j.axis, locator):
-            scan = Search(j.axis, locator, step, read, scan=True)
-            return Guided(j.axis, j.plant, step, read, scan)
-        return Search(j.axis, j.plant, step, read, scan=j.axis.name in GAIN_AXES)
-
-    searches = [search(j) for j in jobs]
-    started = time.perf_counter()
-    total = 0
+    searches = SearchSet(scenario_name, scenario, jobs, seeds, progress, cache, guided)
     with runner(workers, scheduler) as pool:
-        running: dict[Any, tuple[Search, float, int]] = {}
-        partial: dict[tuple[int, float], list[dict]] = {}
+        searches.feed(pool)
+        while searches.running:
+            for task in pool.wait_any(list(searches.running)):
+                searches.collect(task)
+            searches.feed(pool)
+    return searches.rows()
 
-        keys: dict[Any, str] = {}
 
-        def feed() -> None:
-            again = True
-            while again:  # points read from the cache may settle a search's next batch
-                again = False
-                batches: dict[tuple, list[tuple[Search, float, dict, str]]] = {}
-                for job, search in zip(jobs, searches, strict=True):
-                    xs = search.ask()
-                    plant = search.flying
-                    together = batched_axis(search.axis, plant)
-                    for x in xs:
-                        ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
-                        stochastic = search.axis.name in STOCHASTIC
-                        need = seeds if stochastic else 1
-                        for k in range(need):
-                            seed = scenario.simulation.seed + k if stochastic else None
-                            args = (scenario_name, ov, plant, seed)
-                            fn = "run_points" if together else "run_point"
-                            key = cache.key(fn, args) if cache is not None else ""
-                            hit = cache.get(key) if cache is not None else None
-                            if hit is not None:
-                                again |= settle(search, x, need, hit, plant)
-                                continue
-                            if together:  # with the points that share everything else
-                                shared = repr(sorted(batch_shared(ov).items()))
-                                batches.setdefault((plant, shared), []).append((search, x, ov, key))
-                                continue
-                            fut = pool.submit(run_point, *args)
-                            running[fut] = ([(search, x)], need, plant)
-                            keys[fut] = [key]
-                for (plant, _), points in batches.items():  # one task per MAX_BATCH points
-                    for c in range(0, len(points), MAX_BATCH):
-                        chunk = points[c : c + MAX_BATCH]
-                        fut = pool.submit(run_points, scenario_name, [p[2] for p in chunk], plant)
-                        running[fut] = ([(p[0], p[1]) for p in chunk], 1, plant)
-                        keys[fut] = [p[3] for p in chunk]
+class SearchSet:
+    """Every search of ``jobs``, fed to a runner that may be running other tasks too.
 
-        def settle(search: Search, x: float, need: int, verdict: dict, plant: str) -> bool:
-            """One seed's verdict of a point; True when the point is complete."""
-            nonlocal total
-            got = partial.setdefault((id(search), plant, x), [])
-            got.append(verdict)
-            total += 1
-            if len(got) < need:
-                return False
-            search.tell(x, got)
-            if progress:
-                p = _point(x, got, search._reading)
-                print(
-                    f"[{total} runs, {time.perf_counter() - started:.0f} s] "
-                    f"{search.axis.label} {plant}: {x:g} "
-                    f"{search.read if p['reading'] else 'not ' + search.read} "
-                    f"({', '.join(p['verdicts'])})",
-                    file=sys.stderr,
-                )
-            return True
+    ``feed(pool)`` submits the points the searches ask for now (reading the ``cache`` first),
+    ``collect(task)`` hands a finished task's verdicts to its searches, ``running`` holds the
+    tasks in flight and ``rows()`` the rows once none is. :func:`run_jobs` drives it on a
+    runner of its own; ``wingman validate`` on the pool of its other tasks.
+    """
 
-        feed()
-        while running:
-            for fut in pool.wait_any(running):
-                points, need, plant = running.pop(fut)
-                verdicts = fut.result()
-                verdicts = verdicts if isinstance(verdicts, list) else [verdicts]
-                for (search, x), key, verdict in zip(points, keys.pop(fut), verdicts, strict=True):
-                    if cache is not None:
-                        cache.put(key, verdict)
-                    settle(search, x, need, verdict, plant)
-            feed()
-    rows = [s.result() for s in searches]
-    for job, row in zip(jobs, rows, strict=True):
-        if job.overrides:
-            row["at"] = dict(job.overrides)
-    return rows
+    def __init__(
+        self,
+        scenario_name: str,
+        scenario: Scenario,
+        jobs: list[Job],
+        seeds: int = 5,
+        progress: bool = True,
+        cache=None,
+        guided: bool = True,
+    ) -> None:
+        self.jobs = [Job(within_airframe(j.axis, j.plant), j.plant, j.overrides) for j in jobs]
+        self._name, self._scenario, self._seeds = scenario_name, scenario, seeds
+        self._progress, self._cache = progress, cache
+        rate = scenario.simulation.rate_hz
+        guides = {p: guide(scenario, p) for p in {j.plant for j in self.jobs}} if guided else {}
+
+        def search(j: Job) -> Search:
+            step = (
+                1.0 / rate
+                if j.axis.name in ("delay", "stability")
+                else (1.0 if j.axis.integer else None)
+            )
+            read = "stable" if j.axis.name == "stability" else "held"
+            locator = guides.get(j.plant)
+            if locator is not None and batched_axis(j.axis, locator):
+                scan = Search(j.axis, locator, step, read, scan=True)
+                return Guided(j.axis, j.plant, step, read, scan)
+            return Search(j.axis, j.plant, step, read, scan=j.axis.name in GAIN_AXES)
+
+        self.searches = [search(j) for j in self.jobs]
+        self.running: dict[Any, tuple[list[tuple[Search, float]], int, str, list[str]]] = {}
+        self._partial: dict[tuple[int, str, float], list[dict]] = {}
+        self._started = time.perf_counter()
+        self.total = 0
+
+    def feed(self, pool) -> None:
+        """Submit every point the searches ask for now (a batch per round where they batch)."""
+        cache, scenario = self._cache, self._scenario
+        again = True
+        while again:  # points read from the cache may settle a search's next batch
+            again = False
+            batches: dict[tuple, list[tuple[Search, float, dict, str]]] = {}
+            for job, search in zip(self.jobs, self.searches, strict=True):
+                xs = search.ask()
+                plant = search.flying
+                together = batched_axis(search.axis, plant)
+                for x in xs:
+                    ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
+                    stochastic = search.axis.name in STOCHASTIC
+                    need = self._seeds if stochastic else 1
+                    for k in range(need):
+                        seed = scenario.simulation.seed + k if stochastic else None
+                        args = (self._name, ov, plant, seed)
+                        fn = "run_points" if together else "run_point"
+                        key = cache.key(fn, args) if cache is not None else ""
+                        hit = cache.get(key) if cache is not None else None
+                        if hit is not None:
+                            again |= self._settle(search, x, need, hit, plant)
+                            continue
+                        if together:  # with the points that share everything else
+                            shared = repr(sorted(batch_shared(ov).items()))
+                            batches.setdefault((plant, shared), []).append((search, x, ov, key))
+                            continue
+                        task = pool.submit(run_point, *args, stored=False)
+                        self.running[task] = ([(search, x)], need, plant, [key])
+            for (plant, _), points in batches.items():  # one task per MAX_BATCH points
+                for c in range(0, len(points), MAX_BATCH):
+                    chunk = points[c : c + MAX_BATCH]
+                    ovs = [p[2] for p in chunk]
+                    task = pool.submit(run_points, self._name, ovs, plant, stored=False)
+                    self.running[task] = (
+                        [(p[0], p[1]) for p in chunk],
+                        1,
+                        plant,
+                        [p[3] for p in chunk],
+                    )
+
+    def collect(self, task) -> None:
+        """A finished task's verdicts to their searches (and to the cache)."""
+        points, need, plant, keys = self.running.pop(task)
+        verdicts = task.result()
+        verdicts = verdicts if isinstance(verdicts, list) else [verdicts]
+        for (search, x), key, verdict in zip(points, keys, verdicts, strict=True):
+            if self._cache is not None:
+                self._cache.put(key, verdict)
+            self._settle(search, x, need, verdict, plant)
+
+    def _settle(self, search: Search, x: float, need: int, verdict: dict, plant: str) -> bool:
+        """One seed's verdict of a point; True when the point is complete."""
+        got = self._partial.setdefault((id(search), plant, x), [])
+        got.append(verdict)
+        self.total += 1
+        if len(got) < need:
+            return False
+        search.tell(x, got)
+        if self._progress:
+            p = _point(x, got, search._reading)
+            print(
+                f"[{self.total} runs, {time.perf_counter() - self._started:.0f} s] "
+                f"{search.axis.label} {plant}: {x:g} "
+                f"{search.read if p['reading'] else 'not ' + search.read} "
+                f"({', '.join(p['verdicts'])})",
+                file=sys.stderr,
+            )
+        return True
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per job (the validity maps' with the overrides they were searched at)."""
+        rows = [s.result() for s in self.searches]
+        for job, row in zip(self.jobs, rows, strict=True):
+            if job.overrides:
+                row["at"] = dict(job.overrides)
+        return rows
 
 
 def axis_margin(

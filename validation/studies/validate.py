@@ -532,12 +532,17 @@ class _CacheStore:
         """Each result is written when it is put."""
 
 
-def run_tasks(tasks: list[tuple], workers: int, cache: ResultCache | None = None) -> dict:
+def run_tasks(
+    tasks: list[tuple], workers: int, cache: ResultCache | None = None, searches=None
+) -> dict:
     """Run tasks on the runner's process pool, with progress and ETA on stderr.
 
     A task whose result the ``cache`` holds (same function, arguments and fingerprint) is
     not run again; every other one is put in it as soon as it finishes, an interrupted run's
-    too (the runner keeps what has finished before it ends its workers).
+    too (the runner keeps what has finished before it ends its workers). ``searches``
+    (:class:`~validation.studies.margins.SearchSet`) advance on the same pool meanwhile:
+    their points go out first, as their rounds are the longest chains, and at most one task
+    per worker waits beside them, so that a round never queues behind the whole set.
     """
     cache = cache or ResultCache(None)
     results: dict = {}
@@ -551,20 +556,42 @@ def run_tasks(tasks: list[tuple], workers: int, cache: ResultCache | None = None
     if results:
         print(f"{len(results)} of {len(tasks)} tasks reused from the cache", file=sys.stderr)
     start = time.perf_counter()
-    calls = [(fn, args) for _, fn, args in todo]
-    keys = [cache.key(fn.__name__, args) for _, fn, args in todo]
+    pending = iter(enumerate(todo))
+    inflight: set = set()
+    finished = 0
     with runner(workers, None, _CacheStore(cache)) as pool:
-        for i, task in enumerate(pool.imap(_run_task, calls, keys), 1):
-            key = todo[task.index][0]
-            results[key], took = task.result()
-            elapsed = time.perf_counter() - start
-            eta = elapsed / i * (len(todo) - i)
-            label = " ".join(str(k) for k in key)
-            print(
-                f"[{i}/{len(todo)}] {label} ({took:.1f} s)  elapsed {elapsed:.0f} s, "
-                f"ETA {eta:.0f} s",
-                file=sys.stderr,
-            )
+        if searches is not None:
+            searches.feed(pool)
+        while True:
+            while len(inflight) < max(1, pool.capacity):
+                nxt = next(pending, None)
+                if nxt is None:
+                    break
+                index, (_, fn, args) = nxt
+                task = pool.submit(_run_task, fn, args, key=cache.key(fn.__name__, args))
+                task.index = index
+                inflight.add(task)
+            margin = list(searches.running) if searches is not None else []
+            if not inflight and not margin:
+                break
+            for task in pool.wait_any([*inflight, *margin]):
+                if task not in inflight:
+                    searches.collect(task)
+                    continue
+                inflight.discard(task)
+                finished += 1
+                key = todo[task.index][0]
+                results[key], took = task.result()
+                elapsed = time.perf_counter() - start
+                eta = elapsed / finished * (len(todo) - finished)
+                label = " ".join(str(k) for k in key)
+                print(
+                    f"[{finished}/{len(todo)}] {label} ({took:.1f} s)  elapsed {elapsed:.0f} s, "
+                    f"ETA {eta:.0f} s",
+                    file=sys.stderr,
+                )
+            if searches is not None:
+                searches.feed(pool)
     return results
 
 
@@ -573,11 +600,13 @@ def scenario_hash(name: str) -> str:
     return hashlib.sha256(repr(load_scenario(name)).encode()).hexdigest()[:12]
 
 
-def margins_and_maps(
-    vset: ValidationSet, workers: int, exact_s: float, cache: ResultCache | None = None
-) -> dict[str, Any]:
-    """Every axis on every plant, and the validity maps, on one pool (``wingman margins``)."""
-    from wingman.validation.studies.margins import Job, parse_axes, run_jobs
+def margin_searches(vset: ValidationSet, exact_s: float, cache: ResultCache | None = None):
+    """Every axis on every plant, and the validity maps (``wingman margins``), not started.
+
+    A :class:`~validation.studies.margins.SearchSet` for :func:`run_tasks`' pool; read its
+    rows with :func:`margin_rows`.
+    """
+    from wingman.validation.studies.margins import Job, SearchSet, parse_axes
 
     s = load_scenario(vset.margin_scenario)
     plants = ["ideal", *vset.aircraft]
@@ -602,10 +631,13 @@ def margins_and_maps(
                 # formations up to 64 followers on the ideal model, 16 on JSBSim (17 FDMs)
                 text = "count=1:16" if axis == "count" and p != "ideal" else axis
                 jobs.append(Job(parse_axes([text], s, exact_s)[0], p))
-    rows = run_jobs(vset.margin_scenario, s, jobs, workers, None, vset.margin_seeds, cache=cache)
-    margins = [r for r in rows if "at" not in r]
-    maps = [r for r in rows if "at" in r]
-    return {"rows": margins, "maps": maps}
+    return SearchSet(vset.margin_scenario, s, jobs, vset.margin_seeds, cache=cache)
+
+
+def margin_rows(searches) -> dict[str, Any]:
+    """The rows of finished :func:`margin_searches`: the margins and the validity maps."""
+    rows = searches.rows()
+    return {"rows": [r for r in rows if "at" not in r], "maps": [r for r in rows if "at" in r]}
 
 
 def work_counts(tasks: list[tuple], margins: dict[str, Any]) -> dict[str, int]:
@@ -1125,17 +1157,13 @@ def validate(
     theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
     cache = ResultCache(cache_dir or out.parent / ".wingman-cache", fresh)
-    timing = {"setup_s": time.perf_counter() - started}
-    results = run_tasks(tasks, workers, cache)  # each finished task is in the cache at once
-    timing["tasks_s"] = time.perf_counter() - started - timing["setup_s"]
-    print("margins of every axis and plant", file=sys.stderr)
     exact_s = stability["exact_delay_margin_s"]
-    margins = (
-        margins_and_maps(vset, workers, exact_s, cache)
-        if vset.margin_axes
-        else {"rows": [], "maps": []}
-    )
-    timing["margins_s"] = time.perf_counter() - started - timing["setup_s"] - timing["tasks_s"]
+    searches = margin_searches(vset, exact_s, cache) if vset.margin_axes else None
+    timing = {"setup_s": time.perf_counter() - started}
+    print("the tasks, and the margins of every axis and plant beside them", file=sys.stderr)
+    results = run_tasks(tasks, workers, cache, searches)  # each finished one is in the cache
+    timing["tasks_and_margins_s"] = time.perf_counter() - started - timing["setup_s"]
+    margins = margin_rows(searches) if searches is not None else {"rows": [], "maps": []}
     table4 = {"paper": paper_table4()}
     for plant in ("ideal", *vset.aircraft):
         rows = {}

@@ -229,6 +229,7 @@ class Task:
         self.future: Any = None
         self.index: int | None = None
         self.attempts = 0
+        self.stored = False  # whether the runner's store gives and keeps it
         self.finished = False
         self.value: Any = None
         self.error: BaseException | None = None
@@ -301,12 +302,16 @@ class Runner:
         self._pool = make()
         self._open: set[Task] = set()
 
-    def submit(self, fn: Callable, *args: Any, key: Any = None) -> Task:
-        """Start ``fn(*args)`` on a worker (or take its stored result)."""
-        if key is None and self.store is not None:
+    def submit(self, fn: Callable, *args: Any, key: Any = None, stored: bool = True) -> Task:
+        """Start ``fn(*args)`` on a worker (or take its stored result).
+
+        ``stored=False``: a task the store neither gives nor keeps (its caller keeps it).
+        """
+        if key is None and self.store is not None and stored:
             key = task_key(fn, args)
         task = Task(fn, args, key)
-        if self.store is not None:
+        task.stored = stored and self.store is not None
+        if task.stored:
             found, value = self.store.get(task.key)
             if found:
                 task.finish(value)
@@ -360,7 +365,7 @@ class Runner:
     def _collect(self, task: Task, value: Any, error: BaseException | None) -> None:
         task.finish(value, error)
         self._open.discard(task)
-        if self.store is not None:
+        if task.stored:
             self.store.put(task)
 
     def _rebuild(self) -> None:
