@@ -6,9 +6,9 @@ pages included), its split (setup; the tasks with the margin searches beside the
 pool; summary and pages), the tasks and margin runs it flew (JSBSim, the point mass that
 located the guided searches, the ideal model and point-mass searches) and tasks and runs per
 second. Then the full set's task count and margin axes, from its definition (nothing is
-flown). The machine's load average is printed beside, as a shared machine's wall times mean
-little without it. Targets (issue 29): quick under 75 s, full under 8 min on 2 cores.
-``--json`` prints one JSON object.
+flown). The machine's load average is printed beside, and the CPU time (user + system, the
+workers' included), as a shared machine's wall times mean little without them. Targets
+(issue 29): quick under 75 s, full under 8 min on 2 cores. ``--json`` prints one JSON object.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import sys
 import tempfile
 import time
@@ -26,15 +27,22 @@ from pathlib import Path
 from wingman.validation.studies import validate as v
 
 
+def _cpu_s() -> float:
+    """User + system time of this process and of its finished children (the pools' workers)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def _timed(workers: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         load = os.getloadavg()[0]
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), _cpu_s()
         with redirect_stderr(StringIO()):
             summary = v.validate(
                 Path(tmp) / "out", quick=True, workers=workers, cache_dir=Path(tmp) / "cache"
             )
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
     timing, work = summary["timing_s"], summary["work"]
     runs = (
         work["tasks"]
@@ -45,6 +53,7 @@ def _timed(workers: int) -> dict:
     return {
         "workers": workers,
         "wall_s": wall,
+        "cpu_s": cpu,
         "split_s": {**timing, "summary_and_pages_s": wall - sum(timing.values())},
         "work": work,
         "tasks_per_s": work["tasks"] / timing["tasks_and_margins_s"],
@@ -78,8 +87,8 @@ def main() -> int:
     for r in res["quick"]:
         w, s = r["work"], r["split_s"]
         print(
-            f"validate --quick, {r['workers']} workers: {r['wall_s']:.0f} s (target < 75 s; "
-            f"load average {r['load_average_1min_before']:.1f} before)"
+            f"validate --quick, {r['workers']} workers: {r['wall_s']:.0f} s (target < 75 s), "
+            f"CPU {r['cpu_s']:.0f} s (load average {r['load_average_1min_before']:.1f} before)"
         )
         print("  split: " + ", ".join(f"{k.removesuffix('_s')} {t:.0f} s" for k, t in s.items()))
         print(
