@@ -8,7 +8,11 @@ the bottom of the range (``critical``, ``held_up_to``, ``bracket``), which bound
 ``wingman check`` use; a row with more than one crossing says it is not monotone. "Held" is
 the reading of :func:`wingman.validation.loop.criterion.held_at` at the mission tolerance;
 ``by_tolerance`` reads the same points at 0.25-4x it. Every run is independent; the searches
-of all axes and plants advance together on one local pool or Dask cluster.
+of all axes and plants advance together on one local pool or Dask cluster (:class:`SearchSet`;
+``wingman validate`` runs them on the pool of its other tasks). On the ideal model and the
+point mass the points of a round fly as one batch (:func:`run_points`, :data:`BATCHED_AXES`);
+a JSBSim search on those axes is located on its airframe's point mass first (:class:`Guided`,
+multi-fidelity).
 
 Axes (value, search range, tolerance):
 
