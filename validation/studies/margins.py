@@ -8,7 +8,11 @@ the bottom of the range (``critical``, ``held_up_to``, ``bracket``), which bound
 ``wingman check`` use; a row with more than one crossing says it is not monotone. "Held" is
 the reading of :func:`wingman.validation.loop.criterion.held_at` at the mission tolerance;
 ``by_tolerance`` reads the same points at 0.25-4x it. Every run is independent; the searches
-of all axes and plants advance together on one local pool or Dask cluster.
+of all axes and plants advance together on one local pool or Dask cluster (:class:`SearchSet`;
+``wingman validate`` runs them on the pool of its other tasks). On the ideal model and the
+point mass the points of a round fly as one batch (:func:`run_points`, :data:`BATCHED_AXES`);
+a JSBSim search on those axes is located on its airframe's point mass first (:class:`Guided`,
+multi-fidelity).
 
 Axes (value, search range, tolerance):
 
@@ -52,6 +56,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from wingman.validation.loop.batch import batchable
 from wingman.validation.loop.criterion import STABLE, TOLERANCE_FACTORS, describe, held_at
 from wingman.validation.loop.scenario import (
     MANOEUVRE_RANGE,
@@ -149,6 +154,8 @@ DELAY_TOLERANCE_STEPS = {"delay": 2, "stability": 1}  # bisection ends at this m
 STOCHASTIC = ("turbulence",)
 GAIN_AXES = ("turn",)  # axes whose effect is a gain (the steady turn error), scanned only
 SMALL_ERRORS = 0.25  # initial errors x this for the stability boundary (out of saturation)
+BATCHED_AXES = ("delay", "stability", "gust", "initial-error")  # points differ in batch.VARIED
+MAX_BATCH = 64  # points per batched task (the ideal model, the point mass)
 
 
 @dataclass(frozen=True)
@@ -334,13 +341,62 @@ def run_point(name: str, overrides: dict, plant: str, seed: int | None) -> dict[
     s = load_scenario(name, ov)
     kind, aircraft = parse_plant(plant)
     run = simulate(s)[0] if kind == "ideal" else fly_alone(s, load_aircraft(aircraft), kind)
+    return _verdict(run, (run.extras or {}).get("clipped"), s.criterion.window_s)
+
+
+def run_points(name: str, overrides: list[dict], plant: str) -> list[dict[str, Any]]:
+    """The points of one round of a search flown as one batch; :func:`run_point` for each.
+
+    For the plants that step runs together, ``ideal`` and ``pointmass:NAME``, and points that
+    differ only in what :mod:`validation.loop.batch` lets a batch's runs differ in (fixed
+    delay, gust, initial positions; :func:`batched_axis`). Each verdict equals
+    :func:`run_point`'s of the same point to round-off.
+    """
+    from wingman.validation.loop.flight import fly_batch, parse_plant
+    from wingman.validation.loop.simulate import ideal_batch, simulate_batch
+
+    runs = [load_scenario(name, ov) for ov in overrides]
+    kind, aircraft = parse_plant(plant)
+    if kind == "ideal":
+        flown = simulate_batch(runs, ideal_batch(runs))
+    elif kind == "pointmass":
+        flown = fly_batch(runs, load_aircraft(aircraft))
+    else:
+        raise ValueError(f"plant {plant!r} flies one run at a time (ideal or pointmass:NAME)")
+    out = []
+    for r, run in enumerate(flown):
+        clipped = (run.extras or {}).get("clipped")
+        if clipped is not None and clipped.ndim == 3:  # (K, R, M): this run's, as if alone
+            clipped = clipped[: len(run.t_s) - (run.failure is None), r]
+        out.append(_verdict(run, clipped, runs[r].criterion.window_s))
+    return out
+
+
+def batch_shared(overrides: dict) -> dict:
+    """The overrides a batch's runs must share: all but the keys a batch may vary."""
+    return {k: v for k, v in overrides.items() if not batchable([k]) or k == "delay.kind"}
+
+
+def _verdict(run, clipped: np.ndarray | None, window_s: float) -> dict[str, Any]:
+    """The verdict of a run as a dict, with its saturation fractions on an aircraft plant."""
     out = run.verdict.as_dict()
-    clipped = (run.extras or {}).get("clipped")
     if clipped is not None and len(clipped):
-        late = run.t_s[: len(clipped)] >= run.t_s[len(clipped) - 1] - s.criterion.window_s
+        late = run.t_s[: len(clipped)] >= run.t_s[len(clipped) - 1] - window_s
         out["saturation_fraction"] = float(np.mean(clipped[:, 1:]))
         out["late_saturation_fraction"] = float(np.mean(clipped[late, 1:]))
     return out
+
+
+def batched_axis(axis: Axis, plant: str) -> bool:
+    """Whether a search's points fly as batches (:func:`run_points`) on ``plant``.
+
+    On the plants that step runs together (ideal, point mass), for the axes whose points
+    differ only in what a batch's runs may (:data:`BATCHED_AXES`), under base overrides (a
+    validity map's) that every point shares.
+    """
+    if plant != "ideal" and not plant.startswith("pointmass:"):
+        return False
+    return axis.name in BATCHED_AXES
 
 
 def reading(kind: str, tolerance_m: float | None = None) -> Callable[[list[dict]], bool]:
@@ -444,21 +500,38 @@ class Search:
         a = self.axis
         return sorted({self._snap(x) for x in np.linspace(a.lo, a.hi, SCAN_POINTS)})
 
+    @property
+    def flying(self) -> str:
+        """The plant the points asked now are for (a guided search's locator, then its own)."""
+        return self.plant
+
     def ask(self) -> list[float]:
         """Points to run now (none while the last batch is still running)."""
         if self.done or self._pending:
             return []
         todo = [x for x in self._scan() if x not in self.points]
         if not todo and not self._scan_only:
-            values = sorted(self.points)
-            held = [self._reading(self.points[x]) for x in values]
-            for (a, ha), (b, hb) in itertools.pairwise(zip(values, held, strict=True)):
-                mid = self._snap(0.5 * (a + b))
-                if ha != hb and not self._narrow(a, b) and mid not in self.points:
-                    todo.append(mid)
+            todo = self._bisect()
         if not todo:
             self.done = True
         self._pending |= set(todo)
+        return todo
+
+    def _bisect(self, pairs: list[tuple[float, float]] | None = None) -> list[float]:
+        """The midpoint of every bracket (neighbours read differently) wider than the tolerance.
+
+        ``pairs``: only these pairs of neighbouring points (default all).
+        """
+        todo = []
+        values = sorted(self.points)
+        held = [self._reading(self.points[x]) for x in values]
+        allowed = None if pairs is None else set(pairs)
+        for (a, ha), (b, hb) in itertools.pairwise(zip(values, held, strict=True)):
+            mid = self._snap(0.5 * (a + b))
+            if allowed is not None and (a, b) not in allowed:
+                continue
+            if ha != hb and not self._narrow(a, b) and mid not in self.points:
+                todo.append(mid)
         return todo
 
     def _narrow(self, lo: float, hi: float) -> bool:
@@ -511,6 +584,115 @@ class Search:
                 )
                 for k in TOLERANCE_FACTORS
             }
+        return row
+
+
+class Guided(Search):
+    """A JSBSim search guided by the point mass of the same airframe (multi-fidelity).
+
+    The point mass (the ``locator``) flies the coarse scan, all its points in one batch.
+    JSBSim then flies the two ends of the range and both ends of every scan cell in which the
+    point mass's reading changes, at the mission tolerance or at any of
+    :data:`TOLERANCE_FACTORS` x it (the brackets a row reports). Where JSBSim reads a scan
+    point differently from the point mass, the search widens on JSBSim: it flies that point's
+    neighbours on the scan, until every disagreeing point has both flown. It bisects inside
+    every scan cell whose two ends JSBSim reads differently, as :class:`Search` does. So every
+    bracket is a cell of the unguided search's scan and bisection, with JSBSim's reading
+    changing inside it: on a reading that does not change between neighbouring JSBSim points
+    without the point mass's changing too, the rows are the unguided search's, with the scan
+    cells where neither plant changes left unflown on JSBSim. The row keeps the locator's
+    reading (``locator``), the scan points at which the two plants disagree
+    (``disagreements``) and whether the search widened (``widened``); ``runs`` counts the
+    JSBSim runs.
+
+    The point mass is no cheaper than JSBSim run for run; it pays in a batch, and so it flies
+    only the scan (one batch), not the bisection (a batch per round).
+    """
+
+    def __init__(self, axis: Axis, plant: str, step: float | None, read: str, locator: Search):
+        super().__init__(axis, plant, step, read)
+        self.locator = locator
+        self._started = False
+        self._widened = False
+
+    @property
+    def flying(self) -> str:
+        """The point mass while the locator searches, then the JSBSim aircraft."""
+        return self.locator.plant if not self.locator.done else self.plant
+
+    def tell(self, x: float, verdicts: list[dict]) -> None:
+        """A point's verdicts, for the locator while it searches."""
+        if not self.locator.done:
+            self.locator.tell(x, verdicts)
+        else:
+            super().tell(x, verdicts)
+
+    def signature(self, verdicts: list[dict]) -> tuple[bool, ...]:
+        """What a point reads: the search's reading, and held at each tolerance factor."""
+        mission = verdicts[0].get("tolerance_m") if verdicts else None
+        if self.read != "held" or not mission:
+            return (self._reading(verdicts),)
+        return (
+            self._reading(verdicts),
+            *(reading("held", k * mission)(verdicts) for k in TOLERANCE_FACTORS),
+        )
+
+    def disagreements(self) -> list[float]:
+        """The scan points flown on both plants whose readings differ."""
+        loc = self.locator.points
+        return [
+            x
+            for x in sorted(self.points)
+            if x in loc and self.signature(self.points[x]) != self.signature(loc[x])
+        ]
+
+    def ask(self) -> list[float]:
+        """The locator's scan, then JSBSim's points (see the class)."""
+        if not self.locator.done:
+            todo = self.locator.ask()
+            if todo or not self.locator.done:
+                return todo
+        if self.done or self._pending:
+            return []
+        scan = sorted(self.locator.points)
+        if not self._started:
+            self._started = True
+            sig = [self.signature(self.locator.points[x]) for x in scan]
+            todo = {scan[0], scan[-1]}
+            for i in range(len(scan) - 1):
+                if sig[i] != sig[i + 1]:
+                    todo |= {scan[i], scan[i + 1]}
+        else:
+            todo = set()
+            for x in self.disagreements():  # widen: the point's neighbours on the scan
+                i = scan.index(x)
+                todo |= {scan[j] for j in (i - 1, i + 1) if 0 <= j < len(scan)}
+            todo -= set(self.points)
+            self._widened |= bool(todo)
+            within = [
+                (a, b)
+                for a, b in itertools.pairwise(sorted(self.points))
+                if not any(a < x < b for x in scan)
+            ]
+            todo |= set(self._bisect(within))
+        out = sorted(todo)
+        if not out:
+            self.done = True
+        self._pending |= set(out)
+        return out
+
+    def result(self) -> dict[str, Any]:
+        """The JSBSim row, with the locator's reading and the disagreements."""
+        row = super().result()
+        values = sorted(self.locator.points)
+        read = read_points(values, [self._reading(self.locator.points[x]) for x in values])
+        row["locator"] = {
+            "plant": self.locator.plant,
+            "runs": self.locator.runs,
+            **{k: read[k] for k in ("critical", "bracket", "held_set_text")},
+        }
+        row["disagreements"] = self.disagreements()
+        row["widened"] = self._widened
         return row
 
 
@@ -575,6 +757,24 @@ def turn_gain(points: list[dict]) -> dict[str, Any]:
     return out
 
 
+def guide(scenario: Scenario, plant: str) -> str | None:
+    """The locator of a JSBSim plant's searches: its airframe's point mass, where it has one.
+
+    None for the ideal model and the point mass themselves, and for an aircraft whose point
+    mass cannot fly the scenario (not identified, a mixed fleet).
+    """
+    from wingman.validation.loop.flight import check_flyable, parse_plant
+
+    kind, aircraft = parse_plant(plant)
+    if kind != "jsbsim":
+        return None
+    try:
+        check_flyable(scenario, load_aircraft(aircraft), "pointmass")
+    except ScenarioError:
+        return None
+    return f"pointmass:{aircraft}"
+
+
 @dataclass(frozen=True)
 class Job:
     """One search: an axis on a plant, under base overrides (a validity map's row has some)."""
@@ -595,15 +795,18 @@ def search_all(
     progress: bool = True,
     overrides: dict | None = None,
     cache=None,
+    guided: bool = True,
 ) -> list[dict[str, Any]]:
     """Run every (axis, plant) search on one pool or cluster; returns one row per search.
 
     ``overrides`` are scenario keys set under every point (``--set``); ``cache`` keeps the
-    finished runs (:func:`run_jobs`).
+    finished runs, ``guided`` the multi-fidelity searches (:func:`run_jobs`).
     """
     base = tuple(sorted((overrides or {}).items()))
     jobs = [Job(a, p, base) for a in axes for p in plants if applies(a, p)]
-    return run_jobs(scenario_name, scenario, jobs, workers, scheduler, seeds, progress, cache)
+    return run_jobs(
+        scenario_name, scenario, jobs, workers, scheduler, seeds, progress, cache, guided
+    )
 
 
 def run_jobs(
@@ -615,97 +818,162 @@ def run_jobs(
     seeds: int = 5,
     progress: bool = True,
     cache=None,
+    guided: bool = True,
 ) -> list[dict[str, Any]]:
     """Advance every search of ``jobs`` together on one pool or cluster; one row per job.
 
     With a ``cache`` (:class:`~wingman.validation.studies.cache.ResultCache`) a point already
-    flown with the same inputs is read instead of flown.
+    flown with the same inputs is read instead of flown. The points of a search on the ideal
+    model or a point mass fly as one batch per round (:func:`run_points`, for
+    :data:`BATCHED_AXES`); with ``guided``, a JSBSim search on those axes is located on the
+    airframe's point mass first (:class:`Guided`, :func:`guide`).
     """
-    jobs = [Job(within_airframe(j.axis, j.plant), j.plant, j.overrides) for j in jobs]
-    rate = scenario.simulation.rate_hz
-    searches = [
-        Search(
-            j.axis,
-            j.plant,
-            1.0 / rate
-            if j.axis.name in ("delay", "stability")
-            else (1.0 if j.axis.integer else None),
-            "stable" if j.axis.name == "stability" else "held",
-            scan=j.axis.name in GAIN_AXES,
-        )
-        for j in jobs
-    ]
-    started = time.perf_counter()
-    total = 0
+    searches = SearchSet(scenario_name, scenario, jobs, seeds, progress, cache, guided)
     with runner(workers, scheduler) as pool:
-        running: dict[Any, tuple[Search, float, int]] = {}
-        partial: dict[tuple[int, float], list[dict]] = {}
+        searches.feed(pool)
+        while searches.running:
+            for task in pool.wait_any(list(searches.running)):
+                searches.collect(task)
+            searches.feed(pool)
+    return searches.rows()
 
-        keys: dict[Any, str] = {}
 
-        def feed() -> None:
-            again = True
-            while again:  # points read from the cache may settle a search's next batch
-                again = False
-                for job, search in zip(jobs, searches, strict=True):
-                    for x in search.ask():
-                        ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
-                        stochastic = search.axis.name in STOCHASTIC
-                        need = seeds if stochastic else 1
-                        for k in range(need):
-                            seed = scenario.simulation.seed + k if stochastic else None
-                            args = (scenario_name, ov, search.plant, seed)
-                            key = cache.key("run_point", args) if cache is not None else ""
-                            hit = cache.get(key) if cache is not None else None
-                            if hit is not None:
-                                again |= settle(search, x, need, hit)
-                                continue
-                            fut = pool.submit(run_point, *args)
-                            running[fut] = (search, x, need)
-                            keys[fut] = key
+class SearchSet:
+    """Every search of ``jobs``, fed to a runner that may be running other tasks too.
 
-        def settle(search: Search, x: float, need: int, verdict: dict) -> bool:
-            """One seed's verdict of a point; True when the point is complete."""
-            nonlocal total
-            got = partial.setdefault((id(search), x), [])
-            got.append(verdict)
-            total += 1
-            if len(got) < need:
-                return False
-            search.tell(x, got)
-            if progress:
-                p = _point(x, got, search._reading)
-                print(
-                    f"[{total} runs, {time.perf_counter() - started:.0f} s] "
-                    f"{search.axis.label} {search.plant}: {x:g} "
-                    f"{search.read if p['reading'] else 'not ' + search.read} "
-                    f"({', '.join(p['verdicts'])})",
-                    file=sys.stderr,
-                )
-            return True
+    ``feed(pool)`` submits the points the searches ask for now (reading the ``cache`` first),
+    ``collect(task)`` hands a finished task's verdicts to its searches, ``running`` holds the
+    tasks in flight and ``rows()`` the rows once none is. :func:`run_jobs` drives it on a
+    runner of its own; ``wingman validate`` on the pool of its other tasks.
+    """
 
-        feed()
-        while running:
-            for fut in pool.wait_any(running):
-                search, x, need = running.pop(fut)
-                verdict = fut.result()
-                if cache is not None:
-                    cache.put(keys.pop(fut), verdict)
-                settle(search, x, need, verdict)
-            feed()
-    rows = [s.result() for s in searches]
-    for job, row in zip(jobs, rows, strict=True):
-        if job.overrides:
-            row["at"] = dict(job.overrides)
-    return rows
+    def __init__(
+        self,
+        scenario_name: str,
+        scenario: Scenario,
+        jobs: list[Job],
+        seeds: int = 5,
+        progress: bool = True,
+        cache=None,
+        guided: bool = True,
+    ) -> None:
+        self.jobs = [Job(within_airframe(j.axis, j.plant), j.plant, j.overrides) for j in jobs]
+        self._name, self._scenario, self._seeds = scenario_name, scenario, seeds
+        self._progress, self._cache = progress, cache
+        rate = scenario.simulation.rate_hz
+        guides = {p: guide(scenario, p) for p in {j.plant for j in self.jobs}} if guided else {}
+
+        def search(j: Job) -> Search:
+            step = (
+                1.0 / rate
+                if j.axis.name in ("delay", "stability")
+                else (1.0 if j.axis.integer else None)
+            )
+            read = "stable" if j.axis.name == "stability" else "held"
+            locator = guides.get(j.plant)
+            if locator is not None and batched_axis(j.axis, locator):
+                scan = Search(j.axis, locator, step, read, scan=True)
+                return Guided(j.axis, j.plant, step, read, scan)
+            return Search(j.axis, j.plant, step, read, scan=j.axis.name in GAIN_AXES)
+
+        self.searches = [search(j) for j in self.jobs]
+        self.running: dict[Any, tuple[list[tuple[Search, float]], int, str, list[str]]] = {}
+        self._partial: dict[tuple[int, str, float], list[dict]] = {}
+        self._started = time.perf_counter()
+        self.total = 0
+
+    def feed(self, pool) -> None:
+        """Submit every point the searches ask for now (a batch per round where they batch)."""
+        cache, scenario = self._cache, self._scenario
+        again = True
+        while again:  # points read from the cache may settle a search's next batch
+            again = False
+            batches: dict[tuple, list[tuple[Search, float, dict, str]]] = {}
+            for job, search in zip(self.jobs, self.searches, strict=True):
+                xs = search.ask()
+                plant = search.flying
+                together = batched_axis(search.axis, plant)
+                for x in xs:
+                    ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
+                    stochastic = search.axis.name in STOCHASTIC
+                    need = self._seeds if stochastic else 1
+                    for k in range(need):
+                        seed = scenario.simulation.seed + k if stochastic else None
+                        args = (self._name, ov, plant, seed)
+                        fn = "run_points" if together else "run_point"
+                        key = cache.key(fn, args) if cache is not None else ""
+                        hit = cache.get(key) if cache is not None else None
+                        if hit is not None:
+                            again |= self._settle(search, x, need, hit, plant)
+                            continue
+                        if together:  # with the points that share everything else
+                            shared = repr(sorted(batch_shared(ov).items()))
+                            batches.setdefault((plant, shared), []).append((search, x, ov, key))
+                            continue
+                        task = pool.submit(run_point, *args, stored=False)
+                        self.running[task] = ([(search, x)], need, plant, [key])
+            for (plant, _), points in batches.items():  # one task per MAX_BATCH points
+                for c in range(0, len(points), MAX_BATCH):
+                    chunk = points[c : c + MAX_BATCH]
+                    ovs = [p[2] for p in chunk]
+                    task = pool.submit(run_points, self._name, ovs, plant, stored=False)
+                    self.running[task] = (
+                        [(p[0], p[1]) for p in chunk],
+                        1,
+                        plant,
+                        [p[3] for p in chunk],
+                    )
+
+    def collect(self, task) -> None:
+        """A finished task's verdicts to their searches (and to the cache)."""
+        points, need, plant, keys = self.running.pop(task)
+        verdicts = task.result()
+        verdicts = verdicts if isinstance(verdicts, list) else [verdicts]
+        for (search, x), key, verdict in zip(points, keys, verdicts, strict=True):
+            if self._cache is not None:
+                self._cache.put(key, verdict)
+            self._settle(search, x, need, verdict, plant)
+
+    def _settle(self, search: Search, x: float, need: int, verdict: dict, plant: str) -> bool:
+        """One seed's verdict of a point; True when the point is complete."""
+        got = self._partial.setdefault((id(search), plant, x), [])
+        got.append(verdict)
+        self.total += 1
+        if len(got) < need:
+            return False
+        search.tell(x, got)
+        if self._progress:
+            p = _point(x, got, search._reading)
+            print(
+                f"[{self.total} runs, {time.perf_counter() - self._started:.0f} s] "
+                f"{search.axis.label} {plant}: {x:g} "
+                f"{search.read if p['reading'] else 'not ' + search.read} "
+                f"({', '.join(p['verdicts'])})",
+                file=sys.stderr,
+            )
+        return True
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per job (the validity maps' with the overrides they were searched at)."""
+        rows = [s.result() for s in self.searches]
+        for job, row in zip(self.jobs, rows, strict=True):
+            if job.overrides:
+                row["at"] = dict(job.overrides)
+        return rows
 
 
 def axis_margin(
-    name: str, overrides: dict, plant: str, axis_text: str, workers: int | None = 0
+    name: str,
+    overrides: dict,
+    plant: str,
+    axis_text: str,
+    workers: int | None = 0,
+    guided: bool = True,
 ) -> dict[str, Any]:
     """One axis (``delay``, ``gust:tail``, ...) for one plant: its row (``critical``, ...).
 
-    ``workers=0`` runs the bisection in this process (``wingman check``).
+    ``workers=0`` runs the bisection in this process (``wingman check``); ``guided`` locates
+    a JSBSim search on the point mass first (:class:`Guided`).
     """
     from wingman.controllers.stability import exact_delay_margin
     from wingman.validation.studies.certify import closed_loop
@@ -713,9 +981,9 @@ def axis_margin(
     s = load_scenario(name, overrides)
     exact_s, _, _ = exact_delay_margin(closed_loop(s))
     axis = parse_axes([axis_text], s, exact_s)[0]
-    return search_all(name, s, [axis], [plant], workers, None, progress=False, overrides=overrides)[
-        0
-    ]
+    return search_all(
+        name, s, [axis], [plant], workers, None, progress=False, overrides=overrides, guided=guided
+    )[0]
 
 
 def margins_result(
@@ -727,8 +995,11 @@ def margins_result(
     seeds: int = 5,
     progress: bool = True,
     cache=None,
+    guided: bool = True,
 ) -> dict[str, Any]:
     """``wingman margins`` as a JSON-ready dict: the criterion, the predictions and the rows.
+
+    ``guided``: JSBSim searches are located on the point mass first (:class:`Guided`).
 
     ``cache`` (:class:`~wingman.validation.studies.cache.ResultCache`) keeps every finished
     run as it ends and gives it back instead of flying it again: after an interrupt, the same
@@ -761,7 +1032,16 @@ def margins_result(
     if not 1 <= seeds <= 100:
         raise ScenarioError(f"--seeds must be in [1, 100], got {seeds}")
     rows = search_all(
-        scenario_name, scenario, axes, plants, workers, scheduler, seeds, progress, cache=cache
+        scenario_name,
+        scenario,
+        axes,
+        plants,
+        workers,
+        scheduler,
+        seeds,
+        progress,
+        cache=cache,
+        guided=guided,
     )
     for row in rows:
         if row["axis"] in ("delay", "stability"):
