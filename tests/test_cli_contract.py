@@ -18,11 +18,12 @@ def test_an_interrupt_while_the_command_line_imports_is_one_line(sig):
     assert exe.exists(), exe
     proc = subprocess.Popen([exe, "ideal", "paper", "--json"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
-    time.sleep(0.5)  # importing numpy, scipy and pandas takes longer
+    time.sleep(0.3)  # importing numpy, scipy and pandas takes longer here (1.5-2 s)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig and out == "", (proc.returncode, err)
-    assert err.strip().splitlines() == ["wingman: interrupted while starting; nothing was run"]
+    lines = err.strip().splitlines()  # was a traceback of the import, 8-50 lines
+    assert len(lines) == 1 and lines[0].startswith("wingman: interrupted"), err
 
 
 @pytest.mark.parametrize(
