@@ -69,6 +69,8 @@ def factory(setup):
                 def __str__(self):
                     raise RuntimeError("no message")
             raise BadStr()
+        if kind == "exit" and step.k == at:  # the law kills the process it runs in
+            os._exit(3)
         if kind == "print":
             print("the law says", step.k)
             os.write(1, b"the law writes to fd 1\\n")
@@ -329,3 +331,22 @@ def test_a_laws_exception_whose_message_fails_is_still_one_line(hostile, capfd):
     assert main([*argv, "--set", params("badstr", 3)]) == 2
     err = capfd.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "raised BadStr at step 3" in err[0], err
+
+
+def test_a_law_that_kills_its_worker_is_a_failed_run_and_the_batch_goes_on(hostile, tmp_path):
+    """Each lost worker breaks the pool; every run is still recorded, and the command ends 0."""
+    import pandas as pd
+
+    scenario = tmp_path / "killer.toml"
+    scenario.write_text(
+        'base = "small-signal"\n[simulation]\nhorizon_s = 2.0\n[criterion]\ncap_s = 2.0\n'
+        'window_s = 2.0\n[controller]\nlaw = "hostile:factory"\n'
+        'params = {kind = "exit", at = 5}\n'
+    )
+    spec = tmp_path / "spec.toml"
+    spec.write_text('base = "killer.toml"\nplants = ["ideal"]\nn = 3\n')
+    out_dir = tmp_path / "o"
+    assert main(["montecarlo", str(spec), "--workers", "1", "--out", str(out_dir)]) == 0
+    rows = pd.concat(pd.read_parquet(f) for f in out_dir.glob("*.parquet"))
+    assert sorted(rows["sample"]) == [0, 1, 2]
+    assert all(r.startswith("worker lost") for r in rows["failure_reason"])

@@ -321,11 +321,16 @@ class Runner:
 
     def _start(self, task: Task) -> None:
         task.attempts += 1
+        self._open.add(task)
         if self._kind == "dask":
             task.future = self._pool.submit(task.fn, *task.args, pure=False, retries=1)
-        else:
+            return
+        try:
             task.future = self._pool.submit(task.fn, *task.args)
-        self._open.add(task)
+        except BrokenProcessPool:  # a worker died since the last wait: the pool takes no work
+            task.attempts -= 1  # not this task's doing: it never started
+            task.future = None
+            self._rebuild()  # starts every open task again, this one included
 
     def wait_any(self, tasks: Iterable[Task], timeout: float | None = POLL_S) -> list[Task]:
         """The tasks of ``tasks`` that are finished, waiting up to ``timeout`` for one.
@@ -373,7 +378,10 @@ class Runner:
         end_pool(self._pool)
         self._pool = self._make()
         for task in sorted(self._open, key=lambda t: t.attempts):
-            if task.attempts >= ATTEMPTS:
+            fut = task.future
+            if fut is not None and fut.done() and not fut.cancelled() and fut.exception() is None:
+                self._collect(task, fut.result(), None)  # it finished before the pool broke
+            elif task.attempts >= ATTEMPTS:
                 self._collect(task, None, BrokenProcessPool("a worker process was lost twice"))
             else:
                 self._start(task)
