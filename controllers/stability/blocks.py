@@ -15,6 +15,7 @@ from wingman.controllers.stability.loop import (
     SOLVERS,
     STRICTNESS,
     LmiResult,
+    bisect_certified,
 )
 from wingman.controllers.stability.modal import DelaySystem, _block_key
 
@@ -211,15 +212,7 @@ def largest_certified(
         bad = x
     if good is None:
         return 0.0, None, solves
-    while bad - good > tol_s:
-        mid = 0.5 * (good + bad)
-        res = solve(mid)
-        solves.append(res)
-        if res.feasible:
-            good, best = mid, res
-        else:
-            bad = mid
-    return good, best, solves
+    return bisect_certified(solve, good, bad, best, tol_s, solves)
 
 
 def _largest_certified_system(

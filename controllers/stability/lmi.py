@@ -50,6 +50,7 @@ from wingman.controllers.stability.loop import (
     STRICTNESS,
     ClosedLoop,
     LmiResult,
+    bisect_certified,
 )
 from wingman.controllers.stability.modal import DelaySystem
 
@@ -171,15 +172,7 @@ def lmi_max_tau(
     solves.append(top)
     if top.feasible:
         return hi, top, solves
-    while hi - lo > tol_s:
-        mid = 0.5 * (lo + hi)
-        res = lmi.solve(mid)
-        solves.append(res)
-        if res.feasible:
-            lo, best = mid, res
-        else:
-            hi = mid
-    return lo, best, solves
+    return bisect_certified(lmi.solve, lo, hi, best, tol_s, solves)
 
 
 def norm_bound_max_tau(loop: ClosedLoop, q: np.ndarray, r: np.ndarray) -> float:

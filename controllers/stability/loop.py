@@ -3,6 +3,7 @@ r"""The closed loop of Eq. 13, the outcome of an LMI solve, and the settings the
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,3 +99,26 @@ class LmiResult:
     q: np.ndarray | None = None
     r: np.ndarray | None = None
     matrices: dict[str, np.ndarray] | None = field(default=None, compare=False)
+
+
+def bisect_certified(
+    solve: Callable[[float], LmiResult],
+    good: float,
+    bad: float,
+    best: LmiResult | None,
+    tol_s: float,
+    solves: list[LmiResult],
+) -> tuple[float, LmiResult | None, list[LmiResult]]:
+    """Bisect between a certified delay ``good`` and an uncertified ``bad`` to ``tol_s``.
+
+    Returns the largest certified delay found, its certificate and every solve, in order.
+    """
+    while bad - good > tol_s:
+        mid = 0.5 * (good + bad)
+        res = solve(mid)
+        solves.append(res)
+        if res.feasible:
+            good, best = mid, res
+        else:
+            bad = mid
+    return good, best, solves
