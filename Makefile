@@ -4,6 +4,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= out
+# pytest-xdist processes for the test suite: one per core
+TEST_WORKERS ?= auto
 
 .PHONY: validate test test-all bench lint clean
 
@@ -19,11 +21,11 @@ validate: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 	$(BIN)/wingman check --out $(OUT)/check
 
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m ''
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) -m ''
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_ideal.py

@@ -47,6 +47,8 @@ def _closed_s(scenario, config, inner_loops: str) -> float:
     elapsed = time.perf_counter() - built[0]
     if run.failure is not None:  # a shorter run would inflate the steps per second
         raise RuntimeError(f"the benchmark run left the envelope: {run.failure}")
+    if len(run.t_s) != scenario.n_steps + 1:  # the rates count the horizon's steps
+        raise RuntimeError(f"the benchmark run flew {len(run.t_s) - 1} steps, not the horizon's")
     return elapsed
 
 
@@ -113,7 +115,12 @@ def measure(
 ) -> dict[str, float]:
     """Median aircraft-steps per second of each closed-loop path and of the bare loop."""
     config = load_aircraft(aircraft)
-    overrides = {"simulation.horizon_s": horizon_s, "simulation.rate_hz": rate_hz}
+    # the cap at the horizon: an undecided verdict would fly on past it, steps bare does not fly
+    overrides = {
+        "simulation.horizon_s": horizon_s,
+        "simulation.rate_hz": rate_hz,
+        "criterion.cap_s": horizon_s,
+    }
     s = adapt_to_aircraft(load_scenario(scenario, overrides), config)
     n_aircraft = s.n_followers + 1
     steps = round(horizon_s / FDM_DT_S)

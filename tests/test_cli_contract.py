@@ -29,7 +29,7 @@ def test_an_interrupt_while_the_command_line_imports_is_one_line(sig):
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["ideal", "paper", "--json", "--format", "csv"], "--json and --format exclude"),
+        (["ideal", "paper", "--json", "--format", "csv"], "(the table) exclude each other"),
         (["ideal", "paper", "--sweep", "foo"], "--sweep expects key=v1,v2"),
         (["ideal", "paper", "--sweep", "delay.tau_s=1:0:0.2"], "stop must not be below the start"),
         (["ideal", "paper", "--sweep", "delay.tau_s=0:1:0"], "the step must be positive"),

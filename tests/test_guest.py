@@ -26,6 +26,7 @@ from wingman.validation.loop.simulate import simulate
 
 HOSTILE = """
 import os
+import re
 import sys
 import time
 
@@ -83,6 +84,8 @@ def factory(setup):
         if kind == "hang" and step.k == at:
             while True:
                 pass
+        if kind == "regex" and step.k == at:  # C code that holds the interpreter for ever
+            re.match(r"(a+)+$", "a" * 60 + "b")
         if kind == "swallow" and step.k == at:
             while True:
                 try:
@@ -139,7 +142,7 @@ BEHAVIOURS = st.one_of(
         ),
     ),
     st.tuples(st.just("sleep"), st.sampled_from([0.02, 1.0])),
-    st.tuples(st.just("hang"), st.none()),
+    st.tuples(st.sampled_from(["hang", "regex"]), st.none()),
 )
 
 
@@ -174,6 +177,7 @@ def test_whatever_a_law_does_the_contract_holds(hostile, capfd, behaviour, at, a
         "raise": f"raised {arg} at step",
         "sleep": "controller.law_timeout_s",
         "hang": "controller.law_timeout_s",
+        "regex": "controller.law_timeout_s",
     }.get(kind, "not a float array of shape (1, 4, 3)")
     assert expected in err, err
 
@@ -241,7 +245,11 @@ def test_a_law_that_swallows_every_interrupt_ends_its_process_with_exit_2(hostil
     assert time.perf_counter() - start < 15
 
 
-def test_a_monte_carlo_run_whose_law_hangs_is_a_failed_row_and_the_batch_goes_on(hostile, tmp_path):
+@pytest.mark.parametrize("kind", ["hang", "regex"])
+def test_a_monte_carlo_run_whose_law_hangs_is_a_failed_row_and_the_batch_goes_on(
+    hostile, tmp_path, kind
+):
+    """In Python or in C code that holds the interpreter (a backtracking regular expression)."""
     from wingman.validation.studies import montecarlo as mc
 
     scenario = tmp_path / "hung.toml"
@@ -257,7 +265,7 @@ def test_a_monte_carlo_run_whose_law_hangs_is_a_failed_row_and_the_batch_goes_on
             [controller]
             law = "hostile:factory"
             law_timeout_s = {BUDGET_S}
-            params = {{kind = "hang", at = 10}}
+            params = {{kind = "{kind}", at = 10}}
             """
         )
     )

@@ -233,6 +233,25 @@ def test_a_signal_ends_a_pool_batch_within_seconds_and_keeps_what_finished(tmp_p
     assert not [p for p in out.iterdir() if p.name.startswith(TEMP_PREFIX)]
 
 
+def test_a_second_signal_while_stopping_ends_the_batch_with_the_first_ones_code(tmp_path):
+    """Ctrl-C twice: never a death by signal, nothing half written, no row twice."""
+    out, spec = tmp_path / "o", spec_file(tmp_path, 64, horizon_s=5.0)
+    argv = [sys.executable, "-m", "wingman", "montecarlo", str(spec), "--workers", "2"]
+    proc = subprocess.Popen([*argv, "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    deadline = time.perf_counter() + 60
+    while not list(out.glob("part-*.parquet")) and time.perf_counter() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    code = proc.wait(timeout=30)
+    err = proc.stderr.read()
+    assert code == 130, err
+    assert "wingman: interrupted" in err.strip().splitlines()[-1]
+    assert not mc.read_results(out).duplicated(KEYS).any()
+    assert not [p for p in out.iterdir() if p.name.startswith(TEMP_PREFIX)]
+
+
 def test_an_outputfolder_refuses_names_that_leave_it(tmp_path):
     folder = OutputFolder(tmp_path / "o")
     for name in ("../escape.txt", "/etc/passwd"):

@@ -191,7 +191,12 @@ def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[st
     results = []
     for i, (value, scenario) in enumerate(zip(values, scenarios, strict=True)):
         print(f"[{i + 1}/{len(values)}] {key}={value}", file=sys.stderr)
-        results.append(fn(scenario))
+        try:
+            results.append(fn(scenario))
+        except ScenarioError as exc:  # found at run time: say which point, and what was done
+            raise ScenarioError(
+                f"--sweep point {i + 1} of {len(values)} ({key}={value}): {exc}"
+            ) from None
     if args.json:
         print(
             dumps({"scenario": args.scenario, "sweep": key, "values": values, "results": results})
@@ -717,7 +722,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = argv
     if getattr(args, "json", False) and getattr(args, "format", None):
         print(
-            "wingman: error: --json and --format exclude each other (--format json is --json)",
+            "wingman: error: --json (the whole result) and --format (the table) exclude each other",
             file=sys.stderr,
         )
         return 2
@@ -767,7 +772,8 @@ def _kept(args: argparse.Namespace, exc: Interrupted) -> str:
     again = shlex.join(["wingman", *args.argv])
     if args.command == "montecarlo":
         argv = args.argv if "--resume" in args.argv else [*args.argv, "--resume"]
-        return f": {printable(exc.kept or '')}; resume with: {shlex.join(['wingman', *argv])}"
+        kept = exc.kept or "no run of this command was stored"
+        return f": {printable(kept)}; resume with: {shlex.join(['wingman', *argv])}"
     if args.command == "validate":
         cache = Path(args.cache) if args.cache else Path(args.out).parent / ".wingman-cache"
         return f": finished runs are kept in {cache}; the same command reuses them: {again}"

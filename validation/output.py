@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import re
 import tempfile
 from collections.abc import Iterator
@@ -84,6 +85,10 @@ def writable_dir(path: Path, option: str) -> Path:
     """
     if path.exists() and not path.is_dir():
         raise ScenarioError(f"{option} {path}: exists and is not a folder")
+    if path.is_symlink() and not path.exists():
+        raise ScenarioError(
+            f"{option} {path}: a symbolic link to {os.readlink(path)}, which does not exist"
+        )
     try:
         path.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=path):

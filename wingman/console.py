@@ -24,4 +24,7 @@ def console() -> None:
         from wingman.validation.cli import main
     except KeyboardInterrupt:
         _stop(130)
-    sys.exit(main())
+    code = main()
+    for s in (signal.SIGINT, signal.SIGTERM):  # the work is over: a signal would only cut the exit
+        signal.signal(s, signal.SIG_IGN)
+    sys.exit(code)

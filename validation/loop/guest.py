@@ -15,14 +15,17 @@ The loop trusts nothing a law does. :class:`LawGuard` is the one place where a l
 
 A Python thread cannot be killed, so the time budget is enforced in two ways. Every call is
 timed (``perf_counter`` around it: exact, and checked when the call returns, which catches a
-law that is slow at every step). A law that never returns is interrupted by a watchdog thread:
-in the main thread (the command line, and each worker process of a local pool, which runs its
-tasks there) with a ``SIGALRM`` sent to that thread, which also breaks a ``time.sleep`` or a
-blocking read; in any other thread (a Dask worker) with an asynchronous exception, which takes
-effect at the law's next Python instruction. A law that still does not return
-:data:`GRACE_S` later (it swallowed the interruption, or is stuck inside C code) ends the
-process with exit code 2 and the same one-line message: in a local pool the batch records the
-runs of that worker as failed and goes on.
+law that is slow at every step). A law that never returns is interrupted. In the main thread
+(the command line, and each worker process of a local pool, which runs its tasks there) a
+kernel interval timer (``setitimer``), armed for the budget left at each call, sends
+``SIGALRM`` every :data:`ALARM_REPEAT_S` once the budget is spent; it needs no other thread, so
+it also stops C code that holds the interpreter but checks for signals (a backtracking regular
+expression, ``time.sleep``, a blocking read). In any other thread (a Dask worker) a watchdog
+thread raises an asynchronous exception, which takes effect at the law's next Python
+instruction. A law that still does not return :data:`GRACE_S` after the first interruption
+(it swallowed it) ends the process with exit code 2 and the same one-line message: in a local
+pool the batch records the runs of that worker as failed and goes on. C code that never checks
+for signals (where Ctrl-C would not work either) cannot be stopped from inside the process.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from wingman.controllers.laws import LawInput, Messages
 from wingman.validation.loop.scenario import ScenarioError
 
 GRACE_S = 2.0  # after an interruption, how long a law has to give control back
+ALARM_REPEAT_S = 0.2  # once the budget is spent, how often the law is interrupted again
 STUCK_EXIT_CODE = 2  # the exit code of a process whose law would not give control back
 
 
@@ -205,9 +209,10 @@ class LawGuard:
         self._quiet.enter_context(stdout_to_stderr())
         if _main_thread():
             self._alarm = signal.signal(signal.SIGALRM, self._on_alarm) or signal.SIG_DFL
-        self._watchdog = threading.Thread(target=self._watch, name="wingman-law-watchdog")
-        self._watchdog.daemon = True
-        self._watchdog.start()
+        else:
+            self._watchdog = threading.Thread(target=self._watch, name="wingman-law-watchdog")
+            self._watchdog.daemon = True
+            self._watchdog.start()
         return self
 
     def __exit__(self, kind, exc, tb) -> bool:
@@ -216,6 +221,7 @@ class LawGuard:
         if self._watchdog is not None:
             self._watchdog.join()
         if self._alarm is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, self._alarm or signal.SIG_DFL)
         elif self._fired is not None:  # an asynchronous exception may still be pending
             ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self._thread.ident), None)
@@ -291,11 +297,16 @@ class LawGuard:
     def _timed(self, step: int | None, call: Callable[[], Any]) -> Any:
         self._step = step
         self._since = time.perf_counter()
+        if self._alarm is not None:  # the kernel interrupts the law when its budget is spent
+            left_s = max(self.timeout_s - self.spent_s, 1e-6)
+            signal.setitimer(signal.ITIMER_REAL, left_s, ALARM_REPEAT_S)
         try:
             return call()
         except _Overrun:
             raise self._timeout() from None
         finally:
+            if self._alarm is not None:
+                signal.setitimer(signal.ITIMER_REAL, 0)
             if self._since is not None:
                 self.spent_s += time.perf_counter() - self._since
             self._since = None
@@ -330,16 +341,19 @@ class LawGuard:
                 self._interrupt()  # again: the law may have caught the first one
 
     def _interrupt(self) -> None:
-        if self._alarm is not None:
-            signal.pthread_kill(self._thread.ident, signal.SIGALRM)
-        else:
-            ctypes.pythonapi.PyThreadState_SetAsyncExc(
-                ctypes.c_ulong(self._thread.ident), ctypes.py_object(_Overrun)
-            )
+        ctypes.pythonapi.PyThreadState_SetAsyncExc(
+            ctypes.c_ulong(self._thread.ident), ctypes.py_object(_Overrun)
+        )
 
     def _on_alarm(self, signum, frame) -> None:
-        if self._since is not None and not self._stop.is_set():
-            raise _Overrun
+        if self._since is None or self._stop.is_set():
+            return
+        now = time.perf_counter()
+        if self._fired is None:
+            self._fired = now
+        elif now - self._fired > GRACE_S:
+            self._give_up()
+        raise _Overrun
 
     def _give_up(self) -> None:
         """The law would not give control back: end the process, saying why in one line."""

@@ -19,7 +19,14 @@ from functools import partial
 import numpy as np
 from wingman.aircraft.envelope import EnvelopeExceeded
 from wingman.controllers.delay import DelayLine, delay_steps, random_delay_steps
-from wingman.controllers.laws import LawError, LawInput, Messages, build_law, formation_errors
+from wingman.controllers.laws import (
+    BUILTIN_LAWS,
+    LawError,
+    LawInput,
+    Messages,
+    build_law,
+    formation_errors,
+)
 from wingman.controllers.network import LossModel, Network
 from wingman.controllers.observer import (
     DelayedObserver,
@@ -382,8 +389,11 @@ def _loop(
                 law = guard.build(lambda: build_law(c.law, setup))
             except LawError as exc:
                 raise ScenarioError(f"{scenario.name}: controller.law: {exc}") from None
+            # users' code runs guarded (read-only copies, checked, timed); Wingman's own laws
+            # are the loop's code and take the inputs as they are
+            step = partial(guard.step, law) if c.law not in BUILTIN_LAWS else _trusted(law)
             with np.errstate(over="ignore", invalid="ignore"):  # non-finite states end a run
-                _steps(scenario, plant, partial(guard.step, law), offsets, comms, sink, ended)
+                _steps(scenario, plant, step, offsets, comms, sink, ended)
     finally:
         extras = plant.extras() if hasattr(plant, "extras") else {}
         if hasattr(plant, "close"):
@@ -424,6 +434,8 @@ class _Ended:
 
     def non_finite(self, k: int, x: np.ndarray, x0: np.ndarray) -> None:
         """End the runs whose measured state at step ``k`` is not finite (reason ``nan``)."""
+        if np.abs(x).max() < RUNAWAY and np.isfinite(x0).all():  # NaN compares False
+            return
         sane = np.isfinite(x).all(axis=(1, 2)) & np.isfinite(x0).all(axis=1)
         sane &= (np.abs(x) < RUNAWAY).all(axis=(1, 2))  # beyond it, squares overflow
         bad = ~sane & self.alive
@@ -438,6 +450,8 @@ class _Ended:
         Reason ``nan`` when the state had already run away (beyond 1e100: the command
         overflowed), ``law`` when the law failed on a sane state.
         """
+        if np.isfinite(u).all():
+            return
         bad = ~np.isfinite(u).all(axis=(1, 2)) & self.alive
         for r in np.flatnonzero(bad):
             runaway = np.abs(x[r]).max() > RUNAWAY
@@ -476,6 +490,11 @@ class _Ended:
             if failure is not None:
                 n = int(np.searchsorted(t, failure["time_s"], side="right"))
                 self.verdicts[r] = judge(t[:n], err[:n, r], amp[:n, r], c, True, failure)
+
+
+def _trusted(law: Callable[[LawInput], np.ndarray]) -> Callable[..., np.ndarray]:
+    """A built-in law as the loop calls a guarded one (:meth:`LawGuard.step`)."""
+    return lambda step, n_runs, n: law(step)
 
 
 def _check_first_command(scenario: Scenario, u: np.ndarray) -> None:

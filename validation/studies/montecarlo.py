@@ -204,6 +204,10 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
         if not _known_key(key):
             raise ScenarioError(f"{where}: {key} is not a scenario key")
     try:
+        load_scenario(spec.base)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: base = {spec.base!r}: {exc}") from None
+    try:
         base = load_scenario(spec.base, spec.overrides)
         for v in vary:  # the extremes of every distribution must make a valid scenario
             for value in _extremes(v, base):
@@ -638,32 +642,28 @@ def run_batch(
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
     root = folder.root
     note = check_resume(root, spec, resume)
-    if progress:
-        where = scheduler or f"{workers or os.cpu_count()} local processes"
-        print(
-            printable(f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where}")
-            + f" -> {root}",
-            file=sys.stderr,
-        )
-    if note:
-        print(f"wingman: {note}", file=sys.stderr)
-    folder.write_text(MANIFEST, dumps(manifest(spec), indent=2))
     store = PartStore(folder, done_pairs(root))
     todo = [(k, p) for k in range(spec.n) for p in spec.plants if (k, p) not in store.done]
     total = spec.n * len(spec.plants)
-    bar = tqdm(total=len(todo), disable=not progress, unit="run", file=None)
     not_held = 0
     try:
+        # the workers first: a scheduler that does not answer leaves the folder as it was
         with runner(workers, scheduler, store) as pool:
-            for task in pool.imap(run_one, [(spec, k, p) for k, p in todo], todo):
-                not_held += task.error is not None or not task.value.get("held", False)
-                bar.update(1)
-                bar.set_postfix(not_held=not_held)
+            if progress:
+                where = scheduler or f"{workers or os.cpu_count()} local processes"
+                header = f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where}"
+                print(f"{printable(header)} -> {root}", file=sys.stderr)
+            if note:
+                print(f"wingman: {note}", file=sys.stderr)
+            folder.write_text(MANIFEST, dumps(manifest(spec), indent=2))
+            with tqdm(total=len(todo), disable=not progress, unit="run", file=None) as bar:
+                for task in pool.imap(run_one, [(spec, k, p) for k, p in todo], todo):
+                    not_held += task.error is not None or not task.value.get("held", False)
+                    bar.update(1)
+                    bar.set_postfix(not_held=not_held)
     except Interrupted as exc:
         exc.kept = f"{len(store.done)} of {total} runs stored in {root}"
         raise
-    finally:
-        bar.close()
     return root
 
 

@@ -82,9 +82,20 @@ def interrupts() -> Iterator[None]:
         yield
         return
 
+    def again(signum, frame):  # the work is already stopping: a second signal ends it now
+        os.write(
+            2,
+            f"wingman: interrupted again ({signal.Signals(signum).name}): stopping now\n".encode(),
+        )
+        os._exit(128 + first[0])
+
     def handler(signum, frame):
+        first.append(signum)
+        for s in SIGNALS:
+            signal.signal(s, again)
         raise Interrupted(signum)
 
+    first: list[int] = []
     saved = {s: signal.signal(s, handler) for s in SIGNALS}
     try:
         yield
