@@ -34,7 +34,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_pointmass.py
 	$(BIN)/python benchmarks/bench_scale.py
-	$(BIN)/python benchmarks/bench_validate.py
+	$(BIN)/python benchmarks/bench_validate.py --workers 1 2 --dask 2
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -8,7 +8,9 @@ located the guided searches, the ideal model and point-mass searches) and tasks 
 second. Then the full set's task count and margin axes, from its definition (nothing is
 flown). The machine's load average is printed beside, and the CPU time (user + system, the
 workers' included), as a shared machine's wall times mean little without them. Targets
-(issue 29): quick under 75 s, full under 8 min on 2 cores. ``--json`` prints one JSON object.
+(issue 29): quick under 75 s, full under 8 min on 2 cores. ``--dask K`` adds the same on a Dask
+LocalCluster of K processes (with its ratio to K local workers). ``--json`` prints one JSON
+object.
 """
 
 from __future__ import annotations
@@ -34,13 +36,17 @@ def _cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def _timed(workers: int) -> dict:
+def _timed(workers: int, scheduler: str | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         load = os.getloadavg()[0]
         start, cpu = time.perf_counter(), _cpu_s()
         with redirect_stderr(StringIO()):
             summary = v.validate(
-                Path(tmp) / "out", quick=True, workers=workers, cache_dir=Path(tmp) / "cache"
+                Path(tmp) / "out",
+                quick=True,
+                workers=workers,
+                cache_dir=Path(tmp) / "cache",
+                scheduler=scheduler,
             )
         wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
     timing, work = summary["timing_s"], summary["work"]
@@ -51,7 +57,7 @@ def _timed(workers: int) -> dict:
         + work["margin_runs_cheap"]
     )
     return {
-        "workers": workers,
+        "workers": workers if scheduler is None else f"dask LocalCluster of {workers}",
         "wall_s": wall,
         "cpu_s": cpu,
         "split_s": {**timing, "summary_and_pages_s": wall - sum(timing.values())},
@@ -60,6 +66,24 @@ def _timed(workers: int) -> dict:
         "runs_per_s": runs / wall,
         "load_average_1min_before": load,
     }
+
+
+def _timed_on_dask(workers: int) -> dict:
+    """The same on a Dask LocalCluster of ``workers`` one-thread processes (its CPU not counted:
+    the cluster's processes are not this process's children until it closes)."""
+    from distributed import LocalCluster
+
+    with (
+        redirect_stderr(StringIO()),
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            host="127.0.0.1",
+            dashboard_address=None,
+            processes=True,
+        ) as cluster,
+    ):
+        return _timed(workers, cluster.scheduler_address)
 
 
 def full_set() -> dict:
@@ -76,11 +100,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--workers", type=int, nargs="+", default=[2])
+    parser.add_argument("--dask", type=int, metavar="K", help="also on a LocalCluster of K")
     args = parser.parse_args()
     res = {"quick": [_timed(w) for w in args.workers], "full": full_set()}
     if len(res["quick"]) > 1:
         walls = {r["workers"]: r["wall_s"] for r in res["quick"]}
         res["speedup"] = walls[min(walls)] / walls[max(walls)]
+    if args.dask:
+        local = {r["workers"]: r["wall_s"] for r in res["quick"]}.get(args.dask)
+        res["quick"].append(_timed_on_dask(args.dask))
+        if local is not None:
+            res["dask_over_local"] = res["quick"][-1]["wall_s"] / local
     if args.json:
         print(json.dumps(res))
         return 0
@@ -99,6 +129,8 @@ def main() -> int:
         )
     if "speedup" in res:
         print(f"  speedup {min(args.workers)} -> {max(args.workers)} workers: {res['speedup']:.2f}")
+    if "dask_over_local" in res:
+        print(f"  Dask LocalCluster over local pool, wall time: {res['dask_over_local']:.2f}")
     f = res["full"]
     print(
         f"full validate: {f['tasks']} tasks on {f['aircraft']} aircraft, margin axes "

@@ -481,6 +481,8 @@ def _cmd_table4(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from wingman.validation.studies.validate import validate
 
+    if args.workers is not None and args.scheduler:
+        raise ScenarioError("--workers and --scheduler exclude each other")
     _check_workers(args.workers)
     for law in args.law:  # a law that does not exist or cannot be built: exit 2 now
         load_scenario("paper", {"controller.law": law})
@@ -510,6 +512,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             series=args.series,
             cache_dir=writable_dir(Path(args.cache), "--cache") if args.cache else None,
             fresh=args.fresh,
+            scheduler=args.scheduler,
         )
     plants = ["ideal", *summary["aircraft"]]
     print(f"{'claim':14s} " + " ".join(f"{p:>26s}" for p in plants))
@@ -672,6 +675,12 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--quick", action="store_true", help="the CI-sized set")
     val.add_argument("--aircraft", action="append", default=[], help="aircraft (repeatable)")
     val.add_argument("--workers", type=int, help="processes (default: one per core)")
+    val.add_argument(
+        "--scheduler",
+        type=scheduler,
+        metavar="ADDR",
+        help="dask.distributed scheduler address: the runs go to its cluster",
+    )
     val.add_argument(
         "--law",
         action="append",

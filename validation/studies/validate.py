@@ -534,9 +534,15 @@ class _CacheStore:
 
 
 def run_tasks(
-    tasks: list[tuple], workers: int, cache: ResultCache | None = None, searches=None
+    tasks: list[tuple],
+    workers: int,
+    cache: ResultCache | None = None,
+    searches=None,
+    scheduler: str | None = None,
 ) -> dict:
-    """Run tasks on the runner's process pool, with progress and ETA on stderr.
+    """Run tasks on the runner's pool, with progress and ETA on stderr.
+
+    The pool is ``workers`` local processes, or the cluster of a Dask ``scheduler``.
 
     A task whose result the ``cache`` holds (same function, arguments and fingerprint) is
     not run again; every other one is put in it as soon as it finishes, an interrupted run's
@@ -560,7 +566,7 @@ def run_tasks(
     pending = iter(enumerate(todo))
     inflight: set = set()
     finished = 0
-    with runner(workers, None, _CacheStore(cache)) as pool:
+    with runner(workers, scheduler, _CacheStore(cache)) as pool:
         if searches is not None:
             searches.feed(pool)
         while True:
@@ -1128,6 +1134,7 @@ def validate(
     series: bool = False,
     cache_dir: Path | None = None,
     fresh: bool = False,
+    scheduler: str | None = None,
 ) -> dict[str, Any]:
     """Run the validation set and write ``summary.json`` and the HTML report under ``out``.
 
@@ -1137,7 +1144,8 @@ def validate(
     figure (``data/*.npz``). Every finished task and margin run is kept in ``cache_dir``
     (default: ``.wingman-cache`` beside ``out``) under the hash of its inputs and reused by
     the next run unless ``fresh`` (an interrupted run's too: the same command goes on from
-    there); ``summary.json`` counts what was reused.
+    there); ``summary.json`` counts what was reused. With a Dask ``scheduler`` the tasks and
+    margin runs go to its cluster (the pages are drawn on ``workers`` local processes).
     """
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
     out = folder.root
@@ -1162,7 +1170,8 @@ def validate(
     searches = margin_searches(vset, exact_s, cache) if vset.margin_axes else None
     timing = {"setup_s": time.perf_counter() - started}
     print("the tasks, and the margins of every axis and plant beside them", file=sys.stderr)
-    results = run_tasks(tasks, workers, cache, searches)  # each finished one is in the cache
+    # each finished one is in the cache
+    results = run_tasks(tasks, workers, cache, searches, scheduler)
     timing["tasks_and_margins_s"] = time.perf_counter() - started - timing["setup_s"]
     margins = margin_rows(searches) if searches is not None else {"rows": [], "maps": []}
     table4 = {"paper": paper_table4()}
