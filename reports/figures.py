@@ -107,6 +107,8 @@ def trajectories(ideal: dict, jsb: dict | None, title: str) -> Figure:
     ax.plot(ideal["p0_m"][:, 0], ideal["p0_m"][:, 1], "k-", lw=1.5, label="leader UAV0")
     _both_plants(ax, ideal, jsb, lambda r, i: (r["p_m"][:, i, 0], r["p_m"][:, i, 1]), lw=1.2)
     _finish(ax, "x east (m)", "y north (m)", title)
+    # the tracks fill the axes wherever the formation flies: the legend goes beside them
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return fig
 
 

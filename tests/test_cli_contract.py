@@ -61,3 +61,42 @@ def test_check_refuses_a_junit_folder_and_a_baselines_file_at_the_door(tmp_path,
     assert "is a folder" in capsys.readouterr().err
     assert main([*common, "--baselines", str(bounds), "--write-baseline"]) == 2
     assert "exists and is not a folder" in capsys.readouterr().err
+
+
+SWEEP = ["ideal", "no-delay", "--set", "simulation.horizon_s=2", "--set", "criterion.cap_s=2"]
+SWEEP += ["--sweep", "controller.coupling_gain=0.1,0.2,0.3"]
+
+
+@pytest.mark.parametrize(
+    "flags, lines",
+    [
+        ([], ["[3/3]"]),  # plain lines at most every 2 s: the last one always
+        (["-v"], ["[1/3]", "[2/3]", "[3/3]"]),
+        (["-q"], []),
+    ],
+)
+def test_progress_is_one_mechanism_quiet_with_q_and_more_with_v(flags, lines, capsys, monkeypatch):
+    monkeypatch.setattr("wingman.validation.progress.LINE_EVERY_S", 1e9)  # however slow a point
+    for argv in ([*flags, *SWEEP], [*SWEEP[:1], *flags, *SWEEP[1:]]):  # before or after
+        assert main(argv) == 0
+        err = capsys.readouterr().err.strip().splitlines()
+        assert [line.split()[0] for line in err] == lines, err
+        assert all("elapsed" in line and "ETA" in line for line in err), err
+
+
+def test_quiet_and_verbose_exclude_each_other(capsys):
+    assert main(["ideal", "paper", "-q", "-v"]) == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_the_eta_waits_for_a_tenth_of_the_items():
+    from wingman.validation.progress import Progress
+
+    bar = Progress(40, "run", shown=False)
+    for _ in range(3):
+        bar.step()
+    assert bar.eta_s() is None  # 3 of 40: too few to tell
+    bar.step(n=1)
+    assert bar.eta_s() is not None and bar.eta_s() >= 0
+    bar.step(n=36)
+    assert bar.eta_s() == 0.0

@@ -774,7 +774,10 @@ def test_an_empty_or_garbage_answering_scheduler_is_exit_2(tmp_path, capsys):
 
     def answer():
         for _ in range(3):
-            conn, _ = server.accept()
+            try:
+                conn, _ = server.accept()
+            except OSError:  # the test closed the server: it has its answer
+                return
             conn.sendall(b"\x00\x00\x00\x00\xff\xff\xff\xff" * 8 + b"not dask")
             conn.close()
 

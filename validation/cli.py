@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 from wingman.aircraft.envelope import TrimFailureError
+from wingman.validation import progress
 from wingman.validation.loop import metrics
 from wingman.validation.loop.criterion import describe
 from wingman.validation.loop.scenario import (
@@ -189,14 +190,15 @@ def _run_one_or_sweep(args: argparse.Namespace, fn: Callable[[Scenario], dict[st
     # every point is checked before the first one runs
     scenarios = [load_scenario(args.scenario, {**overrides, key: value}) for value in values]
     results = []
-    for i, (value, scenario) in enumerate(zip(values, scenarios, strict=True)):
-        print(f"[{i + 1}/{len(values)}] {key}={value}", file=sys.stderr)
-        try:
-            results.append(fn(scenario))
-        except ScenarioError as exc:  # found at run time: say which point, and what was done
-            raise ScenarioError(
-                f"--sweep point {i + 1} of {len(values)} ({key}={value}): {exc}"
-            ) from None
+    with progress.Progress(len(values), "point") as bar:
+        for i, (value, scenario) in enumerate(zip(values, scenarios, strict=True)):
+            try:
+                results.append(fn(scenario))
+            except ScenarioError as exc:  # found at run time: say which point
+                raise ScenarioError(
+                    f"--sweep point {i + 1} of {len(values)} ({key}={value}): {exc}"
+                ) from None
+            bar.step(f"{key}={value}")
     if args.json:
         print(
             dumps({"scenario": args.scenario, "sweep": key, "values": values, "results": results})
@@ -243,10 +245,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     target = Path(args.name) if is_path(args.name) else aircraft_path(args.name)
     if args.write and not os.access(target, os.W_OK):
         raise ScenarioError(f"{target}: cannot write the identified tables there")
-    print(
+    progress.info(
         f"identifying {config.name} at {config.trim.altitude_m:.0f} m, "
-        f"{config.trim.speed_mps:.1f} m/s",
-        file=sys.stderr,
+        f"{config.trim.speed_mps:.1f} m/s"
     )
     updated, report = identify(config)
     for table in ("authority", "gains", "stall", "pointmass"):
@@ -256,7 +257,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     print(f"# along-track authority (m/s^2): {report['authority']}")
     if args.write:
         write_all_tables(target, updated)
-        print(f"wrote {target}", file=sys.stderr)
+        progress.info(f"wrote {target}")
     return 0
 
 
@@ -344,7 +345,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
                     f"{100 * (1 - r['p_not_held']):.1f} % of {r['runs']} runs"
                 )
             )
-    print(f"results: {out} (parquet parts), {out / 'summary.html'}", file=sys.stderr)
+    progress.info(f"results: {out} (parquet parts), {out / 'summary.html'}")
     return 0
 
 
@@ -519,7 +520,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     for row in summary["audit"]:
         cells = " ".join(f"{row['cells'][p]['verdict']:>26s}" for p in plants)
         print(f"{row['claim']:14s} {cells}")
-    print(f"report: {out / 'index.html'}", file=sys.stderr)
+    progress.info(f"report: {out / 'index.html'}")
     return 0
 
 
@@ -703,6 +704,15 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--fresh", action="store_true", help="recompute what the cache holds")
     add_wait(val)
     val.set_defaults(func=_cmd_validate)
+    for p in (parser, *sub.choices.values()):  # before or after the subcommand alike
+        loud = p.add_mutually_exclusive_group()
+        given = {} if p is parser else {"default": argparse.SUPPRESS}
+        loud.add_argument(
+            "-q", "--quiet", action="store_true", help="no progress on stderr", **given
+        )
+        loud.add_argument(
+            "-v", "--verbose", action="store_true", help="every item's progress line", **given
+        )
     return parser
 
 
@@ -729,6 +739,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, or a usage error already printed in one line
         return int(exc.code or 0)
     args.argv = argv
+    progress.configure(1 - args.quiet + args.verbose)
     if getattr(args, "json", False) and getattr(args, "format", None):
         print(
             "wingman: error: --json (the whole result) and --format (the table) exclude each other",

@@ -48,14 +48,15 @@ Axes (value, search range, tolerance):
 from __future__ import annotations
 
 import itertools
+import logging
 import math
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from wingman.validation import progress
 from wingman.validation.loop.batch import batchable
 from wingman.validation.loop.criterion import STABLE, TOLERANCE_FACTORS, describe, held_at
 from wingman.validation.loop.scenario import (
@@ -942,14 +943,16 @@ class SearchSet:
         if len(got) < need:
             return False
         search.tell(x, got)
-        if self._progress:
+        log = progress.logger()
+        level = logging.INFO if self._progress else logging.DEBUG  # without: -v shows it
+        if log.isEnabledFor(level):
             p = _point(x, got, search._reading)
-            print(
+            log.log(
+                level,
                 f"[{self.total} runs, {time.perf_counter() - self._started:.0f} s] "
                 f"{search.axis.label} {plant}: {x:g} "
                 f"{search.read if p['reading'] else 'not ' + search.read} "
                 f"({', '.join(p['verdicts'])})",
-                file=sys.stderr,
             )
         return True
 

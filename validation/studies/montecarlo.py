@@ -38,6 +38,7 @@ from wingman.validation.loop.scenario import (
     typed,
 )
 from wingman.validation.output import dumps, printable
+from wingman.validation.progress import Progress, info
 from wingman.validation.studies.workers import Interrupted, deferred_interrupts, runner
 
 from wingman.folders import OutputFolder
@@ -637,8 +638,6 @@ def run_batch(
     (:class:`workers.Interrupted`) every finished run is stored before the interrupt goes on,
     with what was kept said on it.
     """
-    from tqdm import tqdm
-
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
     root = folder.root
     note = check_resume(root, spec, resume)
@@ -652,15 +651,19 @@ def run_batch(
             if progress:
                 where = scheduler or f"{workers or os.cpu_count()} local processes"
                 header = f"{spec.name}: {spec.n} samples x {len(spec.plants)} plants on {where}"
-                print(f"{printable(header)} -> {root}", file=sys.stderr)
+                info(f"{printable(header)} -> {root}")
             if note:
-                print(f"wingman: {note}", file=sys.stderr)
+                info(f"wingman: {note}")
             folder.write_text(MANIFEST, dumps(manifest(spec), indent=2))
-            with tqdm(total=len(todo), disable=not progress, unit="run", file=None) as bar:
+            with Progress(len(todo), "run", shown=progress) as bar:
                 for task in pool.imap(run_one, [(spec, k, p) for k, p in todo], todo):
-                    not_held += task.error is not None or not task.value.get("held", False)
-                    bar.update(1)
-                    bar.set_postfix(not_held=not_held)
+                    held = task.error is None and task.value.get("held", False)
+                    not_held += not held
+                    sample, plant = todo[task.index]
+                    bar.step(
+                        f"sample {sample} on {printable(plant)}: "
+                        f"{'held' if held else 'not held'} ({not_held} not held so far)"
+                    )
     except Interrupted as exc:
         exc.kept = f"{len(store.done)} of {total} runs stored in {root}"
         raise

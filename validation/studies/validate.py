@@ -16,13 +16,13 @@ import hashlib
 import io
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from wingman.validation import progress
 from wingman.validation.loop import metrics
 from wingman.validation.loop.criterion import TOLERANCE_FACTORS, describe
 from wingman.validation.loop.scenario import (
@@ -33,6 +33,7 @@ from wingman.validation.loop.scenario import (
 )
 from wingman.validation.loop.simulate import Run, simulate
 from wingman.validation.output import dumps, strict
+from wingman.validation.progress import Progress
 from wingman.validation.provenance import environment
 from wingman.validation.studies import audit
 from wingman.validation.studies.cache import ResultCache
@@ -561,12 +562,10 @@ def run_tasks(
         else:
             results[key] = got
     if results:
-        print(f"{len(results)} of {len(tasks)} tasks reused from the cache", file=sys.stderr)
-    start = time.perf_counter()
+        progress.info(f"{len(results)} of {len(tasks)} tasks reused from the cache")
     pending = iter(enumerate(todo))
     inflight: set = set()
-    finished = 0
-    with runner(workers, scheduler, _CacheStore(cache)) as pool:
+    with runner(workers, scheduler, _CacheStore(cache)) as pool, Progress(len(todo), "task") as bar:
         if searches is not None:
             searches.feed(pool)
         while True:
@@ -586,17 +585,9 @@ def run_tasks(
                     searches.collect(task)
                     continue
                 inflight.discard(task)
-                finished += 1
                 key = todo[task.index][0]
                 results[key], took = task.result()
-                elapsed = time.perf_counter() - start
-                eta = elapsed / finished * (len(todo) - finished)
-                label = " ".join(str(k) for k in key)
-                print(
-                    f"[{finished}/{len(todo)}] {label} ({took:.1f} s)  elapsed {elapsed:.0f} s, "
-                    f"ETA {eta:.0f} s",
-                    file=sys.stderr,
-                )
+                bar.step(f"{' '.join(str(k) for k in key)} ({took:.1f} s)")
             if searches is not None:
                 searches.feed(pool)
     return results
@@ -638,7 +629,8 @@ def margin_searches(vset: ValidationSet, exact_s: float, cache: ResultCache | No
                 # formations up to 64 followers on the ideal model, 16 on JSBSim (17 FDMs)
                 text = "count=1:16" if axis == "count" and p != "ideal" else axis
                 jobs.append(Job(parse_axes([text], s, exact_s)[0], p))
-    return SearchSet(vset.margin_scenario, s, jobs, vset.margin_seeds, cache=cache)
+    # every point's line is detail here (-v): the tasks' progress is the command's
+    return SearchSet(vset.margin_scenario, s, jobs, vset.margin_seeds, False, cache)
 
 
 def margin_rows(searches) -> dict[str, Any]:
@@ -1161,7 +1153,7 @@ def validate(
     tasks = tasks_for(vset)
     for name in {args[0] for _, fn, args in tasks if fn in (task_run, task_seeds, task_ladder)}:
         load_scenario(name)  # every scenario of the set loads before any work starts
-    print("stability of the paper scenario", file=sys.stderr)
+    progress.info("stability of the paper scenario")
     stability = stability_result(load_scenario("paper"), simulate_checks=not quick)
     theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
@@ -1169,7 +1161,7 @@ def validate(
     exact_s = stability["exact_delay_margin_s"]
     searches = margin_searches(vset, exact_s, cache) if vset.margin_axes else None
     timing = {"setup_s": time.perf_counter() - started}
-    print("the tasks, and the margins of every axis and plant beside them", file=sys.stderr)
+    progress.info("the tasks, and the margins of every axis and plant beside them")
     # each finished one is in the cache
     results = run_tasks(tasks, workers, cache, searches, scheduler)
     timing["tasks_and_margins_s"] = time.perf_counter() - started - timing["setup_s"]
