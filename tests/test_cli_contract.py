@@ -16,8 +16,13 @@ from wingman.validation.cli import main
 def test_an_interrupt_while_the_command_line_imports_is_one_line(sig):
     exe = Path(sys.executable).parent / "wingman"  # the console script of this venv
     assert exe.exists(), exe
+
+    def as_from_a_terminal():  # a child inherits an ignored SIGINT (an xdist worker's)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     proc = subprocess.Popen([exe, "ideal", "paper", "--json"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=as_from_a_terminal)  # fmt: skip
     time.sleep(0.3)  # importing numpy, scipy and pandas takes longer here (1.5-2 s)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)

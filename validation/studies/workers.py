@@ -173,13 +173,18 @@ def end_pool(pool: ProcessPoolExecutor) -> None:
     handle on its workers.
     """
     processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
     for p in processes:
         with contextlib.suppress(Exception):
             p.kill()
     for p in processes:
         with contextlib.suppress(Exception):
             p.join(timeout=2)
+    # the pool's manager thread sees its workers gone and ends; shutting down while it still
+    # runs races with it (Python < 3.14, gh-132969: a traceback of a closed pipe at exit)
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=2)
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 @contextlib.contextmanager
