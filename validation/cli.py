@@ -341,7 +341,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         for r in frame.to_dict("records"):
             print(
                 printable(
-                    f"{r['plant']} {r['aircraft']}: formation held in "
+                    f"{' '.join(p for p in (r['plant'], r['aircraft']) if p)}: formation held in "
                     f"{100 * (1 - r['p_not_held']):.1f} % of {r['runs']} runs"
                 )
             )
