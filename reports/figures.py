@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import io
+import re
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,11 @@ from matplotlib.ticker import LogFormatter
 from wingman.folders import OutputFolder
 
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+# The pages' SVG: a line's vertex closer than this to the simplified line is dropped (the
+# default is 1/9); 0.5 pt is a third of a line's width, and a third of a run figure's size
+SVG_SIMPLIFY_PT = 0.5
+_PATH_DATA = re.compile(rb' d="([^"]*)"')
+_DECIMAL = re.compile(rb"-?\d+\.\d+")
 
 
 def _new(figsize: tuple[float, float], *grid, **kwargs):
@@ -70,11 +76,31 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
     for fmt in dict.fromkeys(("svg", *formats)):
         buf = io.BytesIO()
         # SVG text as text, not glyph outlines: a quarter of every figure's size, and
-        # searchable in the page (the PDF keeps its embedded fonts)
-        with matplotlib.rc_context({"svg.fonttype": "none"}):
+        # searchable in the page (the PDF keeps its embedded fonts and every vertex)
+        svg = {"svg.fonttype": "none", "path.simplify_threshold": SVG_SIMPLIFY_PT}
+        with matplotlib.rc_context(svg if fmt == "svg" else {}):
             fig.savefig(buf, format=fmt, bbox_inches="tight")
-        out.write_bytes(f"{name}.{fmt}", buf.getvalue())
+        data = buf.getvalue()
+        out.write_bytes(f"{name}.{fmt}", compact_paths(data) if fmt == "svg" else data)
     return f"{folder.name}/{name}.svg"
+
+
+def _hundredth(m: re.Match) -> bytes:
+    text = (b"%.2f" % float(m.group(0))).rstrip(b"0").rstrip(b".")
+    return b"0" if text in (b"", b"-0") else text
+
+
+def _compact(m: re.Match) -> bytes:
+    d = b" ".join(_DECIMAL.sub(_hundredth, m.group(1)).split())
+    return b' d="' + re.sub(rb" ?([MLQCz]) ?", rb"\1", d) + b'"'
+
+
+def compact_paths(svg: bytes) -> bytes:
+    """An SVG's path data to 0.01 pt, on one line: a fifth of a figure's size, nothing seen.
+
+    Matplotlib writes six decimals and a line per vertex.
+    """
+    return _PATH_DATA.sub(_compact, svg)
 
 
 def _both_plants(ax, ideal: dict, jsb: dict | None, series, plot: str = "plot", **kwargs) -> None:

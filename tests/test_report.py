@@ -325,3 +325,36 @@ def test_no_figure_prints_raw_mathtext(report):
     for svg in svgs:
         text = svg.read_text()
         assert "mathdefault" not in text and "$10^" not in text, svg.name
+
+
+def test_compacted_svg_paths_keep_every_vertex_to_a_hundredth_of_a_point():
+    import io
+    import re
+    import xml.etree.ElementTree as ET
+
+    import matplotlib
+    from wingman.reports import figures
+    from wingman.reports.figures import compact_paths
+
+    fig = figures._new((4, 3))[0]
+    t = np.linspace(0, 10, 300)
+    fig.axes[0].plot(t, np.exp(-t / 3) * np.cos(5 * t) - 0.5)
+    buf = io.BytesIO()
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        fig.savefig(buf, format="svg")
+    raw = buf.getvalue()
+    small = compact_paths(raw)
+    data = [sum(len(d) for d in re.findall(rb' d="([^"]*)"', svg)) for svg in (raw, small)]
+    assert data[1] < 0.7 * data[0], data  # the path data is most of a run figure's size
+
+    def paths(svg: bytes) -> list[list[float]]:
+        tree = ET.fromstring(svg)
+        return [
+            [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?(?:e-?\d+)?", p.get("d"))]
+            for p in tree.iter("{http://www.w3.org/2000/svg}path")
+        ]
+
+    before, after = paths(raw), paths(small)
+    assert [len(p) for p in before] == [len(p) for p in after]
+    pairs = zip(before, after, strict=True)
+    assert max(abs(a - b) for p, q in pairs for a, b in zip(p, q, strict=True)) <= 0.005 + 1e-9
