@@ -1,9 +1,9 @@
 """Progress on stderr: one mechanism for every command, quiet with ``-q``, more with ``-v``.
 
 Progress is logged on the ``wingman`` logger: INFO for what a person following a long command
-wants (what starts, each task or run as it finishes, with the elapsed time and an ETA), DEBUG
-for the detail ``-v`` adds (every item's line, every point of a margin search inside
-``validate``). The command line sets the level (:func:`configure`); a library user gets
+wants (what starts, the tasks, runs and margin points as they finish, with the elapsed time and
+an ETA, a line at most every :data:`LINE_EVERY_S`), DEBUG for the detail ``-v`` adds (every
+item's line). The command line sets the level (:func:`configure`); a library user gets
 Python's default (nothing below WARNING) unless they configure the logger themselves.
 :class:`Progress` draws a bar on a terminal and writes plain lines otherwise, at most one per
 :data:`LINE_EVERY_S` unless ``-v``. Errors are not progress: the command line prints them itself.

@@ -880,7 +880,7 @@ class SearchSet:
         self.searches = [search(j) for j in self.jobs]
         self.running: dict[Any, tuple[list[tuple[Search, float]], int, str, list[str]]] = {}
         self._partial: dict[tuple[int, str, float], list[dict]] = {}
-        self._started = time.perf_counter()
+        self._started = self._last_line = time.perf_counter()
         self.total = 0
 
     def feed(self, pool) -> None:
@@ -943,9 +943,12 @@ class SearchSet:
         if len(got) < need:
             return False
         search.tell(x, got)
-        log = progress.logger()
-        level = logging.INFO if self._progress else logging.DEBUG  # without: -v shows it
+        log, now = progress.logger(), time.perf_counter()
+        # a line at most every LINE_EVERY_S (-v: every one), as progress.Progress draws them
+        shown = self._progress and now - self._last_line >= progress.LINE_EVERY_S
+        level = logging.INFO if shown else logging.DEBUG
         if log.isEnabledFor(level):
+            self._last_line = now
             p = _point(x, got, search._reading)
             log.log(
                 level,

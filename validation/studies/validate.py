@@ -629,8 +629,7 @@ def margin_searches(vset: ValidationSet, exact_s: float, cache: ResultCache | No
                 # formations up to 64 followers on the ideal model, 16 on JSBSim (17 FDMs)
                 text = "count=1:16" if axis == "count" and p != "ideal" else axis
                 jobs.append(Job(parse_axes([text], s, exact_s)[0], p))
-    # every point's line is detail here (-v): the tasks' progress is the command's
-    return SearchSet(vset.margin_scenario, s, jobs, vset.margin_seeds, False, cache)
+    return SearchSet(vset.margin_scenario, s, jobs, vset.margin_seeds, cache=cache)
 
 
 def margin_rows(searches) -> dict[str, Any]:
