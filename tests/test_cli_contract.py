@@ -92,6 +92,8 @@ def test_progress_is_one_mechanism_quiet_with_q_and_more_with_v(flags, lines, ca
 def test_quiet_and_verbose_exclude_each_other(capsys):
     assert main(["ideal", "paper", "-q", "-v"]) == 2
     assert "not allowed with argument" in capsys.readouterr().err
+    assert main(["-q", "ideal", "paper", "-v"]) == 2
+    assert "-q/--quiet and -v/--verbose exclude each other" in capsys.readouterr().err
 
 
 def test_the_eta_waits_for_a_tenth_of_the_items():

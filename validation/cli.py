@@ -739,6 +739,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help, or a usage error already printed in one line
         return int(exc.code or 0)
     args.argv = argv
+    if args.quiet and args.verbose:  # one before the subcommand, the other after it
+        print("wingman: error: -q/--quiet and -v/--verbose exclude each other", file=sys.stderr)
+        return 2
     progress.configure(1 - args.quiet + args.verbose)
     if getattr(args, "json", False) and getattr(args, "format", None):
         print(
