@@ -26,9 +26,7 @@ import pytest
 from scipy.optimize import fsolve
 from wingman.aircraft.adapter import (
     FT_PER_M,
-    INTEGRATOR_NONE,
     M_PER_FT,
-    MOTION_INTEGRATORS,
     PROPERTIES,
     JSBSimAircraft,
 )
@@ -279,13 +277,7 @@ def jsbsim_derivatives(ac: JSBSimAircraft, x) -> np.ndarray:
     fdm["ic/u-fps"], fdm["ic/v-fps"], fdm["ic/w-fps"] = (z * FT_PER_M for z in (uu, v, w))
     fdm["ic/p-rad_sec"], fdm["ic/q-rad_sec"], fdm["ic/r-rad_sec"] = pr, qr, rr
     fdm.run_ic()
-    saved = {k: fdm[p[k]] for k in MOTION_INTEGRATORS}
-    for k in MOTION_INTEGRATORS:
-        fdm[p[k]] = INTEGRATOR_NONE
-    for _ in range(round(SETTLE_S / DT_S)):
-        fdm.run()
-    for k, value in saved.items():
-        fdm[p[k]] = value
+    ac._run_engine(SETTLE_S, DT_S)  # the motion held, as the trim settles the engine
     s = ac.read()
     assert abs(s.phi_rad - phi) < 1e-9 and abs(s.theta_rad - th) < 1e-9  # the state was held
     return np.array([
