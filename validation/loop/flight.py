@@ -223,27 +223,33 @@ def disturbances(scenario: Scenario) -> tuple[GustSetup | None, TurbulenceSetup 
 
 def pointmass_factory(scenario: Scenario, config: AircraftConfig, log: bool = True):
     """Plant factory flying ``config``'s Appendix A point mass (batched; ``log`` keeps extras)."""
-    from wingman.aircraft.pointmass import PointMassPlant
-
     gust, turb = disturbances(scenario)
 
-    def factory(s: Scenario, n_runs: int) -> PointMassPlant:
-        return PointMassPlant(
-            config,
-            s.leader_initial(),
-            s.followers_initial(),
-            s.dt_s,
-            n_runs,
-            gust,
-            turb,
-            seed=s.simulation.seed,
-            log=log,
-            reference=s.leader_reference() if s.leader.manoeuvres else None,
-            wind=s.wind.steady(),
-            mass_factor=s.loading.mass_factor,
-        )
+    def factory(s: Scenario, n_runs: int):
+        return _pointmass(s, config, n_runs, s.followers_initial(), gust, turb, log)
 
     return factory
+
+
+def _pointmass(s: Scenario, config, n_runs: int, followers, gust, turb, log: bool, **batched):
+    """The point-mass plant of ``s`` (``batched``: what the runs of a batch take each)."""
+    from wingman.aircraft.pointmass import PointMassPlant
+
+    return PointMassPlant(
+        config,
+        s.leader_initial(),
+        followers,
+        s.dt_s,
+        n_runs,
+        gust,
+        turb,
+        seed=s.simulation.seed,
+        log=log,
+        reference=s.leader_reference() if s.leader.manoeuvres else None,
+        wind=s.wind.steady(),
+        mass_factor=s.loading.mass_factor,
+        **batched,
+    )
 
 
 def pointmass_batch(runs: Sequence[Scenario], config: AircraftConfig, log: bool = True):
@@ -252,8 +258,6 @@ def pointmass_batch(runs: Sequence[Scenario], config: AircraftConfig, log: bool 
     ``runs`` are adapted to the aircraft already (:func:`adapt_to_aircraft`); each run takes
     its own initial positions and gust peak, the rest is the first run's.
     """
-    from wingman.aircraft.pointmass import PointMassPlant
-
     s0 = runs[0]
     g = s0.gust
     peaks = batch.gust_peaks_mps(runs)
@@ -261,22 +265,10 @@ def pointmass_batch(runs: Sequence[Scenario], config: AircraftConfig, log: bool 
     _, turb = disturbances(s0)
     followers = batch.followers_initial(runs)
 
-    def factory(s: Scenario, n_runs: int) -> PointMassPlant:
-        return PointMassPlant(
-            config,
-            s.leader_initial(),
-            followers,
-            s.dt_s,
-            n_runs,
-            gust if np.any(peaks) else None,
-            turb,
-            seed=s.simulation.seed,
-            log=log,
-            reference=s.leader_reference() if s.leader.manoeuvres else None,
-            wind=s.wind.steady(),
-            mass_factor=s.loading.mass_factor,
-            gust_peaks_mps=peaks,
-        )
+    gust = gust if np.any(peaks) else None
+
+    def factory(s: Scenario, n_runs: int):
+        return _pointmass(s, config, n_runs, followers, gust, turb, log, gust_peaks_mps=peaks)
 
     return factory
 
