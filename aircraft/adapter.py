@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -272,12 +273,19 @@ def model_folder(model: str, root: str | os.PathLike | None = None) -> Path:
     return Path(root) / "aircraft" / model
 
 
+# a top-level <output name=... type=...> block or <output file=.../>; a component's <output>
+# (no attributes) is a property name and stays
+OUTPUT_DIRECTIVE = re.compile(r"<output\s[^>]*/>|<output\s[^>]*>.*?</output>", re.DOTALL)
+
+
 def _with_inner_loops(root: str, model: str, work_dir: str) -> str:
     """An aircraft directory under ``work_dir`` holding ``model`` with the Wingman inner loops.
 
     The model's own files (:func:`model_folder`: the project's or the wheel's) are linked, not
     copied; its main XML gets the system of ``inner_loops.xml`` (idle until ``wingman/go`` is
-    set). Returns the new aircraft path, JSBSim's aircraft path for this FDM.
+    set) and loses its own output directives (the c172x's CSV file at 10 Hz, written into the
+    wheel's folder, and two sockets cost 44 % of its ``run()``). Returns the new aircraft path,
+    JSBSim's aircraft path for this FDM.
     """
     src = str(model_folder(model, root))
     main = os.path.join(src, model + ".xml")
@@ -289,7 +297,7 @@ def _with_inner_loops(root: str, model: str, work_dir: str) -> str:
         if entry != model + ".xml":
             os.symlink(os.path.join(src, entry), os.path.join(dst, entry))
     with open(main, encoding="utf-8") as f:
-        text = f.read()
+        text = OUTPUT_DIRECTIVE.sub("", f.read())
     system = INNER_LOOPS_XML.read_text(encoding="utf-8")
     system = system[system.index("<system") :]
     at = text.index("<flight_control")
@@ -298,19 +306,21 @@ def _with_inner_loops(root: str, model: str, work_dir: str) -> str:
     return os.path.join(work_dir, "aircraft")
 
 
-def new_fdm(model: str, dt_s: float, output_dir: str):
-    """One silenced ``FGFDMExec`` (explicit paths, temp output dir) with the inner-loop system."""
+def new_fdm(model: str, dt_s: float):
+    """One silenced ``FGFDMExec`` with the inner-loop system and no output of its own.
+
+    The aircraft folder JSBSim loads from (:func:`_with_inner_loops`) lives only while the model
+    loads, so a killed process leaves nothing behind.
+    """
     os.environ["JSBSIM_DEBUG"] = "0"
     import jsbsim
 
     jsbsim.FGJSBBase().debug_lvl = 0
     root = jsbsim.get_default_root_dir()
-    aircraft_path = _with_inner_loops(root, model, output_dir)
-    with _quiet():
+    with tempfile.TemporaryDirectory(prefix="wingman-jsbsim-") as work_dir, _quiet():
         fdm = jsbsim.FGFDMExec(root)
         fdm.set_debug_level(0)
-        fdm.set_output_path(output_dir)
-        fdm.set_aircraft_path(aircraft_path)
+        fdm.set_aircraft_path(_with_inner_loops(root, model, work_dir))
         fdm.set_engine_path(os.path.join(root, "engine"))
         fdm.set_systems_path(os.path.join(root, "systems"))
         if not fdm.load_model(model):
@@ -423,8 +433,7 @@ class JSBSimAircraft:
         if trim_solver not in TRIM_SOLVERS:
             raise ValueError(f"trim_solver must be one of {TRIM_SOLVERS}, got {trim_solver!r}")
         self.model = model
-        self._tmp = tempfile.TemporaryDirectory(prefix="wingman-jsbsim-")
-        self.fdm = new_fdm(model, dt_s, self._tmp.name)
+        self.fdm = new_fdm(model, dt_s)
         pm = self.fdm.get_property_manager()
         self._nodes = {k: pm.get_node(PROPERTIES[k], False) for k in READ_KEYS}
         self._w = {
@@ -474,7 +483,6 @@ class JSBSimAircraft:
                     fdm.do_trim(TRIM_TURN if bank_rad else TRIM_FULL)
             except Exception as exc:  # JSBSim raises its own TrimFailureError type
                 self.fdm = None
-                self._tmp.cleanup()
                 raise TrimFailureError(model, alt_m, speed_mps, str(exc)) from None
         self.trim_controls = {
             k: float(fdm[PROPERTIES[k]]) for k in ("aileron", "elevator", "rudder", "throttle")
@@ -860,6 +868,5 @@ class JSBSimAircraft:
         )
 
     def close(self) -> None:
-        """Release the FDM and its temporary output directory."""
+        """Release the FDM."""
         self.fdm = None
-        self._tmp.cleanup()

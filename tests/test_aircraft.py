@@ -2,6 +2,7 @@ import dataclasses
 import json
 import math
 import os
+import tempfile
 
 import jsbsim
 import numpy as np
@@ -48,8 +49,8 @@ def test_supported_aircraft():
 
 
 @pytest.mark.parametrize("name", AIRCRAFT)
-def test_every_property_name_is_in_the_catalogue(name, tmp_path):
-    fdm = new_fdm(load_aircraft(name).model, 1 / 120, str(tmp_path))
+def test_every_property_name_is_in_the_catalogue(name):
+    fdm = new_fdm(load_aircraft(name).model, 1 / 120)
     catalogue = {line.split(" (")[0] for line in fdm.query_property_catalog("").splitlines()}
     missing = sorted(p for p in PROPERTIES.values() if p not in catalogue)
     assert missing == []
@@ -104,15 +105,31 @@ def test_inner_loop_system_computes_what_the_python_loops_compute(name):
     assert 0.1 < np.mean(clipped) < 0.9  # both branches of the protection were exercised
 
 
-def test_closing_an_aircraft_removes_its_directory_and_not_the_wheels_files():
+def test_a_flying_aircraft_keeps_no_folder_and_leaves_the_wheels_files(tmp_path, monkeypatch):
     wheel = os.path.join(jsbsim.get_default_root_dir(), "aircraft", "J3Cub")
     before = sorted(os.walk(wheel))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     ac = trimmed("J3Cub")  # its model links the wheel's Engines and Systems folders
-    work = ac._tmp.name
-    assert os.path.islink(os.path.join(work, "aircraft", "J3Cub", "Engines"))
+    ac.run(10)
+    assert os.listdir(tmp_path) == []  # a killed process leaves nothing behind
     ac.close()
-    assert not os.path.exists(work)
     assert sorted(os.walk(wheel)) == before
+
+
+def test_the_models_own_outputs_are_off(tmp_path, monkeypatch):
+    """The c172x's XML asks for a CSV file at 10 Hz and two sockets; none of them may run."""
+    root = jsbsim.get_default_root_dir()  # where JSBSim would write the CSV file
+
+    def files():
+        return {e.name: e.stat().st_mtime_ns for e in os.scandir(root) if e.is_file()}
+
+    monkeypatch.chdir(tmp_path)
+    before = files()
+    ac = trimmed("c172x")
+    ac.run(240)
+    ac.close()
+    assert files() == before
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_inner_loop_parameters_and_choice_are_checked():
