@@ -24,6 +24,9 @@ COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 # The pages' SVG: a line's vertex closer than this to the simplified line is dropped (the
 # default is 1/9); 0.5 pt is a third of a line's width, and a third of a run figure's size
 SVG_SIMPLIFY_PT = 0.5
+# A long line keeps, in every slice of its axes this wide, only its lowest and highest vertex
+# (in the order they come): at the line's own width, what is drawn does not change
+THIN_BIN_PT = 1.0
 _PATH_DATA = re.compile(rb' d="([^"]*)"')
 _DECIMAL = re.compile(rb"-?\d+\.\d+")
 
@@ -72,6 +75,7 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
     show the vector figure itself, the PDF is for papers.
     """
     _literal_text(fig)
+    thin_lines(fig)
     out = OutputFolder(folder)  # each file written whole, never through a link
     for fmt in dict.fromkeys(("svg", *formats)):
         buf = io.BytesIO()
@@ -83,6 +87,37 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
         data = buf.getvalue()
         out.write_bytes(f"{name}.{fmt}", compact_paths(data) if fmt == "svg" else data)
     return f"{folder.name}/{name}.svg"
+
+
+def thin_lines(fig, bin_pt: float = THIN_BIN_PT) -> None:
+    """Keep of every long line only the extremes of each ``bin_pt`` slice of its axes' width.
+
+    Per slice, the lowest and the highest vertex in their order, and the line's ends: the
+    envelope is drawn exactly (a turbulence peak stays), a smooth stretch as its chords. Only
+    plain lines over a monotonic x on flat axes are thinned (no markers, steps or gaps); the
+    series themselves are untouched (``--series``).
+    """
+    width_in = fig.get_figwidth()
+    for ax in fig.axes:
+        if ax.name != "rectilinear":
+            continue
+        bins = max(1, int(ax.get_position().width * width_in * 72 / bin_pt))
+        scale = ax.xaxis.get_transform()
+        lo, hi = scale.transform(np.array(ax.get_xlim(), float))
+        for line in ax.get_lines():
+            x = np.asarray(line.get_xdata(orig=True), float)
+            y = np.asarray(line.get_ydata(orig=True), float)
+            plain = line.get_marker() in ("None", "", None) and line.get_drawstyle() == "default"
+            if len(x) <= 2 * bins + 2 or not plain or hi == lo:
+                continue
+            if not (np.isfinite(x).all() and np.isfinite(y).all() and (np.diff(x) >= 0).all()):
+                continue
+            b = np.floor((scale.transform(x) - lo) / (hi - lo) * bins)
+            order = np.lexsort((y, b))  # by slice, then by value: each slice's min then max
+            ends = np.flatnonzero(np.diff(b[order])) + 1
+            firsts, lasts = np.r_[0, ends], np.r_[ends, len(x)] - 1
+            keep = np.unique(np.r_[order[firsts], order[lasts], 0, len(x) - 1])
+            line.set_data(x[keep], y[keep])
 
 
 def _hundredth(m: re.Match) -> bytes:

@@ -358,3 +358,43 @@ def test_compacted_svg_paths_keep_every_vertex_to_a_hundredth_of_a_point():
     assert [len(p) for p in before] == [len(p) for p in after]
     pairs = zip(before, after, strict=True)
     assert max(abs(a - b) for p, q in pairs for a, b in zip(p, q, strict=True)) <= 0.005 + 1e-9
+
+
+def test_thinned_lines_keep_every_slices_extremes_and_draw_the_same():
+    import io
+
+    import matplotlib
+    import matplotlib.image as mpimg
+    from wingman.reports import figures
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 180, 1801)
+    noisy = np.cumsum(rng.normal(size=1801)) + 5 * rng.normal(size=1801)  # turbulence-like
+    smooth = 10 * np.exp(-t / 40) * np.cos(t / 5)
+
+    def drawn(thin: bool):
+        fig, ax = figures._new((3.2, 2.4))
+        ax.plot(t, noisy, lw=1)
+        ax.plot(t, smooth, lw=1)
+        ax.step(t, smooth, where="post")  # a step line keeps every vertex
+        if thin:
+            figures.thin_lines(fig)
+        buf = io.BytesIO()
+        with matplotlib.rc_context({"path.simplify": False}):
+            fig.savefig(buf, format="png", dpi=144)
+        buf.seek(0)
+        return fig, mpimg.imread(buf)
+
+    (full, exact), (thinned, thin) = drawn(False), drawn(True)
+    slices = int(full.axes[0].get_position().width * 3.2 * 72 / figures.THIN_BIN_PT)
+    for before, after in zip(full.axes[0].lines, thinned.axes[0].lines, strict=True):
+        x, y = before.get_xdata(), before.get_ydata()
+        xs, ys = after.get_xdata(), after.get_ydata()
+        if before.get_drawstyle() != "default":
+            assert len(xs) == len(x)
+            continue
+        assert len(xs) <= 2 * slices + 2 < len(x) / 4
+        assert np.isin(xs, x).all() and (np.diff(xs) > 0).all()  # vertices of the line, in order
+        assert (xs[0], xs[-1], ys.max(), ys.min()) == (x[0], x[-1], y.max(), y.min())
+    changed = (np.abs(exact - thin).max(axis=2) > 0.25).mean()
+    assert changed < 0.05, changed  # at twice the page's resolution
