@@ -2,10 +2,12 @@
 
 A result is stored under the SHA-256 of its inputs: the function and its arguments, the
 contents of any file an argument names, and a fingerprint of everything else a result depends
-on (Wingman's own source files, scenarios and aircraft files, and the installed versions of
-every runtime package). Change any of them and the result is computed again; ``--fresh``
-ignores what is stored. Each entry is one pickle written whole (a temporary file renamed), so
-an interrupted run leaves no half entry.
+on (the source files of the packages that compute results, their scenarios and aircraft
+files, and the installed versions of every runtime package; not ``reports``, which only draws
+them, so a change to a figure or a template redraws the pages without flying again). Change
+any of them and the result is computed again; ``--fresh`` ignores what is stored. Each entry
+is one pickle written whole (a temporary file renamed), so an interrupted run leaves no half
+entry.
 """
 
 from __future__ import annotations
@@ -20,12 +22,12 @@ from typing import Any
 
 from wingman.validation.provenance import runtime_packages
 
-SOURCES = ("controllers", "aircraft", "validation", "reports")
+SOURCES = ("controllers", "aircraft", "validation")  # what a stored result is computed by
 SUFFIXES = (".py", ".toml", ".xml", ".json", ".j2")
 
 
 def fingerprint() -> str:
-    """SHA-256 of Wingman's source files and the installed runtime packages' versions."""
+    """SHA-256 of the :data:`SOURCES` files and the installed runtime packages' versions."""
     h = hashlib.sha256()
     for package in SOURCES:
         root = Path(str(resources.files(f"wingman.{package}")))
