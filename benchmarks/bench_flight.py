@@ -12,7 +12,7 @@ state reads, envelope checks, logs; "plant only"). Every timing starts with the 
 reported.
 ``--json`` prints ``{"closed_loop_steps_per_s", "bare_steps_per_s", "ratio"}`` for the default
 path (steps are aircraft-steps), the same for the Python path, and the two ceilings' ratios
-(``system_floor_ratio``, ``plant_only_ratio``). Target (issue 4): ratio >= 0.5.
+(``system_floor_ratio``, ``plant_only_ratio``). Target (issue 29): ratio >= 0.45.
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ def main() -> int:
     print(f"  bare run()                 {res['bare_steps_per_s']:10.0f} aircraft-steps/s")
     print(
         f"  closed loop, JSBSim system {res['closed_loop_steps_per_s']:10.0f}   "
-        f"ratio {res['ratio']:.2f} (target >= 0.5)"
+        f"ratio {res['ratio']:.2f} (target >= 0.45)"
     )
     print(
         f"  closed loop, Python loops  {res['python_loops_steps_per_s']:10.0f}   "

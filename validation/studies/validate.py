@@ -266,27 +266,31 @@ def task_ensemble(variant: str, plant: str, n: int, spread: str = "near") -> dic
     which on the paper's graph (no cycle among the followers) gives Pi's modes exactly. Start
     ``k`` is :func:`ensemble_start` of ``spread``, the same for every variant.
     """
+    from wingman.validation.loop.flight import fly_alone, fly_batch
+    from wingman.validation.loop.simulate import ideal_batch, simulate_batch
+
     base = load_scenario("paper")
     pi = closed_loop(base).pi
-    rows = []
-    for k in range(n):
-        ov: dict[str, Any] = {"formation.initial_position_m": ensemble_start(base, spread, k)}
-        if variant == "matched":
-            ov.update(
-                {"controller.coupling_gain": 0.0, "controller.feedback_gains": np.diag(pi).tolist()}
-            )
-        elif variant == "traditional":
-            ov["controller.coupling_gain"] = 0.0
-        s = load_scenario("paper", ov)
-        kind, aircraft = _plant(plant)
-        if kind == "ideal":
-            run = simulate(s)[0]
-        else:
-            from wingman.validation.loop.flight import fly_alone
-
-            run = fly_alone(s, load_aircraft(aircraft), kind)
-        rows.append(_brief(run))
-    return {"rows": rows}
+    control: dict[str, Any] = {}
+    if variant in ("matched", "traditional"):
+        control["controller.coupling_gain"] = 0.0
+    if variant == "matched":
+        control["controller.feedback_gains"] = np.diag(pi).tolist()
+    runs = [
+        load_scenario(
+            "paper", {**control, "formation.initial_position_m": ensemble_start(base, spread, k)}
+        )
+        for k in range(n)
+    ]
+    kind, aircraft = _plant(plant)
+    # they differ in their starts only: one batch where the plant steps runs as one array
+    if kind == "ideal":
+        flown = simulate_batch(runs, ideal_batch(runs))
+    elif kind == "pointmass":
+        flown = fly_batch(runs, load_aircraft(aircraft))
+    else:
+        flown = [fly_alone(s, load_aircraft(aircraft), kind) for s in runs]
+    return {"rows": [_brief(run) for run in flown]}
 
 
 def task_string(tau_s: float) -> dict[str, Any]:
