@@ -283,9 +283,9 @@ def _with_inner_loops(root: str, model: str, work_dir: str) -> str:
 
     The model's own files (:func:`model_folder`: the project's or the wheel's) are linked, not
     copied; its main XML gets the system of ``inner_loops.xml`` (idle until ``wingman/go`` is
-    set) and loses its own output directives (the c172x's CSV file at 10 Hz, written into the
-    wheel's folder, and two sockets cost 44 % of its ``run()``). Returns the new aircraft path,
-    JSBSim's aircraft path for this FDM.
+    set) and loses its own output directives (the c172x's CSV file at 10 Hz and two sockets
+    cost 44 % of its ``run()``; with no output path set, JSBSim would write the file into the
+    wheel's folder). Returns the new aircraft path, JSBSim's aircraft path for this FDM.
     """
     src = str(model_folder(model, root))
     main = os.path.join(src, model + ".xml")
