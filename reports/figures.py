@@ -27,6 +27,7 @@ SVG_SIMPLIFY_PT = 0.5
 # A long line keeps, in every slice of its axes this wide, only its lowest and highest vertex
 # (in the order they come): at the line's own width, what is drawn does not change
 THIN_BIN_PT = 1.0
+THIN_SLICES_WIDE = 540  # such slices across a full-width panel (9.6 in, its axes about 7.5 in)
 _PATH_DATA = re.compile(rb' d="([^"]*)"')
 _DECIMAL = re.compile(rb"-?\d+\.\d+")
 
@@ -138,6 +139,24 @@ def compact_paths(svg: bytes) -> bytes:
     return _PATH_DATA.sub(_compact, svg)
 
 
+def clipped_spans(t_s: np.ndarray, clipped: np.ndarray, gap_s: float) -> list[tuple[float, float]]:
+    """``(start, width)`` of the intervals in which a command was clipped.
+
+    A clipped sample counts until the next sample; spans closer than ``gap_s`` (what the page
+    cannot show apart) are one.
+    """
+    if not len(t_s) or not clipped.any():
+        return []
+    ends = np.r_[t_s[1:], t_s[-1] + (t_s[-1] - t_s[-2] if len(t_s) > 1 else 0.0)]
+    spans: list[list[float]] = []
+    for a, b in zip(t_s[clipped], ends[clipped], strict=True):
+        if spans and a - spans[-1][1] < gap_s:
+            spans[-1][1] = b
+        else:
+            spans.append([a, b])
+    return [(float(a), float(b - a)) for a, b in spans]
+
+
 def _both_plants(ax, ideal: dict, jsb: dict | None, series, plot: str = "plot", **kwargs) -> None:
     """One line per follower: ideal solid, JSBSim dashed; ``series(run, i)`` gives ``(x, y)``."""
     draw = getattr(ax, plot)
@@ -202,12 +221,10 @@ def acceleration_tracking(jsb: dict, title: str) -> Figure:
     for j, (ax, name) in enumerate(zip(axes, ("x east", "y north", "z up"), strict=True)):
         ax.plot(t, jsb["u_mps2"][:, j], "k-", lw=1, label="commanded")
         ax.plot(t[:k], jsb["achieved_mps2"][:k, j], "tab:red", lw=1, label="achieved")
-        clipped = jsb["clipped"]
-        ax.fill_between(
-            t,
-            0,
-            1,
-            where=clipped,
+        spans = clipped_spans(t, jsb["clipped"][: len(t)], (t[-1] - t[0]) / THIN_SLICES_WIDE)
+        ax.broken_barh(
+            spans,
+            (0, 1),
             transform=ax.get_xaxis_transform(),
             color="0.85",
             label="a command clipped",

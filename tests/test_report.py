@@ -398,3 +398,15 @@ def test_thinned_lines_keep_every_slices_extremes_and_draw_the_same():
         assert (xs[0], xs[-1], ys.max(), ys.min()) == (x[0], x[-1], y.max(), y.min())
     changed = (np.abs(exact - thin).max(axis=2) > 0.25).mean()
     assert changed < 0.05, changed  # at twice the page's resolution
+
+
+def test_clipped_spans_show_every_clipped_sample_and_merge_what_a_page_cannot_split():
+    from wingman.reports.figures import clipped_spans
+
+    t = np.arange(10) * 0.1
+    clipped = np.array([0, 1, 0, 0, 0, 1, 1, 0, 1, 0], bool)
+    np.testing.assert_allclose(
+        clipped_spans(t, clipped, 0.05), [(0.1, 0.1), (0.5, 0.2), (0.8, 0.1)]
+    )
+    np.testing.assert_allclose(clipped_spans(t, clipped, 0.15), [(0.1, 0.1), (0.5, 0.4)])
+    assert clipped_spans(t, np.zeros(10, bool), 0.1) == []

@@ -397,7 +397,12 @@ def figure_series(
             {
                 "u_mps2": ex["u_mps2"][:k:step, 1],
                 "achieved_mps2": ex["achieved_mps2"][1:k:step, 1],
-                "clipped": ex["clipped"][:k:step, 1:].any(axis=1),
+                # whether any follower's command was clipped within each sample's window
+                "clipped": np.logical_or.reduceat(
+                    ex["clipped"][:k, 1:].any(axis=1), np.arange(0, k, step)
+                )
+                if k
+                else np.zeros(0, bool),
                 **{
                     key: ex[key][:k:step, 1:]
                     for key in ("bank_rad", "alpha_rad", "load_factor", "throttle")
