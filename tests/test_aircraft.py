@@ -352,3 +352,44 @@ def test_a_gust_front_reaches_the_jsbsim_aircraft_in_along_wind_order():
     # east to west: UAV0 and UAV1 (x = 200 m), UAV4 (100 m), UAV2 and UAV3 (0 m)
     assert start[0] == pytest.approx(2.0, abs=1 / 60 + 1e-9)  # the leader, within a step
     assert start[1] < start[4] < min(start[2], start[3])
+
+
+def test_jsbsim_turbulence_takes_its_intensity_from_the_20ft_wind_low_and_the_severity_high():
+    """The premise of the two turbulence axes (margins.applies): below 1000 ft above ground
+    the severity changes nothing and the wind at 20 ft scales the turbulence; above 2000 ft
+    the reverse."""
+    c = load_aircraft("aerosonde")
+
+    def rms_mps(alt_m: float, severity: int, wind_20ft_mps: float) -> np.ndarray:
+        ac = JSBSimAircraft(c.model, 1 / 120, LAT, LON, alt_m, c.trim.speed_mps, 0.0,
+                            c.trim.mixture, 3, trim_solver=c.trim.solver)  # fmt: skip
+        ac.set_turbulence("milspec", severity, wind_20ft_mps)
+        turb = []
+        for _ in range(600):
+            ac.run(1)
+            turb.append([ac.fdm[f"atmosphere/turb-{k}-fps"] for k in ("north", "east", "down")])
+        ac.close()
+        return np.sqrt(np.mean(np.square(turb), axis=0))
+
+    low = rms_mps(300.0, 2, 7.7)
+    assert np.array_equal(rms_mps(300.0, 6, 7.7), low)
+    assert rms_mps(300.0, 2, 15.4) == pytest.approx(2 * low, rel=0.02)
+    high = rms_mps(3000.0, 2, 7.7)
+    assert np.array_equal(rms_mps(3000.0, 2, 15.4), high)
+    assert (rms_mps(3000.0, 6, 7.7) > 5 * high).all()
+
+
+def test_each_turbulence_axis_is_searched_where_it_moves_the_turbulence():
+    from wingman.validation.studies.margins import Axis, applies, axis_overrides, margins_result
+
+    severity, wind = Axis("turbulence", None, 1, 7, 1), Axis("turbulence-wind", None, 0, 25, 0.5)
+    assert [applies(severity, p) for p in ("ideal", "c172p", "J3Cub", "aerosonde")] == [
+        False, True, True, False,
+    ]  # fmt: skip
+    assert [applies(wind, p) for p in ("ideal", "c172p", "pointmass:aerosonde", "aerosonde")] == [
+        False, False, True, True,
+    ]  # fmt: skip
+    ov = axis_overrides(wind, 15.4, load_scenario("small-signal"))
+    assert ov == {"turbulence.kind": "milspec", "turbulence.wind_20ft_mps": 15.4}
+    with pytest.raises(ScenarioError, match=r"from the wind at\s+20 ft"):
+        margins_result("small-signal", ["turbulence"], ["aerosonde"], workers=0)

@@ -25,7 +25,10 @@ Axes (value, search range, tolerance):
   m/s, 0-30 m/s, 0.5 m/s, blowing ``head`` (against the leader's track), ``tail`` (along it),
   ``left``, ``right`` (toward that side of the track), ``up`` or ``down``;
 * ``turbulence``: the MIL-spec severity index 1-7 (JSBSim; stochastic: held at a severity when
-  every one of ``seeds`` seeded runs holds);
+  every one of ``seeds`` seeded runs holds), for aircraft trimmed 1000 ft or more above ground;
+* ``turbulence-wind``: the wind at 20 ft of the same model, 0-25 m/s, 0.5 m/s (light, moderate
+  and severe are 15, 30 and 45 kt: 7.7, 15.4, 23.2 m/s), which sets the intensity below 1000 ft
+  (stochastic as above), for aircraft trimmed up to 2000 ft above ground;
 * ``initial-error``: the factor s on the scenario's initial position errors (s = 1 is the
   scenario as written), 0-4, 0.05;
 * ``coupling``: the coupling gain a of Eq. 11, 0-10, 0.05;
@@ -80,6 +83,7 @@ AXES = (
     "stability",
     "gust",
     "turbulence",
+    "turbulence-wind",
     "initial-error",
     "coupling",
     "loss",
@@ -92,6 +96,7 @@ AXES = (
 DEFAULT_RANGE = {
     "gust": (0.0, 30.0),
     "turbulence": (1.0, 7.0),
+    "turbulence-wind": (0.0, 25.0),
     "initial-error": (0.0, 4.0),
     "coupling": (0.0, 10.0),
     "loss": (0.0, 1.0),
@@ -104,6 +109,7 @@ DEFAULT_RANGE = {
 DEFAULT_TOLERANCE = {
     "gust": 0.5,
     "turbulence": 1.0,
+    "turbulence-wind": 0.5,
     "initial-error": 0.05,
     "coupling": 0.05,
     "loss": 0.02,
@@ -118,6 +124,7 @@ LIMITS = {  # the physical range of each axis (units as in the scenario keys)
     "stability": (0.0, MAX_DELAY_S, "s"),
     "gust": (0.0, MAX_GUST_MPS, "m/s"),
     "turbulence": (1.0, 7.0, "(MIL-spec severity)"),
+    "turbulence-wind": (0.0, 50.0, "m/s (wind at 20 ft)"),
     "initial-error": (0.0, 100.0, "x Table 3"),
     "coupling": (0.0, MAX_GAIN, ""),
     "loss": (0.0, 1.0, "(probability)"),
@@ -152,7 +159,12 @@ def axes_help() -> str:
 SCAN_POINTS = 9  # the coarse scan of every search: both ends and 7 points between, one batch
 DELAY_SEARCH_FACTOR = 1.5  # the delay search goes up to this x the exact margin
 DELAY_TOLERANCE_STEPS = {"delay": 2, "stability": 1}  # bisection ends at this many steps
-STOCHASTIC = ("turbulence",)
+STOCHASTIC = ("turbulence", "turbulence-wind")
+# JSBSim's MIL-F-8785C turbulence (FGWinds, milspec and tustin) takes its intensity from the
+# severity above 2000 ft above ground and from the wind at 20 ft alone below 1000 ft; between
+# the two it interpolates. An axis that does not reach a plant's trim height is not searched.
+SEVERITY_FROM_M = 1000 * 0.3048
+WIND_20FT_UP_TO_M = 2000 * 0.3048
 GAIN_AXES = ("turn",)  # axes whose effect is a gain (the steady turn error), scanned only
 SMALL_ERRORS = 0.25  # initial errors x this for the stability boundary (out of saturation)
 BATCHED_AXES = ("delay", "stability", "gust", "initial-error")  # points differ in batch.VARIED
@@ -238,8 +250,24 @@ def parse_axes(texts: list[str], scenario: Scenario, exact_margin_s: float) -> l
 
 
 def applies(axis: Axis, plant: str) -> bool:
-    """Whether an axis can be searched on a plant (turbulence and mass need an aircraft)."""
-    return not (axis.name in ("turbulence", "mass") and plant == "ideal")
+    """Whether an axis can be searched on a plant: turbulence and mass need an aircraft.
+
+    The turbulence severity moves JSBSim's turbulence only at or above
+    :data:`SEVERITY_FROM_M` above ground, the wind at 20 ft only up to
+    :data:`WIND_20FT_UP_TO_M`, so each applies to the aircraft trimmed in its band.
+    """
+    if axis.name not in ("turbulence", "turbulence-wind", "mass"):
+        return True
+    if plant == "ideal":
+        return False
+    if axis.name == "mass":
+        return True
+    from wingman.validation.loop.flight import parse_plant
+
+    height_m = load_aircraft(parse_plant(plant)[1]).trim.altitude_m  # over flat sea-level ground
+    if axis.name == "turbulence":
+        return height_m >= SEVERITY_FROM_M
+    return height_m <= WIND_20FT_UP_TO_M
 
 
 def within_airframe(axis: Axis, plant: str) -> Axis:
@@ -290,6 +318,8 @@ def axis_overrides(axis: Axis, value: float, scenario: Scenario) -> dict[str, An
         }
     if axis.name == "turbulence":
         return {"turbulence.kind": "milspec", "turbulence.severity": round(value)}
+    if axis.name == "turbulence-wind":
+        return {"turbulence.kind": "milspec", "turbulence.wind_20ft_mps": value}
     if axis.name == "wind":  # meteorological: the direction it blows from
         v = np.array(scenario.leader.velocity_mps, float)
         track_deg = math.degrees(math.atan2(v[0], v[1]))  # from north, clockwise
@@ -1032,8 +1062,10 @@ def margins_result(
     for a in axes:
         if axis_texts and not any(applies(a, p) for p in plants):
             raise ScenarioError(
-                f"--axis {a.label} does not apply to {', '.join(plants)} "
-                "(turbulence needs a JSBSim aircraft)"
+                f"--axis {a.label} does not apply to {', '.join(plants)} (turbulence and mass "
+                "need an aircraft; JSBSim's turbulence takes its intensity from the severity "
+                f"only from {SEVERITY_FROM_M:.1f} m (1000 ft) above ground, from the wind at "
+                f"20 ft, turbulence-wind, only up to {WIND_20FT_UP_TO_M:.1f} m (2000 ft))"
             )
     if not 1 <= seeds <= 100:
         raise ScenarioError(f"--seeds must be in [1, 100], got {seeds}")

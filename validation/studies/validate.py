@@ -85,6 +85,7 @@ class ValidationSet:
         "initial-error",
         "coupling",
         "turbulence",
+        "turbulence-wind",  # for an airframe that flies below 2000 ft (the Aerosonde)
         "turn",
     )
     margin_scenario: str = "small-signal"
@@ -608,14 +609,12 @@ def margin_searches(vset: ValidationSet, exact_s: float, cache: ResultCache | No
     A :class:`~validation.studies.margins.SearchSet` for :func:`run_tasks`' pool; read its
     rows with :func:`margin_rows`.
     """
-    from wingman.validation.studies.margins import Job, SearchSet, parse_axes
+    from wingman.validation.studies.margins import Job, SearchSet, applies, parse_axes
 
     s = load_scenario(vset.margin_scenario)
     plants = ["ideal", *vset.aircraft]
     axes = parse_axes(list(vset.margin_axes), s, exact_s)
-    jobs = [
-        Job(a, p) for a in axes for p in plants if not (a.name == "turbulence" and p == "ideal")
-    ]
+    jobs = [Job(a, p) for a in axes for p in plants if applies(a, p)]
     map_rows: list[tuple[str, str, float]] = []
     if vset.maps:
         rate = s.simulation.rate_hz
