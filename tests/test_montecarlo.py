@@ -202,3 +202,14 @@ def test_builtin_specs_pass_the_door(name):
     spec = mc.load_spec(name)
     assert spec.n >= 1 and spec.vary
     assert mc.sample_overrides(spec, 0)
+
+
+def test_a_named_turbulence_level_sets_the_intensity_at_every_height():
+    from wingman.validation.studies.montecarlo import Vary, _value_overrides
+
+    v = Vary("turbulence.kind", "choice", values=("light", "moderate", "severe"))
+    assert _value_overrides(v, "severe") == {
+        "turbulence.kind": "milspec",
+        "turbulence.severity": 6,  # what JSBSim reads from 2000 ft above ground
+        "turbulence.wind_20ft_mps": 23.2,  # 45 kt: what it reads below 1000 ft
+    }

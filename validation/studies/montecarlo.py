@@ -46,7 +46,10 @@ from wingman.folders import OutputFolder
 CHUNK = 4  # rows per part: few files, and a killed (SIGKILL) batch loses at most this many
 GRID_KEYS = ("delay.tau_s", "network.broadcast_period_s", "network.jitter_s", "network.timeout_s")
 DISTRIBUTIONS = ("uniform", "choice", "normal_perturbation", "horizontal_direction")
+# MIL-F-8785C's intensities as JSBSim reads them: the severity 2000 ft and more above ground,
+# the wind at 20 ft (15, 30, 45 kt) below 1000 ft
 TURBULENCE_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
+TURBULENCE_WIND_20FT_MPS = {"light": 7.7, "moderate": 15.4, "severe": 23.2}
 
 
 @dataclass(frozen=True)
@@ -229,12 +232,17 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
 def _value_overrides(v: Vary, value: Any) -> dict[str, Any]:
     """The scenario overrides that one drawn value means.
 
-    A drawn delay is a fixed one; a named turbulence level is the MIL-spec model at its severity.
+    A drawn delay is a fixed one; a named turbulence level is the MIL-spec model at its severity
+    and its wind at 20 ft.
     """
     if v.key == "delay.tau_s":
         return {"delay.kind": "fixed", v.key: value}
     if v.key == "turbulence.kind" and value in TURBULENCE_SEVERITY:
-        return {"turbulence.severity": TURBULENCE_SEVERITY[value], v.key: "milspec"}
+        return {
+            "turbulence.severity": TURBULENCE_SEVERITY[value],
+            "turbulence.wind_20ft_mps": TURBULENCE_WIND_20FT_MPS[value],
+            v.key: "milspec",
+        }
     return {v.key: value}
 
 
