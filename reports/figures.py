@@ -76,9 +76,10 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
     show the vector figure itself, the PDF is for papers.
     """
     _literal_text(fig)
-    thin_lines(fig)
     out = OutputFolder(folder)  # each file written whole, never through a link
-    for fmt in dict.fromkeys(("svg", *formats)):
+    for fmt in [*dict.fromkeys(f for f in formats if f != "svg"), "svg"]:  # the PDF whole
+        if fmt == "svg":
+            thin_lines(fig)
         buf = io.BytesIO()
         # SVG text as text, not glyph outlines: a quarter of every figure's size, and
         # searchable in the page (the PDF keeps its embedded fonts and every vertex)

@@ -410,3 +410,21 @@ def test_clipped_spans_show_every_clipped_sample_and_merge_what_a_page_cannot_sp
     )
     np.testing.assert_allclose(clipped_spans(t, clipped, 0.15), [(0.1, 0.1), (0.5, 0.4)])
     assert clipped_spans(t, np.zeros(10, bool), 0.1) == []
+
+
+def test_the_pdf_keeps_every_vertex_the_svg_is_thinned(tmp_path):
+    import re
+
+    import matplotlib
+    from wingman.reports import figures
+
+    y = np.cumsum(np.random.default_rng(1).normal(size=3000))
+    fig, ax = figures._new((3.2, 2.4))
+    ax.plot(np.arange(3000.0), y, lw=1)
+    with matplotlib.rc_context({"pdf.compression": 0, "path.simplify": False}):
+        figures.embed(fig, "noisy", tmp_path, ("svg", "pdf"))
+    pdf = (tmp_path / "noisy.pdf").read_bytes()
+    assert len(re.findall(rb" l\n", pdf)) >= 2999  # a lineto per vertex
+    svg = (tmp_path / "noisy.svg").read_text()
+    vertices = max(len(re.findall(r"L", d)) for d in re.findall(r' d="([^"]*)"', svg))
+    assert vertices < 3000 / 4
