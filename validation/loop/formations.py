@@ -24,6 +24,25 @@ SHAPES = ("line", "vee", "echelon", "grid")
 GRAPHS = ("chain", "ring", "k_nearest", "complete")
 FORMATION_KEYS = {"shape", "count", "spacing_m", "initial_error_m"}
 MAX_COUNT = 256
+MAX_GENERATED = 1e4  # the largest spacing (m), initial error (m) and gain
+# The generator's keys beside each section's own, as the scenario schema states them
+# (validation.loop.schema); expand() checks the same values.
+GENERATOR_SCHEMA = {
+    "formation": {
+        "shape": {"enum": list(SHAPES)},
+        "count": {"type": "integer", "minimum": 1, "maximum": MAX_COUNT, "default": 4},
+        "spacing_m": {"type": "number", "exclusiveMinimum": 0, "maximum": MAX_GENERATED,
+                      "default": 60.0},
+        "initial_error_m": {"type": "number", "minimum": 0, "maximum": MAX_GENERATED,
+                            "default": 20.0},
+    },
+    "topology": {
+        "graph": {"enum": list(GRAPHS), "default": "chain"},
+        "k": {"type": "integer", "minimum": 1, "default": 2},
+    },
+    "controller": {"gain": {"type": "number", "exclusiveMinimum": 0, "maximum": MAX_GENERATED,
+                            "default": 5.5}},
+}  # fmt: skip
 
 
 def _slots(shape: str, count: int) -> np.ndarray:
@@ -83,9 +102,9 @@ def expand(table: dict[str, Any], fail) -> dict[str, Any]:
     if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_COUNT:
         fail(f"formation.count must be an integer in [1, {MAX_COUNT}], got {count!r}")
     for name, value, hi in (
-        ("formation.spacing_m", spacing, 1e4),
-        ("formation.initial_error_m", error, 1e4),
-        ("controller.gain", gain, 1e4),
+        ("formation.spacing_m", spacing, MAX_GENERATED),
+        ("formation.initial_error_m", error, MAX_GENERATED),
+        ("controller.gain", gain, MAX_GENERATED),
     ):
         if (
             isinstance(value, bool)

@@ -51,6 +51,37 @@ MAX_WIND_MPS = 60.0
 LAW_TIMEOUT_S = 60.0  # default budget of a law's code per simulation (built-ins: about 0.2 s)
 
 
+@dataclass(frozen=True)
+class Range:
+    """The values a scalar key may take: ``[lo, hi]``, either end open, with its unit."""
+
+    lo: float
+    hi: float
+    unit: str = ""
+    open_lo: bool = False
+    open_hi: bool = False
+
+    def holds(self, value: float) -> bool:
+        """Whether ``value`` lies in the range."""
+        above = value > self.lo if self.open_lo else value >= self.lo
+        below = value < self.hi if self.open_hi else value <= self.hi
+        return above and below
+
+    def text(self) -> str:
+        """``(0, 86400] s`` style."""
+        left, right = "(" if self.open_lo else "[", ")" if self.open_hi else "]"
+        return f"{left}{self.lo:g}, {self.hi:g}{right}{' ' + self.unit if self.unit else ''}"
+
+
+def ranged(default: float, lo: float, hi: float, unit: str = "", **ends: bool) -> Any:
+    """A scenario key with its range, declared once.
+
+    The door checks it (:func:`_check`), the JSON Schema states it
+    (:func:`validation.loop.schema.json_schema`). ``ends``: ``open_lo``, ``open_hi``.
+    """
+    return field(default=default, metadata={"range": Range(lo, hi, unit, **ends)})
+
+
 class ScenarioError(ValueError):
     """A scenario that cannot be loaded or run; the message names the file and key."""
 
@@ -59,8 +90,8 @@ class ScenarioError(ValueError):
 class SimulationSpec:
     """Time grid: horizon and control rate (control period ``1 / rate_hz``), master seed."""
 
-    horizon_s: float = 60.0
-    rate_hz: int = 60
+    horizon_s: float = ranged(60.0, 0, 86_400, "s", open_lo=True)
+    rate_hz: int = ranged(60, 1, 1000, "Hz")
     seed: int = 0
 
 
@@ -119,12 +150,12 @@ class WindSpec:
     JSBSim through the air-relative velocity.
     """
 
-    speed_mps: float = 0.0
-    from_deg: float = 270.0
+    speed_mps: float = ranged(0.0, 0, MAX_WIND_MPS, "m/s")
+    from_deg: float = ranged(270.0, 0, 360, "deg")
     profile: Literal["uniform", "power", "log"] = "uniform"
-    reference_height_m: float = 10.0
-    exponent: float = 1.0 / 7.0
-    roughness_m: float = 0.03
+    reference_height_m: float = ranged(10.0, 0, 20_000, "m", open_lo=True)
+    exponent: float = ranged(1.0 / 7.0, 0, 1)
+    roughness_m: float = ranged(0.03, 0, 10, "m", open_lo=True)
 
     def steady(self) -> SteadyWind:
         """The wind as the plants take it."""
@@ -142,7 +173,7 @@ class WindSpec:
 class LoadingFactorSpec:
     """The aircraft's mass as a factor on the ``[loading]`` of its aircraft file (1: as stated)."""
 
-    mass_factor: float = 1.0
+    mass_factor: float = ranged(1.0, 0.5, 1.5)
 
 
 @dataclass(frozen=True)
@@ -190,15 +221,15 @@ class NetworkSpec:
     exchange estimates without delay) or ``delayed`` (through the same latencies and losses).
     """
 
-    broadcast_period_s: float = 0.0
-    jitter_s: float = 0.0
+    broadcast_period_s: float = ranged(0.0, 0, MAX_DELAY_S, "s")
+    jitter_s: float = ranged(0.0, 0, MAX_DELAY_S, "s")
     loss: Literal["none", "bernoulli", "gilbert_elliott"] = "none"
-    loss_probability: float = 0.0
-    ge_good_to_bad: float = 0.0
-    ge_bad_to_good: float = 1.0
-    ge_loss_good: float = 0.0
-    ge_loss_bad: float = 1.0
-    timeout_s: float = 0.0
+    loss_probability: float = ranged(0.0, 0, 1)
+    ge_good_to_bad: float = ranged(0.0, 0, 1)
+    ge_bad_to_good: float = ranged(1.0, 0, 1)
+    ge_loss_good: float = ranged(0.0, 0, 1)
+    ge_loss_bad: float = ranged(1.0, 0, 1)
+    timeout_s: float = ranged(0.0, 0, MAX_DELAY_S, "s")
     link_failure: tuple[float, ...] = ()
     observer_messages: Literal["instant", "delayed"] = "instant"
 
@@ -219,7 +250,7 @@ class NavigationSpec:
     velocity_noise_mps: tuple[float, ...] = (0.0, 0.0, 0.0)
     position_bias_m: tuple[float, ...] = (0.0, 0.0, 0.0)
     velocity_bias_mps: tuple[float, ...] = (0.0, 0.0, 0.0)
-    correlation_s: float = 0.0
+    correlation_s: float = ranged(0.0, 0, 86_400, "s")
 
     def is_exact(self) -> bool:
         """Whether every follower knows its own state exactly (the paper)."""
@@ -231,12 +262,12 @@ class ObserverSpec:
     """Leader-state observer (Eq. 5-7): scalar gain or Appendix B LQR, and its start."""
 
     design: Literal["scalar", "lqr"] = "scalar"
-    gain: float = 10.0
+    gain: float = ranged(10.0, 0, MAX_GAIN)
     init: Literal["leader", "zero"] = "leader"
-    lqr_q_position: float = 1.0
-    lqr_q_velocity: float = 1.0
-    lqr_r: float = 1.0
-    lqr_c_factor: float = 1.0
+    lqr_q_position: float = ranged(1.0, 0, 1e6, open_lo=True)
+    lqr_q_velocity: float = ranged(1.0, 0, 1e6, open_lo=True)
+    lqr_r: float = ranged(1.0, 0, 1e6, open_lo=True)
+    lqr_c_factor: float = ranged(1.0, 0, 1e6, open_lo=True)
     leader_model: Literal["constant_velocity", "manoeuvre"] = "constant_velocity"
 
 
@@ -245,13 +276,14 @@ class ControllerSpec:
     """Formation law (Eq. 9, 11): ``F`` blocks, ``K_i^u``, coupling gain and form, variant."""
 
     feedback_gains: tuple[float, ...]
-    position_gain: float = 0.02
-    velocity_gain: float = 0.1
-    coupling_gain: float = 0.3
+    position_gain: float = ranged(0.02, -MAX_GAIN, MAX_GAIN)
+    velocity_gain: float = ranged(0.1, -MAX_GAIN, MAX_GAIN)
+    coupling_gain: float = ranged(0.3, -MAX_GAIN, MAX_GAIN)
     coupling_form: CouplingForm = "plus_laplacian"
     law: str = "delay_aware"  # built-in, registered in wingman.laws, or package.module:factory
     params: dict = field(default_factory=dict)  # the law's own parameters, checked by the law
-    law_timeout_s: float = LAW_TIMEOUT_S  # the law's code over one simulation, at most
+    # the law's code over one simulation, at most
+    law_timeout_s: float = ranged(LAW_TIMEOUT_S, 0, 86_400, "s", open_lo=True)
 
 
 @dataclass(frozen=True)
@@ -259,10 +291,10 @@ class DelaySpec:
     """Communication delay (Sec. 5.2-5.3): none, fixed ``tau_s`` or random in a range."""
 
     kind: Literal["none", "fixed", "random"] = "fixed"
-    tau_s: float = 0.2
-    min_s: float = 0.15
-    max_s: float = 0.25
-    period_s: float = 0.5
+    tau_s: float = ranged(0.2, 0, MAX_DELAY_S, "s")
+    min_s: float = ranged(0.15, 0, MAX_DELAY_S, "s")
+    max_s: float = ranged(0.25, 0, MAX_DELAY_S, "s")
+    period_s: float = ranged(0.5, 0, MAX_DELAY_S, "s")
     prehistory: Literal["none", "initial"] = "none"
     link_extra_s: tuple[tuple[float, ...], ...] = ()  # per link (receiver, sender), added
 
@@ -282,14 +314,14 @@ class GustSpec:
     front reaches it.
     """
 
-    amplitude_mps: float = 0.0
+    amplitude_mps: float = ranged(0.0, -MAX_GUST_MPS, MAX_GUST_MPS, "m/s")
     direction: Vec3 = (1.0, 0.0, 0.0)
     vector_mps: tuple[float, ...] = ()
-    start_s: float = 5.0
-    duration_s: float = 5.0
+    start_s: float = ranged(5.0, 0, 86_400, "s")
+    duration_s: float = ranged(5.0, 0, 3600, "s", open_lo=True)
     apply_to_leader: bool = False
     model: Literal["wind", "velocity_disturbance"] = "wind"
-    front_speed_mps: float = 0.0
+    front_speed_mps: float = ranged(0.0, 0, MAX_GUST_MPS, "m/s")
 
     def peak_vector_mps(self) -> np.ndarray:
         """``(3,)`` peak of the gust (ENU, m/s); zero when there is no gust."""
@@ -305,16 +337,16 @@ class TurbulenceSpec:
     """Dryden turbulence for JSBSim runs (the ideal model has no equivalent and ignores it)."""
 
     kind: Literal["none", "milspec", "tustin"] = "none"
-    severity: int = 3
-    wind_20ft_mps: float = 7.7
+    severity: int = ranged(3, 1, 7)
+    wind_20ft_mps: float = ranged(7.7, 0, 50, "m/s")
 
 
 @dataclass(frozen=True)
 class MetricsSpec:
     """Bands for settling time and observer convergence, as fractions of the initial error."""
 
-    settling_fraction: float = 0.02
-    observer_fraction: float = 0.01
+    settling_fraction: float = ranged(0.02, 0, 1, open_lo=True, open_hi=True)
+    observer_fraction: float = ranged(0.01, 0, 1, open_lo=True, open_hi=True)
 
 
 @dataclass(frozen=True)
@@ -327,11 +359,11 @@ class SafetySpec:
     for the ideal model; a JSBSim or point-mass run uses its aircraft's span.
     """
 
-    span_m: float = 11.0  # a C172's span
-    wake_length_spans: float = 20.0
-    wake_lateral_spans: float = 1.0
-    wake_below_spans: float = 1.0
-    wake_above_spans: float = 0.5
+    span_m: float = ranged(11.0, 0, 1e3, open_lo=True)  # a C172's span
+    wake_length_spans: float = ranged(20.0, 0, 1e3, open_lo=True)
+    wake_lateral_spans: float = ranged(1.0, 0, 1e3, open_lo=True)
+    wake_below_spans: float = ranged(1.0, 0, 1e3, open_lo=True)
+    wake_above_spans: float = ranged(0.5, 0, 1e3, open_lo=True)
 
 
 @dataclass(frozen=True)
@@ -343,16 +375,19 @@ class CriterionSpec:
     ``cap_s``. The metrics of the paper (IAE, ITAE, final error) stay those of the horizon.
     """
 
-    tolerance_m: float = 1.1  # 10 % of a C172's 11.0 m span: the close-formation benefit is lost
-    window_s: float = 20.0  # late window of the growth-rate fit and of the residual
+    # 10 % of a C172's 11.0 m span: the close-formation benefit is lost
+    tolerance_m: float = ranged(1.1, 0, 1e4, "m", open_lo=True)
+    # late window of the growth-rate fit and of the residual (8 blocks of 2 samples or more)
+    window_s: float = ranged(20.0, 2.0, 86_400, "s")
     # envelope rates whose interval lies within +- this are flat (a doubling in 23 min); below
     # the ideal loop's +0.0013 1/s one step past its sampled margin, so that one is not flat
-    growth_tol_per_s: float = 0.0005
-    confidence: float = 0.9  # two-sided level of the growth rate's interval
+    growth_tol_per_s: float = ranged(0.0005, 0, 1, "1/s")
+    confidence: float = ranged(0.9, 0.5, 0.999)  # two-sided level of the growth rate's interval
     # growth and flatness are judged on the envelope + this: an error floor smaller than it (a
     # trim drifting with fuel burn) is not resolved; at most the smallest tolerance read, 0.25x
-    floor_m: float = 0.25
-    cap_s: float = 180.0  # the longest a run goes on (at least the horizon)
+    floor_m: float = ranged(0.25, 0, 1e4, "m")
+    # the longest a run goes on (at least the horizon)
+    cap_s: float = ranged(180.0, 0, 86_400, "s", open_lo=True)
 
 
 @dataclass(frozen=True)
@@ -619,6 +654,20 @@ def _build(cls: type, table: dict[str, Any], section: str, where: str) -> Any:
     return cls(**kwargs)
 
 
+def ranged_keys(s: Scenario) -> list[tuple[str, Range, float]]:
+    """Every key declared with a range (:func:`ranged`): ``(section.key, range, value)``."""
+    out = []
+    for section in dataclasses.fields(Scenario):
+        spec = getattr(s, section.name)
+        if dataclasses.is_dataclass(spec):
+            for f in dataclasses.fields(spec):
+                if "range" in f.metadata:
+                    out.append(
+                        (f"{section.name}.{f.name}", f.metadata["range"], getattr(spec, f.name))
+                    )
+    return out
+
+
 def _check(s: Scenario, where: str) -> None:
     """Cross-field checks, ranges and resource caps; each error names the key(s) involved."""
 
@@ -626,13 +675,9 @@ def _check(s: Scenario, where: str) -> None:
         raise ScenarioError(f"{where}: {msg}")
 
     def within(key: str, value: float, lo: float, hi: float, unit: str = "", open_lo=False):
-        low_ok = value > lo if open_lo else value >= lo
-        if not (low_ok and value <= hi):
-            bracket = "(" if open_lo else "["
-            fail(
-                f"{key} must be in {bracket}{lo:g}, {hi:g}]{' ' + unit if unit else ''}, "
-                f"got {value!r}"
-            )
+        allowed = Range(lo, hi, unit, open_lo)
+        if not allowed.holds(value):
+            fail(f"{key} must be in {allowed.text()}, got {value!r}")
 
     def each(key: str, rows, bound: float, unit: str) -> None:
         for i, row in enumerate(rows):
@@ -644,9 +689,10 @@ def _check(s: Scenario, where: str) -> None:
                         f"got {value!r}"
                     )
 
+    for key, allowed, value in ranged_keys(s):
+        if not allowed.holds(value):
+            fail(f"{key} must be in {allowed.text()}, got {value!r}")
     sim, d, n = s.simulation, s.delay, s.n_followers
-    within("simulation.rate_hz", sim.rate_hz, 1, 1000, "Hz")
-    within("simulation.horizon_s", sim.horizon_s, 0, 86_400, "s", open_lo=True)
     if not 0 <= sim.seed < 2**63:
         fail(f"simulation.seed must be an integer in [0, 2**63), got {sim.seed}")
     if sim.horizon_s * sim.rate_hz < 1 - 1e-9:
@@ -654,21 +700,6 @@ def _check(s: Scenario, where: str) -> None:
             f"simulation.horizon_s = {sim.horizon_s} s is shorter than one control period "
             f"(1/{sim.rate_hz} s)"
         )
-    for key in (
-        "span_m",
-        "wake_length_spans",
-        "wake_lateral_spans",
-        "wake_below_spans",
-        "wake_above_spans",
-    ):
-        within(f"safety.{key}", getattr(s.safety, key), 0, 1e3, open_lo=True)
-    cr = s.criterion
-    within("criterion.tolerance_m", cr.tolerance_m, 0, 1e4, "m", open_lo=True)
-    within("criterion.window_s", cr.window_s, 2.0, 86_400, "s")  # 8 blocks of 2 samples or more
-    within("criterion.growth_tol_per_s", cr.growth_tol_per_s, 0, 1, "1/s")
-    within("criterion.confidence", cr.confidence, 0.5, 0.999, "")
-    within("criterion.floor_m", cr.floor_m, 0, 1e4, "m")
-    within("criterion.cap_s", cr.cap_s, 0, 86_400, "s", open_lo=True)
     if s.max_steps + 1 > MAX_SAMPLES:
         fail(
             f"max(simulation.horizon_s, criterion.cap_s) x simulation.rate_hz gives "
@@ -704,12 +735,7 @@ def _check(s: Scenario, where: str) -> None:
     if len(c.feedback_gains) != n:
         fail(f"controller.feedback_gains has {len(c.feedback_gains)} values, need {n}")
     each("controller.feedback_gains", c.feedback_gains, MAX_GAIN, "")
-    for key in ("position_gain", "velocity_gain", "coupling_gain"):
-        within(f"controller.{key}", getattr(c, key), -MAX_GAIN, MAX_GAIN)
     o = s.observer
-    within("observer.gain", o.gain, 0, MAX_GAIN)
-    for key in ("lqr_q_position", "lqr_q_velocity", "lqr_r", "lqr_c_factor"):
-        within(f"observer.{key}", getattr(o, key), 0, 1e6, open_lo=True)
     adj = s.topology.adjacency
     if any(len(row) != len(adj) for row in adj):
         fail("topology.adjacency must be square")
@@ -725,8 +751,6 @@ def _check(s: Scenario, where: str) -> None:
             v < 0 or v > 1e3 for row in rows for v in (row if isinstance(row, tuple) else [row])
         ):
             fail(f"topology.{key} entries must be in [0, 1000]")
-    for key in ("tau_s", "min_s", "max_s", "period_s"):
-        within(f"delay.{key}", getattr(d, key), 0, MAX_DELAY_S, "s")
     try:
         if d.kind == "fixed":
             delay_steps(d.tau_s, sim.rate_hz)
@@ -751,9 +775,6 @@ def _check(s: Scenario, where: str) -> None:
             f"control steps, more than the cap of {MAX_DELAY_STEPS}"
         )
     g = s.gust
-    within("gust.amplitude_mps", g.amplitude_mps, -MAX_GUST_MPS, MAX_GUST_MPS, "m/s")
-    within("gust.start_s", g.start_s, 0, 86_400, "s")
-    within("gust.duration_s", g.duration_s, 0, 3600, "s", open_lo=True)
     each("gust.direction", [g.direction], MAX_POSITION_M, "")
     if g.amplitude_mps != 0 and not any(g.direction):
         fail("gust.direction must be a non-zero vector")
@@ -763,14 +784,6 @@ def _check(s: Scenario, where: str) -> None:
         each("gust.vector_mps", [g.vector_mps], MAX_GUST_MPS, "m/s")
         if g.amplitude_mps != 0:
             fail("give either gust.vector_mps or gust.amplitude_mps with gust.direction, not both")
-    within("gust.front_speed_mps", g.front_speed_mps, 0, MAX_GUST_MPS, "m/s")
-    t = s.turbulence
-    within("turbulence.severity", t.severity, 1, 7)
-    within("turbulence.wind_20ft_mps", t.wind_20ft_mps, 0, 50, "m/s")
-    for key in ("settling_fraction", "observer_fraction"):
-        value = getattr(s.metrics, key)
-        if not 0 < value < 1:
-            fail(f"metrics.{key} must be in (0, 1), got {value!r}")
     starts = [g.start_s for g in s.topology.schedule]
     if any(b <= a for a, b in itertools.pairwise(starts)) or any(t < 0 for t in starts):
         fail("topology.schedule: start_s must be non-negative and strictly increasing")
@@ -803,19 +816,10 @@ def _check(s: Scenario, where: str) -> None:
     _check_manoeuvres(s, fail, within)
     net = s.network
     for key in ("broadcast_period_s", "jitter_s", "timeout_s"):
-        within(f"network.{key}", getattr(net, key), 0, MAX_DELAY_S, "s")
         try:
             delay_steps(getattr(net, key), sim.rate_hz)
         except ValueError as exc:
             fail(f"network.{key}: {exc}")
-    for key in (
-        "loss_probability",
-        "ge_good_to_bad",
-        "ge_bad_to_good",
-        "ge_loss_good",
-        "ge_loss_bad",
-    ):
-        within(f"network.{key}", getattr(net, key), 0, 1)
     if net.link_failure and (
         len(net.link_failure) != 2 or not all(0 <= p <= 1 for p in net.link_failure)
     ):
@@ -836,19 +840,11 @@ def _check(s: Scenario, where: str) -> None:
             fail(f"navigation.{key} needs 3 values (east, north, up), got {len(values)}")
         for axis, value in zip("enu", values, strict=True):
             within(f"navigation.{key} ({axis})", value, 0, hi, unit)
-    within("navigation.correlation_s", nav.correlation_s, 0, 86_400, "s")
     wind = s.wind
-    within("wind.speed_mps", wind.speed_mps, 0, MAX_WIND_MPS, "m/s")
-    within("wind.from_deg", wind.from_deg, 0, 360, "deg")
-    within("wind.reference_height_m", wind.reference_height_m, 0, 20_000, "m", open_lo=True)
-    within("wind.exponent", wind.exponent, 0, 1)
-    within("wind.roughness_m", wind.roughness_m, 0, 10, "m", open_lo=True)
     if wind.profile == "log" and wind.roughness_m >= wind.reference_height_m:
         fail("wind.roughness_m must be below wind.reference_height_m (the log law)")
-    within("loading.mass_factor", s.loading.mass_factor, 0.5, 1.5)
     if o.design == "lqr":  # after the graph's own checks
         _check_lqr(s, fail)
-    within("controller.law_timeout_s", c.law_timeout_s, 0, 86_400, "s", open_lo=True)
     from wingman.validation.loop.guest import LawGuard  # guest imports this module
 
     try:
