@@ -43,8 +43,11 @@ def test_the_wheel_works_from_a_folder_with_reports_and_validation_directories(t
         from wingman.validation.loop.scenario import load_scenario
         from wingman.validation.loop.simulate import simulate
 
+        from wingman.validation.loop.schema import json_schema, shipped
+
         run = simulate(load_scenario("paper", {"simulation.horizon_s": 30.0}))[0]
         fig = figures.error_norms(metrics.figure_series(run), None, "paper")
+        assert shipped() == json_schema()  # the scenario schema is in the wheel
         print(wingman.__version__, metrics.summary(run)["criterion"]["verdict"])
         """
     )
