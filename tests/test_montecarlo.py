@@ -1,3 +1,4 @@
+import ast
 import os
 import signal
 import subprocess
@@ -213,3 +214,22 @@ def test_a_named_turbulence_level_sets_the_intensity_at_every_height():
         "turbulence.severity": 6,  # what JSBSim reads from 2000 ft above ground
         "turbulence.wind_20ft_mps": 23.2,  # 45 kt: what it reads below 1000 ft
     }
+
+
+def test_a_row_records_the_turbulence_level_drawn_not_the_model(tmp_path):
+    spec = tmp_path / "levels.toml"
+    spec.write_text(
+        'name = "levels"\nbase = "small-signal"\nplants = ["ideal"]\nn = 6\nseed = 2\n'
+        '[set]\n"simulation.horizon_s" = 1.0\n"criterion.cap_s" = 1.0\n'
+        '[[vary]]\nkey = "turbulence.kind"\ndist = "choice"\n'
+        'values = ["light", "moderate", "severe", "none"]\n'
+    )
+    loaded = mc.load_spec(str(spec))
+    rows = [mc.run_one(loaded, k, "ideal") for k in range(6)]
+    for row in rows:
+        inputs = dict(ast.literal_eval(row["inputs"]))  # the repr of the sorted overrides
+        level = row["in.turbulence.kind"]
+        assert level in ("light", "moderate", "severe", "none"), level
+        if level != "none":
+            assert inputs["turbulence.wind_20ft_mps"] == mc.TURBULENCE_WIND_20FT_MPS[level]
+    assert {row["in.turbulence.kind"] for row in rows} - {"none"}  # a named level was drawn

@@ -229,6 +229,15 @@ def load_spec(name_or_path: str, n: int | None = None) -> Spec:
     return spec
 
 
+def _turbulence_level(overrides: dict[str, Any], values: tuple) -> str:
+    """The named level (``light``, ...) whose severity and 20-ft wind ``overrides`` set, if any."""
+    drawn = (overrides.get("turbulence.severity"), overrides.get("turbulence.wind_20ft_mps"))
+    for name in values:
+        if drawn == (TURBULENCE_SEVERITY.get(name), TURBULENCE_WIND_20FT_MPS.get(name)):
+            return name
+    return "milspec"
+
+
 def _value_overrides(v: Vary, value: Any) -> dict[str, Any]:
     """The scenario overrides that one drawn value means.
 
@@ -361,6 +370,8 @@ def run_one(spec: Spec, k: int, plant: str) -> dict[str, Any]:
                 val = float(np.degrees(np.arctan2(val[1], val[0])))
             elif isinstance(val, list):  # per-link delays: the largest extra delay
                 val = float(np.max(val))
+            elif v.key == "turbulence.kind" and val == "milspec":  # the level drawn, by name
+                val = _turbulence_level(overrides, v.values)
             row[f"in.{v.key}"] = val
         s = load_scenario(spec.base, overrides)
         if plant == "ideal":
