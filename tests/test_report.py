@@ -298,6 +298,9 @@ def test_summary_json_follows_its_shipped_schema(report):
     broken = {**summary, "audit": [{"claim": "made up"}]}
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(broken, schema)
+    cell = schema["$defs"]["cell"]["properties"]
+    assert set(cell["verdict"]["enum"]) == set(audit.LEGEND)  # every verdict word, "unresolved" too
+    assert set(cell["class"]["enum"]) == set(audit.VERDICT_CLASS.values())
 
 
 def test_error_bars_draw_each_variant_the_tolerance_and_failures():
