@@ -19,8 +19,13 @@ from wingman.aircraft.earth import G0_MPS2
 from wingman.aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
 from wingman.validation.loop import batch, metrics
 from wingman.validation.loop.plants import LimitedIdealPlant
-from wingman.validation.loop.scenario import Scenario, ScenarioError, require_jsbsim_model
-from wingman.validation.loop.simulate import Run, simulate, simulate_batch
+from wingman.validation.loop.scenario import (
+    Scenario,
+    ScenarioError,
+    load_aircraft,
+    require_jsbsim_model,
+)
+from wingman.validation.loop.simulate import Run, ideal_batch, simulate, simulate_batch
 from wingman.validation.output import safe_name
 
 from wingman.folders import OutputFolder
@@ -38,8 +43,6 @@ def fleet(scenario: Scenario, config: AircraftConfig) -> list[AircraftConfig]:
         If a follower's speed band does not hold the leader's trim speed (it could not keep
         station with the leader), naming the airframe.
     """
-    from wingman.validation.loop.scenario import load_aircraft
-
     names = scenario.formation.aircraft
     configs = (
         [load_aircraft(name) for name in names] if names else [config] * (scenario.n_followers + 1)
@@ -280,6 +283,22 @@ def fly_batch(runs: Sequence[Scenario], config: AircraftConfig) -> list[Run]:
         check_flyable(s, config, "pointmass")
         adapted.append(adapt_to_aircraft(s, config))
     return simulate_batch(adapted, pointmass_batch(adapted, config))
+
+
+def fly_runs(runs: Sequence[Scenario], plant: str) -> list[Run]:
+    """Runs that differ only in what a batch's runs may, each as alone on ``plant``.
+
+    ``plant``: ``ideal``, ``NAME`` or ``pointmass:NAME``; one batch where the plant steps runs
+    as one array (the ideal model, the point mass; :mod:`validation.loop.batch`), else one by
+    one (JSBSim).
+    """
+    kind, aircraft = parse_plant(plant)
+    if kind == "ideal":
+        return simulate_batch(runs, ideal_batch(runs))
+    config = load_aircraft(aircraft)
+    if kind == "pointmass":
+        return fly_batch(runs, config)
+    return [fly_alone(s, config, kind) for s in runs]
 
 
 def plant_factory(scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim"):

@@ -383,17 +383,12 @@ def run_points(name: str, overrides: list[dict], plant: str) -> list[dict[str, A
     delay, gust, initial positions; :func:`batched_axis`). Each verdict equals
     :func:`run_point`'s of the same point to round-off.
     """
-    from wingman.validation.loop.flight import fly_batch, parse_plant
-    from wingman.validation.loop.simulate import ideal_batch, simulate_batch
+    from wingman.validation.loop.flight import fly_runs
 
-    runs = [load_scenario(name, ov) for ov in overrides]
-    kind, aircraft = parse_plant(plant)
-    if kind == "ideal":
-        flown = simulate_batch(runs, ideal_batch(runs))
-    elif kind == "pointmass":
-        flown = fly_batch(runs, load_aircraft(aircraft))
-    else:
+    if plant != "ideal" and not plant.startswith("pointmass:"):
         raise ValueError(f"plant {plant!r} flies one run at a time (ideal or pointmass:NAME)")
+    runs = [load_scenario(name, ov) for ov in overrides]
+    flown = fly_runs(runs, plant)
     out = []
     for r, run in enumerate(flown):
         clipped = (run.extras or {}).get("clipped")

@@ -267,8 +267,7 @@ def task_ensemble(variant: str, plant: str, n: int, spread: str = "near") -> dic
     which on the paper's graph (no cycle among the followers) gives Pi's modes exactly. Start
     ``k`` is :func:`ensemble_start` of ``spread``, the same for every variant.
     """
-    from wingman.validation.loop.flight import fly_alone, fly_batch
-    from wingman.validation.loop.simulate import ideal_batch, simulate_batch
+    from wingman.validation.loop.flight import fly_runs
 
     base = load_scenario("paper")
     pi = closed_loop(base).pi
@@ -283,14 +282,7 @@ def task_ensemble(variant: str, plant: str, n: int, spread: str = "near") -> dic
         )
         for k in range(n)
     ]
-    kind, aircraft = _plant(plant)
-    # they differ in their starts only: one batch where the plant steps runs as one array
-    if kind == "ideal":
-        flown = simulate_batch(runs, ideal_batch(runs))
-    elif kind == "pointmass":
-        flown = fly_batch(runs, load_aircraft(aircraft))
-    else:
-        flown = [fly_alone(s, load_aircraft(aircraft), kind) for s in runs]
+    flown = fly_runs(runs, plant)  # they differ in their starts only
     return {"rows": [_brief(run) for run in flown]}
 
 
