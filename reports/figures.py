@@ -27,7 +27,6 @@ SVG_SIMPLIFY_PT = 0.5
 # A long line keeps, in every slice of its axes this wide, only its lowest and highest vertex
 # (in the order they come): at the line's own width, what is drawn does not change
 THIN_BIN_PT = 1.0
-THIN_SLICES_WIDE = 540  # such slices across a full-width panel (9.6 in, its axes about 7.5 in)
 _PATH_DATA = re.compile(rb' d="([^"]*)"')
 _DECIMAL = re.compile(rb"-?\d+\.\d+")
 
@@ -99,11 +98,10 @@ def thin_lines(fig, bin_pt: float = THIN_BIN_PT) -> None:
     plain lines over a monotonic x on flat axes are thinned (no markers, steps or gaps); the
     series themselves are untouched (``--series``).
     """
-    width_in = fig.get_figwidth()
     for ax in fig.axes:
         if ax.name != "rectilinear":
             continue
-        bins = max(1, int(ax.get_position().width * width_in * 72 / bin_pt))
+        bins = _slices(ax, bin_pt)
         scale = ax.xaxis.get_transform()
         lo, hi = scale.transform(np.array(ax.get_xlim(), float))
         for line in ax.get_lines():
@@ -120,6 +118,11 @@ def thin_lines(fig, bin_pt: float = THIN_BIN_PT) -> None:
             firsts, lasts = np.r_[0, ends], np.r_[ends, len(x)] - 1
             keep = np.unique(np.r_[order[firsts], order[lasts], 0, len(x) - 1])
             line.set_data(x[keep], y[keep])
+
+
+def _slices(ax, bin_pt: float = THIN_BIN_PT) -> int:
+    """How many ``bin_pt`` slices the axes' width holds on the page."""
+    return max(1, int(ax.get_position().width * ax.figure.get_figwidth() * 72 / bin_pt))
 
 
 def _hundredth(m: re.Match) -> bytes:
@@ -222,7 +225,7 @@ def acceleration_tracking(jsb: dict, title: str) -> Figure:
     for j, (ax, name) in enumerate(zip(axes, ("x east", "y north", "z up"), strict=True)):
         ax.plot(t, jsb["u_mps2"][:, j], "k-", lw=1, label="commanded")
         ax.plot(t[:k], jsb["achieved_mps2"][:k, j], "tab:red", lw=1, label="achieved")
-        spans = clipped_spans(t, jsb["clipped"][: len(t)], (t[-1] - t[0]) / THIN_SLICES_WIDE)
+        spans = clipped_spans(t, jsb["clipped"][: len(t)], (t[-1] - t[0]) / _slices(ax))
         ax.broken_barh(
             spans,
             (0, 1),
