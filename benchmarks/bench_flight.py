@@ -28,6 +28,7 @@ import numpy as np
 from wingman.aircraft.adapter import JSBSimAircraft
 from wingman.aircraft.inner_loops import system_parameters
 from wingman.validation.loop.flight import FDM_DT_S, adapt_to_aircraft, jsbsim_factory
+from wingman.validation.loop.parts import plant_parts
 from wingman.validation.loop.scenario import load_aircraft, load_scenario
 from wingman.validation.loop.simulate import simulate
 
@@ -38,8 +39,8 @@ def _closed_s(scenario, config, inner_loops: str) -> float:
     """Seconds from the trimmed plant to the recorded runs (set-up excluded, as for bare)."""
     factory, built = jsbsim_factory(scenario, config, inner_loops), []
 
-    def timed_factory(s, n_runs):
-        plant = factory(s, n_runs)
+    def timed_factory(parts):
+        plant = factory(parts)
         built.append(time.perf_counter())
         return plant
 
@@ -100,7 +101,7 @@ def _floor_s(config, n_aircraft: int, steps: int, steps_per_period: int) -> floa
 
 def _plant_only_s(scenario, config) -> float:
     """The JSBSim plant of the loop with zero follower commands: no observer, controller, delay."""
-    plant = jsbsim_factory(scenario, config)(scenario, 1)
+    plant = jsbsim_factory(scenario, config)(plant_parts(scenario))
     u = np.zeros((1, scenario.n_followers, 3))
     t0 = time.perf_counter()
     for _ in range(scenario.n_steps):

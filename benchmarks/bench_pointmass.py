@@ -25,17 +25,17 @@ from wingman.validation.loop.scenario import Scenario, load_aircraft, load_scena
 from wingman.validation.loop.simulate import simulate_summaries
 
 
-def pointmass_factory(scenario: Scenario, config):
+def pointmass_factory(config):
     """The loop's point-mass factory, without the per-step logs (a large batch)."""
-    return flight_pointmass_factory(scenario, config, log=False)
+    return flight_pointmass_factory(config, log=False)
 
 
 def _timed(scenario: Scenario, factory, n_runs: int) -> tuple[float, list[dict]]:
     """Seconds from the built plant to the summaries of ``n_runs`` runs in one batch."""
     built: list[float] = []
 
-    def timed_factory(s, n):
-        plant = factory(s, n)
+    def timed_factory(parts):
+        plant = factory(parts)
         built.append(time.perf_counter())
         return plant
 
@@ -52,7 +52,7 @@ def measure(
     pm_s, jsb_s = [], []
     pm_iae = jsb_iae = float("nan")
     for _ in range(repeats):
-        seconds, results = _timed(s, pointmass_factory(s, config), runs)
+        seconds, results = _timed(s, pointmass_factory(config), runs)
         pm_s.append(seconds / runs)
         pm_iae = sum(results[0]["iae"].values())
         one = []

@@ -15,6 +15,7 @@ from wingman.aircraft.inversion import forward, invert
 from wingman.aircraft.plant import JSBSimPlant
 from wingman.validation.cli import main
 from wingman.validation.loop.flight import adapt_to_aircraft, fly, jsbsim_factory
+from wingman.validation.loop.parts import plant_parts
 from wingman.validation.loop.plants import one_minus_cosine_mps
 from wingman.validation.loop.scenario import (
     GustSpec,
@@ -342,7 +343,7 @@ def test_a_gust_front_reaches_the_jsbsim_aircraft_in_along_wind_order():
     )
     config = load_aircraft("c172p")
     adapted = adapt_to_aircraft(s, config)
-    plant = jsbsim_factory(adapted, config)(adapted, 1)
+    plant = jsbsim_factory(adapted, config)(plant_parts(adapted))
     try:
         for _ in range(adapted.n_steps):
             plant.advance(np.zeros((1, 4, 3)))

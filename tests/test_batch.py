@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from wingman.validation.loop.batch import check_batch
 from wingman.validation.loop.scenario import load_scenario
-from wingman.validation.loop.simulate import ideal_batch, simulate, simulate_batch
+from wingman.validation.loop.simulate import simulate, simulate_batch
 from wingman.validation.studies.margins import (
     Axis,
     Guided,
@@ -50,7 +50,7 @@ def _same_verdicts(one: list[dict], many: list[dict]) -> None:
 def test_ideal_points_in_one_batch_fly_as_alone():
     runs = [load_scenario(BASE, ov) for ov in _points()]
     alone = [simulate(s)[0] for s in runs]
-    together = simulate_batch(runs, ideal_batch(runs))
+    together = simulate_batch(runs)
     for a, b in zip(alone, together, strict=True):
         assert a.x.shape == b.x.shape
         np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-9)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from wingman.validation.cli import main
 from wingman.validation.loop.formations import GRAPHS, SHAPES
+from wingman.validation.loop.parts import plant_parts
 from wingman.validation.loop.scenario import ScenarioError, load_scenario
 from wingman.validation.loop.simulate import simulate
 
@@ -101,7 +102,7 @@ def test_a_mixed_fleet_flies_each_airframe_and_refuses_one_that_cannot_keep_up()
     s = load_scenario("mixed-fleet", {"simulation.horizon_s": 2.0, "criterion.cap_s": 2.0})
     c172p = load_aircraft("c172p")
     adapted = adapt_to_aircraft(s, c172p)
-    plant = jsbsim_factory(adapted, c172p)(adapted, 1)
+    plant = jsbsim_factory(adapted, c172p)(plant_parts(adapted))
     try:
         assert [c.name for c in plant.configs] == ["c172p", "c172x", "c172p", "c172x", "c172p"]
         assert [a.model for a in plant.aircraft] == [c.model for c in plant.configs]

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 from wingman.validation.loop import metrics
+from wingman.validation.loop.parts import plant_parts
 from wingman.validation.loop.plants import (
     IdealPlant,
     one_minus_cosine_double_integral,
@@ -125,7 +126,7 @@ def test_a_gust_front_reaches_the_aircraft_in_the_order_of_their_along_wind_posi
             "gust.apply_to_leader": True,
         },
     )
-    plant = IdealPlant(s)
+    plant = IdealPlant(plant_parts(s))
     for _ in range(s.n_steps):
         plant.measure()
         plant.advance(np.zeros((1, 4, 3)))

@@ -164,10 +164,11 @@ def test_the_exact_network_stability_predicts_the_simulated_growth(coupling, key
 
 
 def test_delayed_observer_messages_arrive_exactly_tau_late():
+    from wingman.validation.loop.parts import build
     from wingman.validation.loop.simulate import _Comms
 
     s = load_scenario("paper", {"network.observer_messages": "delayed"})
-    comms = _Comms([s], [s.simulation.seed])
+    comms = _Comms(build([s], [s.simulation.seed]).exchange)
     n, steps = s.n_followers, round(s.delay.tau_s * s.simulation.rate_hz)
     rng = np.random.default_rng(0)
     sent = []

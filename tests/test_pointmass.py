@@ -223,8 +223,8 @@ def test_summed_iae_within_10_percent_of_jsbsim_on_c172p(scenario):
     s = adapt_to_aircraft(load_scenario(scenario, {"criterion.cap_s": 60.0}), c)
     jsb = simulate(s, jsbsim_factory(s, c))[0]
 
-    def factory(sc, n_runs):
-        return PointMassPlant(c, sc.leader_initial(), sc.followers_initial(), sc.dt_s, n_runs)
+    def factory(p):
+        return PointMassPlant(c, p.leader_x, p.followers_x, p.dt_s, p.n_runs)
 
     pm = simulate(s, factory)[0]
     assert jsb.failure is None and pm.failure is None
@@ -245,7 +245,7 @@ def test_paper_gust_is_ridden_out_like_jsbsim_on_c172p():
         load_scenario("gust", {"simulation.horizon_s": 20.0, "criterion.cap_s": 20.0}), c
     )
     jsb = simulate(s, jsbsim_factory(s, c))[0]
-    pm = simulate(s, pointmass_factory(s, c))[0]
+    pm = simulate(s, pointmass_factory(c))[0]
     assert jsb.failure is None and pm.failure is None
     peak = [math.degrees(run.extras["alpha_rad"][:, 1].max()) for run in (jsb, pm)]
     assert abs(peak[0] - peak[1]) < 1.0

@@ -50,6 +50,14 @@ def test_the_notebook_example_runs_as_written(tmp_path, monkeypatch, capsys):
     assert capsys.readouterr().out.split()[:2] == ["converging", "converging"]
 
 
+def test_the_plant_example_runs_as_written(tmp_path, monkeypatch, capsys):
+    code = next(b for b in blocks() if b.startswith("# plant example"))
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "docs/api.md plant example", "exec"), {})
+    verdict, error_m = capsys.readouterr().out.split()
+    assert verdict == "converging" and 0 < float(error_m) < 0.1
+
+
 def test_the_bounds_helper_example_passes_in_a_users_own_test_suite(tmp_path):
     files = example_files()
     assert "test_damped.py" in files

@@ -79,7 +79,7 @@ def test_gust_response_with_lag_matches_the_lagged_plant():
     lag = 0.883  # aircraft/J3Cub.toml [gains] lag_s
     scenario = _formed_up_gust_scenario()
     big = AuthoritySpec(1e6, -1e6, 1e6, 1e6, 1e6)  # no clipping: the lag rung alone
-    run = simulate(scenario, lambda s, n: LimitedIdealPlant(s, n, big, lag))[0]
+    run = simulate(scenario, lambda p: LimitedIdealPlant(p, big, lag))[0]
     simulated = _peak_error(run)
     base = closed_loop(scenario)
     loop = ClosedLoop(base.pi, base.position_gain, base.velocity_gain, lag)
@@ -127,7 +127,7 @@ def test_decay_rate_is_the_spectral_abscissa_and_matches_simulation():
         delay=dataclasses.replace(scenario.delay, tau_s=tau),
         simulation=dataclasses.replace(scenario.simulation, horizon_s=60.0),
     )
-    run = simulate(s, lambda sc, n: LimitedIdealPlant(sc, n, big, lag))[0]
+    run = simulate(s, lambda p: LimitedIdealPlant(p, big, lag))[0]
     err = np.linalg.norm(run.sigma.reshape(len(run.t_s), -1), axis=1)
     w, mid = len(err) // 6, len(err) // 2
     dt = run.t_s[-w:].mean() - run.t_s[mid - w : mid].mean()

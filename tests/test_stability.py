@@ -416,7 +416,7 @@ def test_discrete_margin_with_lag_against_the_lagged_plant():
             delay=dataclasses.replace(scenario.delay, tau_s=d / 60),
             simulation=dataclasses.replace(scenario.simulation, horizon_s=600.0),
         )
-        run = simulate(s, lambda sc, n: LimitedIdealPlant(sc, n, big, lag))[0]
+        run = simulate(s, lambda p: LimitedIdealPlant(p, big, lag))[0]
         err = np.linalg.norm(run.sigma.reshape(len(run.t_s), -1), axis=1)
         w, mid = len(err) // 6, len(err) // 2
         dt = run.t_s[-w:].mean() - run.t_s[mid - w : mid].mean()

@@ -17,7 +17,8 @@ import numpy as np
 from wingman.aircraft.config import AircraftConfig
 from wingman.aircraft.earth import G0_MPS2
 from wingman.aircraft.plant import GustSetup, JSBSimPlant, TurbulenceSetup
-from wingman.validation.loop import batch, metrics
+from wingman.validation.loop import metrics
+from wingman.validation.loop.parts import PlantParts
 from wingman.validation.loop.plants import LimitedIdealPlant
 from wingman.validation.loop.scenario import (
     Scenario,
@@ -25,7 +26,7 @@ from wingman.validation.loop.scenario import (
     load_aircraft,
     require_jsbsim_model,
 )
-from wingman.validation.loop.simulate import Run, ideal_batch, simulate, simulate_batch
+from wingman.validation.loop.simulate import Run, simulate, simulate_batch
 from wingman.validation.output import safe_name
 
 from wingman.folders import OutputFolder
@@ -212,66 +213,46 @@ def plant_key(kind: str, aircraft: str | None) -> str:
     return aircraft if kind == "jsbsim" else f"{kind}:{aircraft}"
 
 
-def disturbances(scenario: Scenario) -> tuple[GustSetup | None, TurbulenceSetup | None]:
-    """The scenario's gust and turbulence as the aircraft plants take them."""
-    g, t = scenario.gust, scenario.turbulence
-    peak = g.peak_vector_mps()
+def disturbances(parts: PlantParts) -> tuple[GustSetup | None, TurbulenceSetup | None]:
+    """The runs' gust and turbulence as the aircraft plants take them.
+
+    With per-run gusts (``parts.per_run``: a batch of search points) the setup's vector is a
+    unit one and the plant takes each run's peak from ``parts.gust_peaks_mps``.
+    """
+    g, t = parts.gust, parts.turbulence
     gust = None
-    if np.any(peak):
-        vec = tuple(float(c) for c in peak)
+    if np.any(parts.gust_peaks_mps):
+        vec = (1.0, 0.0, 0.0) if parts.per_run else tuple(float(c) for c in parts.gust_peaks_mps[0])
         gust = GustSetup(vec, g.start_s, g.duration_s, g.apply_to_leader, g.front_speed_mps)
     turb = None if t.kind == "none" else TurbulenceSetup(t.kind, t.severity, t.wind_20ft_mps)
     return gust, turb
 
 
-def pointmass_factory(scenario: Scenario, config: AircraftConfig, log: bool = True):
-    """Plant factory flying ``config``'s Appendix A point mass (batched; ``log`` keeps extras)."""
-    gust, turb = disturbances(scenario)
+def pointmass_factory(config: AircraftConfig, log: bool = True):
+    """Plant factory flying ``config``'s Appendix A point mass (batched; ``log`` keeps extras).
 
-    def factory(s: Scenario, n_runs: int):
-        return _pointmass(s, config, n_runs, s.followers_initial(), gust, turb, log)
-
-    return factory
-
-
-def _pointmass(s: Scenario, config, n_runs: int, followers, gust, turb, log: bool, **batched):
-    """The point-mass plant of ``s`` (``batched``: what the runs of a batch take each)."""
+    A batch of search points (``PlantParts.per_run``) flies each run's own initial positions
+    and gust peak.
+    """
     from wingman.aircraft.pointmass import PointMassPlant
 
-    return PointMassPlant(
-        config,
-        s.leader_initial(),
-        followers,
-        s.dt_s,
-        n_runs,
-        gust,
-        turb,
-        seed=s.simulation.seed,
-        log=log,
-        reference=s.leader_reference() if s.leader.manoeuvres else None,
-        wind=s.wind.steady(),
-        mass_factor=s.loading.mass_factor,
-        **batched,
-    )
-
-
-def pointmass_batch(runs: Sequence[Scenario], config: AircraftConfig, log: bool = True):
-    """The point-mass factory flying the runs of a batch (:mod:`validation.loop.batch`).
-
-    ``runs`` are adapted to the aircraft already (:func:`adapt_to_aircraft`); each run takes
-    its own initial positions and gust peak, the rest is the first run's.
-    """
-    s0 = runs[0]
-    g = s0.gust
-    peaks = batch.gust_peaks_mps(runs)
-    gust = GustSetup((1.0, 0.0, 0.0), g.start_s, g.duration_s, g.apply_to_leader, g.front_speed_mps)
-    _, turb = disturbances(s0)
-    followers = batch.followers_initial(runs)
-
-    gust = gust if np.any(peaks) else None
-
-    def factory(s: Scenario, n_runs: int):
-        return _pointmass(s, config, n_runs, followers, gust, turb, log, gust_peaks_mps=peaks)
+    def factory(p: PlantParts) -> PointMassPlant:
+        gust, turb = disturbances(p)
+        return PointMassPlant(
+            config,
+            p.leader_x,
+            p.followers_x,
+            p.dt_s,
+            p.n_runs,
+            gust,
+            turb,
+            seed=p.seed,
+            log=log,
+            reference=p.reference,
+            wind=p.wind,
+            mass_factor=p.mass_factor,
+            gust_peaks_mps=p.gust_peaks_mps if p.per_run else None,
+        )
 
     return factory
 
@@ -282,7 +263,7 @@ def fly_batch(runs: Sequence[Scenario], config: AircraftConfig) -> list[Run]:
     for s in runs:
         check_flyable(s, config, "pointmass")
         adapted.append(adapt_to_aircraft(s, config))
-    return simulate_batch(adapted, pointmass_batch(adapted, config))
+    return simulate_batch(adapted, pointmass_factory(config))
 
 
 def fly_runs(runs: Sequence[Scenario], plant: str) -> list[Run]:
@@ -294,7 +275,7 @@ def fly_runs(runs: Sequence[Scenario], plant: str) -> list[Run]:
     """
     kind, aircraft = parse_plant(plant)
     if kind == "ideal":
-        return simulate_batch(runs, ideal_batch(runs))
+        return simulate_batch(runs)
     config = load_aircraft(aircraft)
     if kind == "pointmass":
         return fly_batch(runs, config)
@@ -304,7 +285,7 @@ def fly_runs(runs: Sequence[Scenario], plant: str) -> list[Run]:
 def plant_factory(scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim"):
     """The factory of an aircraft plant: ``jsbsim`` (6-DoF) or ``pointmass`` (Appendix A)."""
     if plant == "pointmass":
-        return pointmass_factory(scenario, config)
+        return pointmass_factory(config)
     return jsbsim_factory(scenario, config)
 
 
@@ -320,27 +301,26 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
 
     ``inner_loops`` chooses the JSBSim system (default) or the reference Python loops.
     """
-    seq = np.random.SeedSequence(scenario.simulation.seed).spawn(scenario.n_followers + 2)[1:]
-    seeds = [int(s.generate_state(1)[0] % (2**31 - 1)) for s in seq]
-    gust, turb = disturbances(scenario)
     configs = fleet(scenario, config)
 
-    def factory(s: Scenario, n_runs: int) -> JSBSimPlant:
-        if n_runs != 1:
+    def factory(p: PlantParts) -> JSBSimPlant:
+        if p.n_runs != 1:
             raise ValueError("the JSBSim plant flies one run at a time")
+        seq = np.random.SeedSequence(p.seed).spawn(p.n_followers + 2)[1:]
+        gust, turb = disturbances(p)
         return JSBSimPlant(
             configs,
-            s.leader_initial(),
-            s.followers_initial(),
-            s.dt_s,
+            p.leader_x,
+            p.followers_x[0],
+            p.dt_s,
             FDM_DT_S,
-            seeds,
+            [int(s.generate_state(1)[0] % (2**31 - 1)) for s in seq],
             gust,
             turb,
             inner_loops,
-            s.leader_reference() if s.leader.manoeuvres else None,
-            s.wind.steady(),
-            s.loading.mass_factor,
+            p.reference,
+            p.wind,
+            p.mass_factor,
         )
 
     return factory
@@ -397,8 +377,8 @@ def gap_runs(adapted: Scenario, config: AircraftConfig) -> dict[str, Run]:
     """
     auth, lag = config.authority, config.gains.lag_s
     return {
-        "ideal_limited": simulate(adapted, lambda s, n: LimitedIdealPlant(s, n, auth, 0.0))[0],
-        "ideal_limited_lag": simulate(adapted, lambda s, n: LimitedIdealPlant(s, n, auth, lag))[0],
+        "ideal_limited": simulate(adapted, lambda p: LimitedIdealPlant(p, auth, 0.0))[0],
+        "ideal_limited_lag": simulate(adapted, lambda p: LimitedIdealPlant(p, auth, lag))[0],
     }
 
 
@@ -413,7 +393,7 @@ def fly(
     check_flyable(scenario, config, plant)
     adapted = adapt_to_aircraft(scenario, config)
     if plant == "pointmass":
-        factory = pointmass_factory(adapted, config)
+        factory = pointmass_factory(config)
     else:
         factory = jsbsim_factory(adapted, config, inner_loops)
     flown = simulate(adapted, factory)[0]

@@ -1,8 +1,10 @@
 """Plants stepped by the simulation loop: the ideal double integrator of Eq. 1.
 
-A plant exposes ``measure() -> (x, x0)`` (followers ``(R, N, 6)``, leader ``(R, 6)``, ENU,
-inertial) and ``advance(u_mps2)`` (one control period with the command held). The loop in
-:mod:`validation.loop.simulate` knows nothing else about it, so a JSBSim plant plugs in unchanged.
+A plant is built from the runs' :class:`~validation.loop.parts.PlantParts` (a plant factory
+is ``(PlantParts) -> Plant``) and exposes ``measure() -> (x, x0)`` (followers ``(R, N, 6)``,
+leader ``(R, 6)``, ENU, inertial) and ``advance(u_mps2)`` (one control period with the command
+held). The loop in :mod:`validation.loop.simulate` knows nothing else about it, so a JSBSim
+plant plugs in unchanged.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ from typing import Protocol
 import numpy as np
 from wingman.aircraft.gust import GustFront
 from wingman.controllers.model import leader_state, step_double_integrator
-from wingman.validation.loop.scenario import GustSpec, Scenario
+from wingman.validation.loop.parts import PlantParts
+from wingman.validation.loop.scenario import GustSpec
 
 
 class Plant(Protocol):
@@ -94,46 +97,30 @@ class IdealPlant:
 
     Parameters
     ----------
-    scenario : Scenario
-        Initial states, time grid and gust.
-    n_runs : int, optional
-        Number of runs stepped together (batch axis ``R``), identical unless given below.
-    followers_x : numpy.ndarray, optional
-        ``(R, N, 6)`` each run's follower initial states (a batch of search points,
-        :mod:`validation.loop.batch`); default the scenario's in every run.
-    gust_peaks_mps : numpy.ndarray, optional
-        ``(R, 3)`` each run's peak gust vector (zero: none); the gust front then moves through
-        each run's own formation. Default the scenario's gust in every run.
+    parts : PlantParts
+        Initial states, time grid, gust and wind of the runs
+        (:func:`validation.loop.parts.build`); with ``parts.per_run`` (a batch of search
+        points, :mod:`validation.loop.batch`) each run's gust front moves through its own
+        formation.
     """
 
     name = "ideal"
 
-    def __init__(
-        self,
-        scenario: Scenario,
-        n_runs: int = 1,
-        followers_x: np.ndarray | None = None,
-        gust_peaks_mps: np.ndarray | None = None,
-    ) -> None:
-        self._dt = scenario.dt_s
+    def __init__(self, parts: PlantParts) -> None:
+        self._dt = parts.dt_s
         self._k = 0
-        g = scenario.gust
+        g = parts.gust
         self._gust = g
-        self._per_run = gust_peaks_mps is not None
-        self._peak = g.peak_vector_mps()
-        n = scenario.n_followers
+        self._per_run = parts.per_run
+        self._peak = parts.gust_peaks_mps[0]
+        n, n_runs = parts.n_followers, parts.n_runs
         gusted = np.array([g.apply_to_leader] + [True] * n)
         if self._per_run:  # one front per run, over M = R x (N + 1) aircraft, leader first
-            self._peak = np.repeat(np.asarray(gust_peaks_mps, float), n + 1, axis=0)
+            self._peak = np.repeat(parts.gust_peaks_mps, n + 1, axis=0)
             gusted = np.tile(gusted, n_runs)
-        self._x0_initial = scenario.leader_initial()
-        self._reference = scenario.leader_reference() if scenario.leader.manoeuvres else None
-        if followers_x is None:
-            self._x_air = np.repeat(scenario.followers_initial()[None], n_runs, axis=0)
-        else:
-            self._x_air = np.array(followers_x, float)
-            if self._x_air.shape != (n_runs, n, 6):
-                raise ValueError(f"followers_x {self._x_air.shape}, expected {(n_runs, n, 6)}")
+        self._x0_initial = parts.leader_x
+        self._reference = parts.reference
+        self._x_air = np.array(parts.followers_x, float)
         self._n_runs = n_runs
         x0_at_start = (
             self._reference.at(g.start_s)[:3]
@@ -146,7 +133,7 @@ class IdealPlant:
             else None
         )
         self._gusted = gusted
-        wind = scenario.wind.steady()
+        wind = parts.wind
         self._wind = None if wind.calm else wind
         if self._wind is not None:
             w0 = self._wind.at(self._x_air[..., 2])
@@ -227,18 +214,16 @@ class LimitedIdealPlant(IdealPlant):
 
     Parameters
     ----------
-    scenario : Scenario
+    parts : PlantParts
         As for :class:`IdealPlant`.
-    n_runs : int
-        Batch size.
     authority : AuthoritySpec
         The airframe's limits (m/s^2).
     lag_s : float
         Inner-loop lag time constant (0: none).
     """
 
-    def __init__(self, scenario: Scenario, n_runs: int, authority, lag_s: float = 0.0) -> None:
-        super().__init__(scenario, n_runs)
+    def __init__(self, parts: PlantParts, authority, lag_s: float = 0.0) -> None:
+        super().__init__(parts)
         a = authority
         self.limits = asdict(authority)  # what saturation-aware laws read
         self._lo = np.array([a.along_track_min_mps2, -a.lateral_mps2, -a.vertical_down_mps2])

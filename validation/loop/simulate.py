@@ -18,7 +18,6 @@ from functools import partial
 
 import numpy as np
 from wingman.aircraft.envelope import EnvelopeExceeded
-from wingman.controllers.delay import DelayLine, delay_steps, random_delay_steps
 from wingman.controllers.laws import (
     BUILTIN_LAWS,
     LawError,
@@ -26,13 +25,6 @@ from wingman.controllers.laws import (
     Messages,
     build_law,
     formation_errors,
-)
-from wingman.controllers.network import LossModel, Network
-from wingman.controllers.observer import (
-    DelayedObserver,
-    DiscreteObserver,
-    lqr_correction,
-    scalar_correction,
 )
 from wingman.validation.loop import batch
 from wingman.validation.loop.criterion import (
@@ -44,7 +36,7 @@ from wingman.validation.loop.criterion import (
 )
 from wingman.validation.loop.guest import LawGuard
 from wingman.validation.loop.metrics import SummaryAccumulator, diverged
-from wingman.validation.loop.navigation import NavigationErrors
+from wingman.validation.loop.parts import Exchange, LoopParts, PlantParts, build
 from wingman.validation.loop.plants import IdealPlant, Plant
 from wingman.validation.loop.scenario import Scenario, ScenarioError
 
@@ -126,127 +118,24 @@ class Run:
         return pd.DataFrame(cols)
 
 
-def _delay_table(runs: Sequence[Scenario], seeds: list[int]) -> np.ndarray:
-    """``(K+1, R)`` delay in control steps at every step of every run."""
-    scenario = runs[0]
-    d, rate, n = scenario.delay, scenario.simulation.rate_hz, scenario.max_steps + 1
-    if d.kind == "none":
-        return np.zeros((n, len(runs)), dtype=np.int64)
-    if d.kind == "fixed":
-        steps = [delay_steps(tau_s, rate) for tau_s in batch.fixed_delays_s(runs)]
-        return np.repeat(np.array([steps], dtype=np.int64), n, axis=0)
-    rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(1)[0]) for s in seeds]
-    return random_delay_steps(rngs, d.min_s, d.max_s, delay_steps(d.period_s, rate), n, rate)
-
-
-def _link_delays(scenario: Scenario, base: np.ndarray) -> np.ndarray:
-    """The delay table per link, ``(K+1, R, N, N)``, when the scenario has per-link extras."""
-    rate = scenario.simulation.rate_hz
-    extra = np.array([[delay_steps(v, rate) for v in row] for row in scenario.delay.link_extra_s])
-    return base[:, :, None, None] + extra[None, None]
-
-
-def observer_correction(scenario: Scenario) -> np.ndarray:
-    """The observer's per-axis correction gain ``K_c`` (Eq. 7 or Appendix B)."""
-    o = scenario.observer
-    if o.design == "scalar":
-        return scalar_correction(o.gain)
-    correction, _ = lqr_correction(
-        scenario.build_topology(), o.lqr_q_position, o.lqr_q_velocity, o.lqr_r, o.lqr_c_factor
-    )
-    return correction
-
-
 class _Comms:
-    """Messages and observers: the paper's exchange, or the network of ``[network]``.
+    """Messages and observers at run time: the paper's exchange, or the network of ``[network]``.
 
     With the paper's network (every message every step, one delay per run or per link) the
     messages go through one delay line and the observers exchange their estimates without
     delay (Eq. 5-7). Otherwise :class:`controllers.network.Network` decides, step by step,
     which message each receiver holds and how old it is; with ``network.observer_messages =
-    "delayed"`` the observers use those messages too (:class:`DelayedObserver`).
-    ``navigation`` (None when exact) gives what each follower knows of its own state.
+    "delayed"`` the observers use those messages too (:class:`DelayedObserver`). The parts
+    are built by :func:`validation.loop.parts.build` (:class:`~validation.loop.parts.Exchange`).
     """
 
-    def __init__(self, runs: Sequence[Scenario], seeds: list[int]) -> None:
-        scenario, n_runs = runs[0], len(runs)
-        n, rate = scenario.n_followers, scenario.simulation.rate_hz
-        net = scenario.network
-        self.delays = _delay_table(runs, seeds)
-        self._dt = scenario.dt_s
-        exact = scenario.navigation.is_exact()
-        self.navigation = (
-            None if exact else NavigationErrors(scenario.navigation, n, self._dt, seeds)
-        )
-        k_c = observer_correction(scenario)
-        known = scenario.observer.leader_model == "manoeuvre"
-        self._observers = [
-            (
-                round(start * rate),
-                DiscreteObserver(topo, k_c, scenario.dt_s, i == 0, known_input=known),
-            )
-            for i, (start, topo) in enumerate(scenario.graphs())
-        ]
-        self._reference = scenario.leader_reference() if scenario.leader.manoeuvres else None
-        prehistory = scenario.delay.prehistory == "initial"
-        self.network = None
-        if net.is_ideal() and not scenario.topology.schedule:
-            self._links = (
-                _link_delays(scenario, self.delays) if scenario.delay.link_extra_s else self.delays
-            )
-            self._line = DelayLine(n_runs, n, 12, int(self._links.max()), prehistory)
-            self._delayed_observer = None
-            return
-        extra = (
-            np.array([[delay_steps(v, rate) for v in row] for row in scenario.delay.link_extra_s])
-            if scenario.delay.link_extra_s
-            else np.zeros((n, n), dtype=np.int64)
-        )
-        rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(3)[2]) for s in seeds]
-        graphs = [
-            (round(start * rate), topo.follower_adjacency > 0) for start, topo in scenario.graphs()
-        ]
-        loss = LossModel(
-            net.loss,
-            net.loss_probability,
-            net.ge_good_to_bad,
-            net.ge_bad_to_good,
-            net.ge_loss_good,
-            net.ge_loss_bad,
-        )
-        jitter = delay_steps(net.jitter_s, rate)
-        self.network = Network(
-            self.delays,
-            extra,
-            max(1, delay_steps(net.broadcast_period_s, rate)),
-            jitter,
-            loss,
-            delay_steps(net.timeout_s, rate),
-            graphs,
-            tuple(net.link_failure) or None,
-            rngs,
-        )
-        lossy = net.loss != "none" or bool(net.link_failure)
-        longest = (
-            scenario.max_steps
-            if lossy
-            else int(
-                self.delays.max()
-                + extra.max()
-                + jitter
-                + max(1, round(net.broadcast_period_s * rate))
-            )
-        )
-        self._delayed_observer = (
-            DelayedObserver(scenario.build_topology(), k_c, scenario.dt_s, known)
-            if net.observer_messages == "delayed"
-            else None
-        )
-        # the observers' estimates travel too only when the observers use them
-        width = 12 if self._delayed_observer is None else 18
-        self._line = DelayLine(n_runs, n, width, longest, prehistory)
-        self._longest = longest
-        self._leader = DelayLine(n_runs, 1, 6, int(self.delays.max()), prehistory)
+    def __init__(self, parts: Exchange) -> None:
+        self.delays, self._dt = parts.delays, parts.dt_s
+        self.navigation = parts.navigation
+        self._observers, self._reference = parts.observers, parts.reference
+        self.network, self._line = parts.network, parts.line
+        self._links, self._leader = parts.links, parts.leader_line
+        self._delayed_observer, self._longest = parts.delayed_observer, parts.longest
 
     def exchange(self, k: int, x, xhat, rho, x0) -> Messages:
         """Transmit this step's messages and return what each follower holds."""
@@ -309,17 +198,17 @@ class _Recorder:
 class _Summariser:
     """Loop sink that feeds :class:`~validation.loop.metrics.SummaryAccumulator` in time chunks."""
 
-    def __init__(self, scenario: Scenario, n_runs: int, chunk: int) -> None:
-        m = scenario.metrics
+    def __init__(self, parts: LoopParts, chunk: int) -> None:
+        m, n_runs = parts.metrics, parts.n_runs
         self.acc = SummaryAccumulator(
-            n_runs, m.settling_fraction, m.observer_fraction, scenario.n_steps + 1
+            n_runs, m.settling_fraction, m.observer_fraction, parts.clock.horizon_steps + 1
         )
-        self._dt, self._chunk = scenario.dt_s, chunk
-        n = scenario.n_followers
+        self._dt, self._chunk = parts.clock.dt_s, chunk
+        n = parts.n_followers
         self._sigma = np.empty((chunk, n_runs, n, 6))
         self._obs = np.empty((chunk, n_runs, n, 6))
         self._alive = np.empty((chunk, n_runs), dtype=bool)
-        self._offsets = scenario.offsets()
+        self._offsets = parts.offsets
         self._start = 0
         self._filled = 0
 
@@ -359,41 +248,36 @@ class _Outcome:
 
 
 def _loop(
-    runs: Sequence[Scenario],
-    plant_factory: Callable[[Scenario, int], Plant],
-    seeds: list[int],
-    sink: Callable[..., None],
+    parts: LoopParts, plant_factory: Callable[[PlantParts], Plant], sink: Callable[..., None]
 ) -> _Outcome:
     """Step observer + Eq. 11 + delay lines around a plant; hand every sample to ``sink``.
 
-    ``runs`` holds one scenario per run: the same one for a batch of seeds, or the points of
-    a search (:mod:`validation.loop.batch`), which differ only in what the plant and the delay
-    lines take per run; everything else is the first run's.
+    ``parts`` are the runs' built parts (:func:`validation.loop.parts.build`): the same
+    scenario for a batch of seeds, or the points of a search (:mod:`validation.loop.batch`),
+    which differ only in what the plant and the delay lines take per run.
 
     A run fails, and records no further samples, when its plant leaves the envelope
     (:class:`~aircraft.envelope.EnvelopeExceeded` for a one-run plant, or the plant's own
     ``failures()`` for a batched one) or when its state stops being finite (reason ``nan``);
     the other runs of the batch go on.
     """
-    scenario, n_runs = runs[0], len(seeds)
-    c = scenario.controller
-    offsets = scenario.offsets()
-    comms = _Comms(runs, seeds)
-    plant = plant_factory(scenario, n_runs)
-    setup = scenario.law_setup(n_runs, getattr(plant, "limits", None))
+    c = parts.law.controller
+    comms = _Comms(parts.exchange)
+    plant = plant_factory(parts.plant)
+    setup = parts.law.setup(getattr(plant, "limits", None))
     omega = stiffest_crossing_frequency_rad_s(setup.pi, c.position_gain, c.velocity_gain)
-    ended = _Ended(scenario, n_runs, omega)
+    ended = _Ended(parts, omega)
     try:
-        with LawGuard(f"{scenario.name}: controller.law {c.law!r}", c.law_timeout_s) as guard:
+        with LawGuard(f"{parts.name}: controller.law {c.law!r}", c.law_timeout_s) as guard:
             try:
                 law = guard.build(lambda: build_law(c.law, setup))
             except LawError as exc:
-                raise ScenarioError(f"{scenario.name}: controller.law: {exc}") from None
+                raise ScenarioError(f"{parts.name}: controller.law: {exc}") from None
             # users' code runs guarded (read-only copies, checked, timed); Wingman's own laws
             # are the loop's code and take the inputs as they are
             step = partial(guard.step, law) if c.law not in BUILTIN_LAWS else _trusted(law)
             with np.errstate(over="ignore", invalid="ignore"):  # non-finite states end a run
-                _steps(scenario, plant, step, offsets, comms, sink, ended)
+                _steps(parts, plant, step, comms, sink, ended)
     finally:
         extras = plant.extras() if hasattr(plant, "extras") else {}
         if hasattr(plant, "close"):
@@ -410,17 +294,18 @@ def _loop(
 class _Ended:
     """Per-run bookkeeping: the envelope the criterion judges, and when and why each run ended."""
 
-    def __init__(self, scenario: Scenario, n_runs: int, omega_rad_s: float) -> None:
-        self.samples = np.full(n_runs, scenario.max_steps + 1)
+    def __init__(self, parts: LoopParts, omega_rad_s: float) -> None:
+        clock, n_runs = parts.clock, parts.n_runs
+        self.samples = np.full(n_runs, clock.cap_steps + 1)
         self.failures: list[dict | None] = [None] * n_runs
         self.verdicts: list[Verdict | None] = [None] * n_runs
         self.alive = np.ones(n_runs, dtype=bool)
-        self._dt, self._omega = scenario.dt_s, omega_rad_s
-        self._crit = scenario.criterion
-        self._offsets = scenario.offsets()
-        rate = scenario.simulation.rate_hz
+        self._dt, self._omega = clock.dt_s, omega_rad_s
+        self._crit = parts.criterion
+        self._offsets = parts.offsets
+        rate = clock.rate_hz
         self._every = max(1, round(rate / TRACK_HZ))
-        self._horizon, self._cap = scenario.n_steps, scenario.max_steps
+        self._horizon, self._cap = clock.horizon_steps, clock.cap_steps
         self._check_every = max(1, round(0.5 * self._crit.window_s * rate))
         self._t: list[float] = []
         self._err: list[np.ndarray] = []
@@ -497,29 +382,30 @@ def _trusted(law: Callable[[LawInput], np.ndarray]) -> Callable[..., np.ndarray]
     return lambda step, n_runs, n: law(step)
 
 
-def _check_first_command(scenario: Scenario, u: np.ndarray) -> None:
+def _check_first_command(parts: LoopParts, u: np.ndarray) -> None:
     """A non-finite first command comes from the law, not from a diverged loop: bad input."""
     if not np.isfinite(u).all():
         raise ScenarioError(
-            f"{scenario.name}: controller.law {scenario.controller.law!r} returned a non-finite "
+            f"{parts.name}: controller.law {parts.law.controller.law!r} returned a non-finite "
             "command at the first step, from the scenario's initial state"
         )
 
 
-def _steps(scenario, plant, law, offsets, comms, sink, ended: _Ended) -> None:
+def _steps(parts: LoopParts, plant, law, comms: _Comms, sink, ended: _Ended) -> None:
     """Step the loop; ``law(step, n_runs, n)`` is the guarded law (:meth:`LawGuard.step`)."""
     try:
-        _step_all(scenario, plant, law, offsets, comms, sink, ended)
+        _step_all(parts, plant, law, comms, sink, ended)
     finally:
         ended.finish()
 
 
-def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended) -> None:
-    n, k_max, dt = scenario.n_followers, scenario.max_steps, scenario.dt_s
+def _step_all(parts: LoopParts, plant, law, comms: _Comms, sink, ended: _Ended) -> None:
+    n, k_max, dt = parts.n_followers, parts.clock.cap_steps, parts.clock.dt_s
+    offsets = parts.offsets
     batched_failures = getattr(plant, "failures", None)
     x, x0 = plant.measure()
     nav = comms.navigation
-    if scenario.observer.init == "leader":
+    if parts.observer_init == "leader":
         xhat = x0[:, None, :].repeat(n, axis=1)
     else:
         xhat = np.zeros((x.shape[0], n, 6))
@@ -535,7 +421,7 @@ def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended)
         # the law's code runs only inside its guard: checked, read-only, quiet and timed
         u = law(LawInput(k, k * dt, known, xhat, rho, messages), x.shape[0], n)
         if k == 0:
-            _check_first_command(scenario, u)
+            _check_first_command(parts, u)
         ended.bad_command(k, u, x)
         sink(k, x, x0, xhat, u, ended.alive.copy())
         ended.track(k, x, x0)
@@ -557,7 +443,7 @@ def _step_all(scenario, plant, law, offsets, comms: _Comms, sink, ended: _Ended)
 
 def simulate(
     scenario: Scenario,
-    plant_factory: Callable[[Scenario, int], Plant] = IdealPlant,
+    plant_factory: Callable[[PlantParts], Plant] = IdealPlant,
     seeds: list[int] | None = None,
 ) -> list[Run]:
     """Run a scenario on a plant, one run per seed, all runs stepped together.
@@ -567,7 +453,8 @@ def simulate(
     scenario : Scenario
         The experiment.
     plant_factory : callable, optional
-        ``(scenario, n_runs) -> Plant``; the ideal double integrator by default.
+        ``(PlantParts) -> Plant`` (:class:`validation.loop.parts.PlantParts`: the initial
+        states, disturbances and loading of the runs); the ideal double integrator by default.
     seeds : list of int, optional
         One seed per run (random delays are drawn from ``SeedSequence(seed)``); defaults to
         the scenario's seed, giving one run.
@@ -578,18 +465,18 @@ def simulate(
         One recorded :class:`Run` per seed, in order.
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
-    return _recorded([scenario] * len(seeds), plant_factory, seeds)
+    return _recorded(build([scenario] * len(seeds), seeds), plant_factory)
 
 
 def simulate_batch(
-    runs: Sequence[Scenario], plant_factory: Callable[[Scenario, int], Plant]
+    runs: Sequence[Scenario], plant_factory: Callable[[PlantParts], Plant] = IdealPlant
 ) -> list[Run]:
     """Fly the points of a search, scenarios that differ per run, in one loop.
 
     The runs may differ only in :data:`validation.loop.batch.VARIED` (the fixed delay, the
-    gust, the initial positions); ``plant_factory`` must build the batch's plant with each
-    run's own values (:func:`ideal_batch`, :func:`validation.loop.flight.pointmass_batch`).
-    Each run equals :func:`simulate` of its scenario alone, to round-off.
+    gust, the initial positions); the plant takes each run's own values from its parts
+    (``PlantParts.per_run``). Each run equals :func:`simulate` of its scenario alone, to
+    round-off.
 
     Raises
     ------
@@ -598,41 +485,28 @@ def simulate_batch(
     """
     runs = list(runs)
     batch.check_batch(runs)
-    return _recorded(runs, plant_factory, [s.simulation.seed for s in runs])
+    built = build(runs, [s.simulation.seed for s in runs], per_run=True)
+    return _recorded(built, plant_factory)
 
 
-def ideal_batch(runs: Sequence[Scenario]) -> Callable[[Scenario, int], Plant]:
-    """The factory of the ideal plant flying the runs of a batch, each with its own values."""
-    followers = batch.followers_initial(runs)
-    peaks = batch.gust_peaks_mps(runs)
-
-    def factory(scenario: Scenario, n_runs: int) -> IdealPlant:
-        return IdealPlant(scenario, n_runs, followers_x=followers, gust_peaks_mps=peaks)
-
-    return factory
-
-
-def _recorded(
-    runs: list[Scenario], plant_factory: Callable[[Scenario, int], Plant], seeds: list[int]
-) -> list[Run]:
-    scenario = runs[0]
-    rec = _Recorder(scenario.max_steps + 1, len(seeds), scenario.n_followers)
-    out = _loop(runs, plant_factory, seeds, rec)
-    offsets = scenario.offsets()
+def _recorded(built: LoopParts, plant_factory: Callable[[PlantParts], Plant]) -> list[Run]:
+    clock = built.clock
+    rec = _Recorder(clock.cap_steps + 1, built.n_runs, built.n_followers)
+    out = _loop(built, plant_factory, rec)
     return [
         Run(
-            scenario=scenario.name,
+            scenario=built.name,
             plant=out.plant,
-            t_s=np.arange(done) * scenario.dt_s,
+            t_s=np.arange(done) * clock.dt_s,
             x=rec.x[:done, r],
             x0=rec.x0[:done, r],
             xhat=rec.xhat[:done, r],
             u_mps2=rec.u[:done, r],
-            tau_s=out.delays[:done, r] * scenario.dt_s,
-            offsets=offsets,
+            tau_s=out.delays[:done, r] * clock.dt_s,
+            offsets=built.offsets,
             failure=out.failures[r],
             extras=out.extras,
-            horizon_s=scenario.simulation.horizon_s,
+            horizon_s=clock.horizon_s,
             verdict=out.verdicts[r],
         )
         for r, done in enumerate(out.samples.tolist())
@@ -641,7 +515,7 @@ def _recorded(
 
 def simulate_summaries(
     scenario: Scenario,
-    plant_factory: Callable[[Scenario, int], Plant] = IdealPlant,
+    plant_factory: Callable[[PlantParts], Plant] = IdealPlant,
     seeds: list[int] | None = None,
     chunk_steps: int = 256,
 ) -> list[dict]:
@@ -656,8 +530,9 @@ def simulate_summaries(
         One :meth:`~validation.loop.metrics.SummaryAccumulator.results` entry per seed.
     """
     seeds = [scenario.simulation.seed] if seeds is None else list(seeds)
-    sink = _Summariser(scenario, len(seeds), chunk_steps)
-    out = _loop([scenario] * len(seeds), plant_factory, seeds, sink)
+    built = build([scenario] * len(seeds), seeds)
+    sink = _Summariser(built, chunk_steps)
+    out = _loop(built, plant_factory, sink)
     sink.flush()
     return [
         {**diverged(r, f), "failure": f, "criterion": v.as_dict()}

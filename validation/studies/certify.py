@@ -38,8 +38,9 @@ from wingman.controllers.stability import (
     spectral_abscissa,
 )
 from wingman.controllers.string_stability import string_result
+from wingman.validation.loop.parts import observer_correction
 from wingman.validation.loop.scenario import MAX_SAMPLES, DelaySpec, Scenario
-from wingman.validation.loop.simulate import observer_correction, simulate
+from wingman.validation.loop.simulate import simulate
 
 CHECK_FACTORS = (0.95, 1.05)  # delays, relative to the exact margin, at which it is confirmed
 GROWTH_PERIODS = 24  # simulated horizon, in periods of the crossing frequency

@@ -230,9 +230,9 @@ def task_ladder(name: str, aircraft: str) -> dict[str, Any]:
     unlimited = dataclasses.replace(unlimited, along_track_min_mps2=-math.inf)
     rungs = {
         "ideal": simulate(adapted)[0],
-        "limits": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, auth, 0.0))[0],
-        "lag": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, auth, lag))[0],
-        "lag_alone": simulate(adapted, lambda sc, n: LimitedIdealPlant(sc, n, unlimited, lag))[0],
+        "limits": simulate(adapted, lambda p: LimitedIdealPlant(p, auth, 0.0))[0],
+        "lag": simulate(adapted, lambda p: LimitedIdealPlant(p, auth, lag))[0],
+        "lag_alone": simulate(adapted, lambda p: LimitedIdealPlant(p, unlimited, lag))[0],
         "pointmass": fly_alone(calm, config, "pointmass"),
     }
     disturbed = np.any(s.gust.peak_vector_mps()) or s.turbulence.kind != "none"
