@@ -583,6 +583,11 @@ class JSBSimAircraft:
         finally:
             residual(keys, x, phi)
             fdm.set_trim_status(False)
+        # the engine settled with the position held in the inertial frame, where the Earth
+        # turned under it (at 47 deg N the ground moves 317 m/s: 79 m in a 0.25 s chunk):
+        # start from the trimmed initial condition again, the engine as it settled
+        with _quiet():
+            fdm.run_ic()
 
     def _settle_engine(self, dt_s: float) -> None:
         """Run the engine, the motion held, until its thrust settles (:data:`SETTLE_TOL_LBS`)."""

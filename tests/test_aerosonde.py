@@ -358,9 +358,11 @@ def test_the_model_flies_the_textbook_modes_stably(source, jsbsim_modes):
 
 @pytest.mark.parametrize("bank_deg", [0.0, 30.0])
 def test_newton_trim_is_jsbsims_trim_where_jsbsims_converges(bank_deg):
-    # The c172p, which JSBSim's own trim solves: straight and in a 30 deg level turn.
+    # The c172p, which JSBSim's own trim solves: straight and in a 30 deg level turn. Both
+    # start where asked: the Newton trim runs the engine with the position held in the inertial
+    # frame, under which the Earth turns (79 m west per 0.25 s at 47 deg N, before the fix).
     c = load_aircraft("c172p")
-    got = {}
+    got, east_m = {}, {}
     for solver in ("jsbsim", "newton"):
         ac = JSBSimAircraft(
             c.model, DT_S, math.radians(47.0), math.radians(8.0), c.trim.altitude_m,
@@ -368,6 +370,7 @@ def test_newton_trim_is_jsbsims_trim_where_jsbsims_converges(bank_deg):
             bank_rad=math.radians(bank_deg), trim_solver=solver,
         )  # fmt: skip
         s = ac.read()
+        east_m[solver] = (s.lon_rad - math.radians(8.0)) * 6.371e6 * math.cos(s.lat_rad)
         got[solver] = (
             math.degrees(s.alpha_rad), math.degrees(s.beta_rad), ac.trim_controls["throttle"],
             ac.trim_controls["elevator"], s.v_enu_mps[2],
@@ -377,6 +380,7 @@ def test_newton_trim_is_jsbsims_trim_where_jsbsims_converges(bank_deg):
     assert all(
         abs(a - b) <= t for a, b, t in zip(got["jsbsim"], got["newton"], tol, strict=True)
     ), got
+    assert abs(east_m["newton"]) < 0.01 and abs(east_m["jsbsim"]) < 0.01, east_m
 
 
 def test_validate_flies_it_only_when_asked():
