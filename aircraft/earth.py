@@ -147,7 +147,11 @@ class ApparentGravity:
         return self.gravitation_mps2 * (self.radius_m / (self.radius_m + dh_m)) ** 2
 
     def at(self, v_enu_mps, gravitation_mps2: float | None = None) -> tuple[float, float, float]:
-        """``g_app`` (ENU, m/s^2) for a velocity, and the gravitation's magnitude now if given."""
+        """``g_app`` (ENU, m/s^2) for a velocity, and the gravitation's magnitude now if given.
+
+        ``v_enu_mps`` may hold three arrays (east, north, up) of the same shape: the result is
+        three arrays, each sample's value as for that velocity alone.
+        """
         ce, cn, cu = coriolis_enu(self.omega_enu_rad_s, v_enu_mps)
         ge, gn, gu = self.static_enu_mps2
         dg = 0.0 if gravitation_mps2 is None else gravitation_mps2 - self.gravitation_mps2

@@ -351,13 +351,10 @@ class JSBSimPlant:
         n = len(self.aircraft)
         log = np.array(self._log, dtype=float).reshape(-1, n, len(LOG_FIELDS))
         col = {name: log[..., j] for j, name in enumerate(LOG_FIELDS)}
-        velocity = np.stack([col["v_east"], col["v_north"], col["v_up"]], axis=-1)
-        gravity = np.array(
-            [
-                [ac.gravity.at(v) for ac, v in zip(self.aircraft, row, strict=True)]
-                for row in velocity
-            ]
-        ).reshape(velocity.shape)
+        velocity = (col["v_east"], col["v_north"], col["v_up"])  # (K, N+1) each
+        # ApparentGravity.at of every sample at once, aircraft by aircraft: (K, N+1, 3)
+        at = [ac.gravity.at([v[:, i] for v in velocity]) for i, ac in enumerate(self.aircraft)]
+        gravity = np.stack([np.stack(g, axis=-1) for g in at], axis=1)
         achieved = log[..., 3:6] + gravity
         m = M_PER_FT
 

@@ -25,7 +25,9 @@ Axes (value, search range, tolerance):
   m/s, 0-30 m/s, 0.5 m/s, blowing ``head`` (against the leader's track), ``tail`` (along it),
   ``left``, ``right`` (toward that side of the track), ``up`` or ``down``;
 * ``turbulence``: the MIL-spec severity index 1-7 (JSBSim; stochastic: held at a severity when
-  every one of ``seeds`` seeded runs holds), for aircraft trimmed 1000 ft or more above ground;
+  every one of ``seeds`` seeded runs holds, :data:`STOCHASTIC_SEEDS` by default; the first
+  seed alone when it holds at no tolerance, :meth:`Search.decided`), for aircraft trimmed
+  1000 ft or more above ground;
 * ``turbulence-wind``: the wind at 20 ft of the same model, 0-25 m/s, 0.5 m/s (light, moderate
   and severe are 15, 30 and 45 kt: 7.7, 15.4, 23.2 m/s), which sets the intensity below 1000 ft
   (stochastic as above), for aircraft trimmed up to 2000 ft above ground;
@@ -50,6 +52,8 @@ Axes (value, search range, tolerance):
 
 from __future__ import annotations
 
+import collections
+import hashlib
 import itertools
 import logging
 import math
@@ -160,6 +164,8 @@ SCAN_POINTS = 9  # the coarse scan of every search: both ends and 7 points betwe
 DELAY_SEARCH_FACTOR = 1.5  # the delay search goes up to this x the exact margin
 DELAY_TOLERANCE_STEPS = {"delay": 2, "stability": 1}  # bisection ends at this many steps
 STOCHASTIC = ("turbulence", "turbulence-wind")
+STOCHASTIC_SEEDS = 10  # seeds of a stochastic point (at least 10 wherever randomness decides)
+FIRST_SEEDS = 1  # seeds of a stochastic point's first round; the rest only if it may hold
 # JSBSim's MIL-F-8785C turbulence (FGWinds, milspec and tustin) takes its intensity from the
 # severity above 2000 ft above ground and from the wind at 20 ft alone below 1000 ft; between
 # the two it interpolates. An axis that does not reach a plant's trim height is not searched.
@@ -312,6 +318,8 @@ def axis_overrides(axis: Axis, value: float, scenario: Scenario) -> dict[str, An
             small = axis_overrides(Axis("initial-error", None, 0, 1, 1), SMALL_ERRORS, scenario)
         return {"delay.kind": "fixed", "delay.tau_s": value, **small}
     if axis.name == "gust":
+        if value == 0:  # no gust, whatever its direction: the same run on every gust axis
+            return {"gust.amplitude_mps": 0.0}
         return {
             "gust.amplitude_mps": value,
             "gust.direction": gust_vector(scenario, axis.direction),
@@ -566,6 +574,18 @@ class Search:
             self._step is not None and width <= self._step + 1e-12
         )
 
+    def decided(self, verdicts: list[dict]) -> bool:
+        """Whether more seeds cannot change what a point reads: a seed holds at no tolerance.
+
+        Every reading is "every seed holds" (at the mission tolerance and at each of
+        :data:`TOLERANCE_FACTORS` x it; stable, for the stability boundary): one seed not held
+        at the largest tolerance, or not stable, makes the point not held at every one.
+        """
+        mission = verdicts[0].get("tolerance_m") if verdicts else None
+        if self.read != "held" or not mission:
+            return not self._reading(verdicts)
+        return not reading("held", max(TOLERANCE_FACTORS) * mission)(verdicts)
+
     def tell(self, x: float, verdicts: list[dict]) -> None:
         """A point's verdicts, one per seed."""
         self._pending.discard(x)
@@ -817,7 +837,7 @@ def search_all(
     plants: list[str],
     workers: int | None,
     scheduler: str | None,
-    seeds: int = 5,
+    seeds: int = STOCHASTIC_SEEDS,
     progress: bool = True,
     overrides: dict | None = None,
     cache=None,
@@ -841,7 +861,7 @@ def run_jobs(
     jobs: list[Job],
     workers: int | None,
     scheduler: str | None,
-    seeds: int = 5,
+    seeds: int = STOCHASTIC_SEEDS,
     progress: bool = True,
     cache=None,
     guided: bool = True,
@@ -878,7 +898,7 @@ class SearchSet:
         scenario_name: str,
         scenario: Scenario,
         jobs: list[Job],
-        seeds: int = 5,
+        seeds: int = STOCHASTIC_SEEDS,
         progress: bool = True,
         cache=None,
         guided: bool = True,
@@ -903,69 +923,111 @@ class SearchSet:
             return Search(j.axis, j.plant, step, read, scan=j.axis.name in GAIN_AXES)
 
         self.searches = [search(j) for j in self.jobs]
-        self.running: dict[Any, tuple[list[tuple[Search, float]], int, str, list[str]]] = {}
+        self.running: dict[Any, list[str]] = {}  # task -> the keys of its runs
+        self._waiting: dict[str, list[tuple]] = {}  # key in flight -> the points it is for
         self._partial: dict[tuple[int, str, float], list[dict]] = {}
+        self._asked: dict[tuple[int, str, float], int] = {}  # seeds asked of a point so far
+        self._more: list[tuple[Job, Search, float]] = []  # points owed the rest of their seeds
+        self.flown: collections.Counter = collections.Counter()  # runs flown, by kind
         self._started = self._last_line = time.perf_counter()
         self.total = 0
 
+    def _key(self, fn: str, ov: dict, plant: str, seed: int | None) -> str:
+        """What identifies a run: the resolved scenario (not the overrides that made it)."""
+        args = (repr(load_scenario(self._name, ov)), plant, seed)
+        if self._cache is not None:
+            return self._cache.key(fn, args)
+        return hashlib.sha256(repr((fn, *args)).encode()).hexdigest()
+
     def feed(self, pool) -> None:
-        """Submit every point the searches ask for now (a batch per round where they batch)."""
-        cache, scenario = self._cache, self._scenario
+        """Submit every point the searches ask for now (a batch per round where they batch).
+
+        A run already stored (the cache) is read; one already in flight for another point
+        (the same resolved scenario, plant and seed: no gust on every gust axis) is shared. A
+        stochastic point flies :data:`FIRST_SEEDS` seeds first and the rest of its seeds only
+        when those leave its reading open (:meth:`Search.decided`).
+        """
         again = True
         while again:  # points read from the cache may settle a search's next batch
             again = False
             batches: dict[tuple, list[tuple[Search, float, dict, str]]] = {}
-            for job, search in zip(self.jobs, self.searches, strict=True):
-                xs = search.ask()
+            asks = [
+                (job, search, x)
+                for job, search in zip(self.jobs, self.searches, strict=True)
+                for x in search.ask()
+            ]
+            asks += self._more
+            self._more = []
+            for job, search, x in asks:
                 plant = search.flying
                 together = batched_axis(search.axis, plant)
-                for x in xs:
-                    ov = {**dict(job.overrides), **axis_overrides(search.axis, x, scenario)}
-                    stochastic = search.axis.name in STOCHASTIC
-                    need = self._seeds if stochastic else 1
-                    for k in range(need):
-                        seed = scenario.simulation.seed + k if stochastic else None
-                        args = (self._name, ov, plant, seed)
-                        fn = "run_points" if together else "run_point"
-                        key = cache.key(fn, args) if cache is not None else ""
-                        hit = cache.get(key) if cache is not None else None
-                        if hit is not None:
-                            again |= self._settle(search, x, need, hit, plant)
-                            continue
-                        if together:  # with the points that share everything else
-                            shared = repr(sorted(batch_shared(ov).items()))
-                            batches.setdefault((plant, shared), []).append((search, x, ov, key))
-                            continue
-                        task = pool.submit(run_point, *args, stored=False)
-                        self.running[task] = ([(search, x)], need, plant, [key])
+                ov = {**dict(job.overrides), **axis_overrides(search.axis, x, self._scenario)}
+                stochastic = search.axis.name in STOCHASTIC
+                need = self._seeds if stochastic else 1
+                point = (id(search), plant, x)
+                done = self._asked.get(point, 0)
+                round_ = (min(need, FIRST_SEEDS) if done == 0 else need) if stochastic else 1
+                self._asked[point] = round_
+                for k in range(done, round_):
+                    seed = self._scenario.simulation.seed + k if stochastic else None
+                    fn = "run_points" if together else "run_point"
+                    key = self._key(fn, ov, plant, seed)
+                    listener = (search, x, need, plant, job)
+                    if key in self._waiting:  # in flight for another point: share it
+                        self._waiting[key].append(listener)
+                        continue
+                    hit = self._cache.get(key) if self._cache is not None else None
+                    if hit is not None:
+                        again |= self._settle(*listener, hit)
+                        continue
+                    self._waiting[key] = [listener]
+                    self._count(search, plant)
+                    if together:  # with the points that share everything else
+                        shared = repr(sorted(batch_shared(ov).items()))
+                        batches.setdefault((plant, shared), []).append((search, x, ov, key))
+                        continue
+                    task = pool.submit(run_point, self._name, ov, plant, seed, stored=False)
+                    self.running[task] = [key]
             for (plant, _), points in batches.items():  # one task per MAX_BATCH points
                 for c in range(0, len(points), MAX_BATCH):
                     chunk = points[c : c + MAX_BATCH]
                     ovs = [p[2] for p in chunk]
                     task = pool.submit(run_points, self._name, ovs, plant, stored=False)
-                    self.running[task] = (
-                        [(p[0], p[1]) for p in chunk],
-                        1,
-                        plant,
-                        [p[3] for p in chunk],
-                    )
+                    self.running[task] = [p[3] for p in chunk]
+            again |= bool(self._more)
+
+    def _count(self, search: Search, plant: str) -> None:
+        """One run flown: on JSBSim, on a guided search's locator, or on a cheap plant."""
+        from wingman.validation.loop.flight import parse_plant
+
+        if isinstance(search, Guided) and plant == search.locator.plant:
+            self.flown["locator"] += 1
+        else:
+            self.flown["jsbsim" if parse_plant(plant)[0] == "jsbsim" else "cheap"] += 1
 
     def collect(self, task) -> None:
-        """A finished task's verdicts to their searches (and to the cache)."""
-        points, need, plant, keys = self.running.pop(task)
+        """A finished task's verdicts to their points (and to the cache)."""
+        keys = self.running.pop(task)
         verdicts = task.result()
         verdicts = verdicts if isinstance(verdicts, list) else [verdicts]
-        for (search, x), key, verdict in zip(points, keys, verdicts, strict=True):
+        for key, verdict in zip(keys, verdicts, strict=True):
             if self._cache is not None:
                 self._cache.put(key, verdict)
-            self._settle(search, x, need, verdict, plant)
+            for listener in self._waiting.pop(key):
+                self._settle(*listener, verdict)
 
-    def _settle(self, search: Search, x: float, need: int, verdict: dict, plant: str) -> bool:
+    def _settle(
+        self, search: Search, x: float, need: int, plant: str, job: Job, verdict: dict
+    ) -> bool:
         """One seed's verdict of a point; True when the point is complete."""
-        got = self._partial.setdefault((id(search), plant, x), [])
+        point = (id(search), plant, x)
+        got = self._partial.setdefault(point, [])
         got.append(verdict)
         self.total += 1
-        if len(got) < need:
+        if len(got) < self._asked[point]:
+            return False
+        if len(got) < need and not search.decided(got):
+            self._more.append((job, search, x))  # the rest of its seeds, on the next feed
             return False
         search.tell(x, got)
         log, now = progress.logger(), time.perf_counter()
@@ -1023,7 +1085,7 @@ def margins_result(
     plants: list[str],
     workers: int | None = None,
     scheduler: str | None = None,
-    seeds: int = 5,
+    seeds: int = STOCHASTIC_SEEDS,
     progress: bool = True,
     cache=None,
     guided: bool = True,
@@ -1082,6 +1144,10 @@ def margins_result(
     return {
         "scenario": scenario.name,
         "criterion": describe(scenario.criterion),
-        "stochastic": f"{', '.join(STOCHASTIC)}: held at a value when all {seeds} seeds hold",
+        "stochastic": (
+            f"{', '.join(STOCHASTIC)}: held at a value when all {seeds} seeds hold; seed "
+            f"{scenario.simulation.seed} first, the other {seeds - FIRST_SEEDS} only when it "
+            "holds at some tolerance (one seed held at none decides the point)"
+        ),
         "rows": rows,
     }

@@ -89,7 +89,7 @@ class ValidationSet:
         "turn",
     )
     margin_scenario: str = "small-signal"
-    margin_seeds: int = 3
+    margin_seeds: int = 10  # per stochastic point (margins.STOCHASTIC_SEEDS)
     beyond: tuple[str, ...] = BEYOND
     manoeuvres: tuple[str, ...] = MANOEUVRES
     maps: bool = True
@@ -628,27 +628,33 @@ def margin_searches(vset: ValidationSet, exact_s: float, cache: ResultCache | No
 
 
 def margin_rows(searches) -> dict[str, Any]:
-    """The rows of finished :func:`margin_searches`: the margins and the validity maps."""
+    """The rows of finished :func:`margin_searches`: the margins, the validity maps, the runs."""
     rows = searches.rows()
-    return {"rows": [r for r in rows if "at" not in r], "maps": [r for r in rows if "at" in r]}
+    return {
+        "rows": [r for r in rows if "at" not in r],
+        "maps": [r for r in rows if "at" in r],
+        "flown": dict(searches.flown),
+    }
 
 
 def work_counts(tasks: list[tuple], margins: dict[str, Any]) -> dict[str, int]:
     """What a validate flew: its tasks and its margin searches' runs by plant.
 
-    ``margin_runs_jsbsim`` counts the JSBSim runs of the searches, ``margin_runs_locator``
+    ``margin_runs_jsbsim`` counts the JSBSim runs the searches flew, ``margin_runs_locator``
     the point-mass runs that located the guided ones (:class:`~validation.studies.margins.
     Guided`), ``margin_runs_cheap`` the runs of the searches on the ideal model and the
-    point mass themselves.
+    point mass themselves; ``margin_verdicts`` the verdicts the rows read, more than the runs
+    where a run served several points (no gust, on every gust axis).
     """
     rows = margins["rows"] + margins["maps"]
-    jsbsim = [r for r in rows if r["plant"] == "jsbsim"]
+    flown = margins.get("flown", {})
     return {
         "tasks": len(tasks),
         "margin_searches": len(rows),
-        "margin_runs_jsbsim": sum(r["runs"] for r in jsbsim),
-        "margin_runs_locator": sum((r.get("locator") or {}).get("runs", 0) for r in jsbsim),
-        "margin_runs_cheap": sum(r["runs"] for r in rows if r["plant"] != "jsbsim"),
+        "margin_runs_jsbsim": flown.get("jsbsim", 0),
+        "margin_runs_locator": flown.get("locator", 0),
+        "margin_runs_cheap": flown.get("cheap", 0),
+        "margin_verdicts": sum(r["runs"] + (r.get("locator") or {}).get("runs", 0) for r in rows),
     }
 
 
