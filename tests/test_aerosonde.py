@@ -383,9 +383,11 @@ def test_newton_trim_is_jsbsims_trim_where_jsbsims_converges(bank_deg):
     assert abs(east_m["newton"]) < 0.01 and abs(east_m["jsbsim"]) < 0.01, east_m
 
 
-def test_validate_flies_it_only_when_asked():
-    from wingman.validation.studies.validate import validation_set
+def test_validate_flies_it_beside_the_other_airframes():
+    from wingman.validation.studies.validate import primary, validation_set
 
-    assert "aerosonde" not in validation_set(False, [], []).aircraft  # validate = false
-    assert {"c172p", "c172x", "J3Cub"} <= set(validation_set(False, [], []).aircraft)
+    full = validation_set(False, [], [])
+    assert set(full.aircraft) == {"aerosonde", "c172p", "c172x", "J3Cub"}  # validate = true
+    assert primary(full) == "c172p"  # the one-airframe studies stay on the c172p
+    assert validation_set(True, [], []).aircraft == ("c172p",)
     assert validation_set(False, [], ["aerosonde"]).aircraft == ("aerosonde",)

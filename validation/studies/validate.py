@@ -1210,6 +1210,7 @@ def validate(
         "audit": judge(results, vset, stability, margins, theory) + law_rows(results, vset),
         "model_notes": {ac: note for ac in vset.aircraft if (note := load_aircraft(ac).model_note)},
         "scan_points": SCAN_POINTS,
+        "margin_seeds": vset.margin_seeds,
         "small_errors": SMALL_ERRORS,
         "theory": theory_table(
             stability, (results.get(("run", "observer-zero", "ideal")) or {}).get("summary")
