@@ -5,7 +5,8 @@ Runs the quick validation set from an empty cache (``--workers`` 2 by default; `
 pages included), its split (setup; the tasks with the margin searches beside them on one
 pool; summary and pages), the tasks and margin runs it flew (JSBSim, the point mass that
 located the guided searches, the ideal model and point-mass searches) and tasks and runs per
-second. Then the full set's task count and margin axes, from its definition (nothing is
+second, and the time in the workers by kind of work (``work_s`` of the summary). Then the
+full set's task count and margin axes, from its definition (nothing is
 flown). The machine's load average is printed beside, and the CPU time (user + system, the
 workers' included), as a shared machine's wall times mean little without them. Targets
 (issue 29): quick under 75 s, full under 8 min on 2 cores. ``--dask K`` adds the same on a Dask
@@ -62,6 +63,7 @@ def _timed(workers: int, scheduler: str | None = None) -> dict:
         "cpu_s": cpu,
         "split_s": {**timing, "summary_and_pages_s": wall - sum(timing.values())},
         "work": work,
+        "work_s": summary.get("work_s", {}),
         "tasks_per_s": work["tasks"] / timing["tasks_and_margins_s"],
         "runs_per_s": runs / wall,
         "load_average_1min_before": load,
@@ -127,6 +129,8 @@ def main() -> int:
             f"point-mass locator runs, {w['margin_runs_cheap']} ideal/point-mass runs; "
             f"{r['runs_per_s']:.2f} tasks+runs/s"
         )
+        for part, by_kind in r["work_s"].items():  # time in the workers, by kind of work
+            print(f"  {part}: " + ", ".join(f"{k} {t:.0f} s" for k, t in by_kind.items()))
     if "speedup" in res:
         print(f"  speedup {min(args.workers)} -> {max(args.workers)} workers: {res['speedup']:.2f}")
     if "dask_over_local" in res:

@@ -17,6 +17,7 @@ from wingman.validation.studies.margins import (
     axis_overrides,
     gust_vector,
     run_point,
+    timed,
 )
 
 BASE = "small-signal"
@@ -25,12 +26,12 @@ GROWING = {"verdict": "growing", "held": False, "residual_max_m": 50.0, "toleran
 
 
 class FakeTask:
-    def __init__(self, fn, args, verdict_of):
-        self.fn, self.args, self._verdict_of = fn, args, verdict_of
+    def __init__(self, args, verdict_of):
+        self.args, self._verdict_of = args, verdict_of
 
     def result(self):
         _, ov, plant, seed = self.args
-        return self._verdict_of(ov, plant, seed)
+        return self._verdict_of(ov, plant, seed), 2.0  # (verdict, seconds), as timed() gives
 
 
 class FakePool:
@@ -40,9 +41,9 @@ class FakePool:
         self.verdict_of, self.submitted = verdict_of, []
 
     def submit(self, fn, *args, stored=True):
-        assert fn.__name__ == "run_point", "these tests fly one run per task"
-        self.submitted.append(args)
-        return FakeTask(fn, args, self.verdict_of)
+        assert fn is timed and args[0] is run_point, "these tests fly one timed run per task"
+        self.submitted.append(args[1:])
+        return FakeTask(args[1:], self.verdict_of)
 
 
 def _drive(searches: SearchSet, pool: FakePool) -> list[dict]:
@@ -62,7 +63,8 @@ def test_no_gust_is_one_run_on_every_gust_axis():
     s = load_scenario(BASE)
     jobs = [Job(Axis("gust", d, 0.0, 30.0, 0.5), "c172p") for d in ("head", "left", "up")]
     pool = FakePool(lambda ov, plant, seed: HELD if ov["gust.amplitude_mps"] < 12 else GROWING)
-    rows = _drive(SearchSet(BASE, s, jobs, progress=False, guided=False), pool)
+    searches = SearchSet(BASE, s, jobs, progress=False, guided=False)
+    rows = _drive(searches, pool)
     zero = [args for args in pool.submitted if args[1]["gust.amplitude_mps"] == 0]
     assert len(zero) == 1
     for row in rows:  # each row still reads the point, and finds its own crossing
@@ -70,6 +72,7 @@ def test_no_gust_is_one_run_on_every_gust_axis():
         assert 11.5 <= row["critical"] <= 12.5
     flown = len(pool.submitted)
     assert verdicts_read(rows) == flown + 2  # the two rows that shared the run read it too
+    assert searches.flown == {"jsbsim": flown} and searches.seconds == {"jsbsim": 2.0 * flown}
 
 
 @pytest.mark.parametrize("plant", ["ideal", "pointmass:c172p"])

@@ -406,6 +406,13 @@ def run_points(name: str, overrides: list[dict], plant: str) -> list[dict[str, A
     return out
 
 
+def timed(fn: Callable, *args: Any) -> tuple[Any, float]:
+    """``fn(*args)`` and the seconds it took, in the worker that ran it."""
+    start = time.perf_counter()
+    value = fn(*args)
+    return value, time.perf_counter() - start
+
+
 def batch_shared(overrides: dict) -> dict:
     """The overrides a batch's runs must share: all but the keys a batch may vary."""
     return {k: v for k, v in overrides.items() if not batchable([k]) or k == "delay.kind"}
@@ -923,12 +930,13 @@ class SearchSet:
             return Search(j.axis, j.plant, step, read, scan=j.axis.name in GAIN_AXES)
 
         self.searches = [search(j) for j in self.jobs]
-        self.running: dict[Any, list[str]] = {}  # task -> the keys of its runs
+        self.running: dict[Any, list[tuple[str, str]]] = {}  # task -> its runs' keys, kinds
         self._waiting: dict[str, list[tuple]] = {}  # key in flight -> the points it is for
         self._partial: dict[tuple[int, str, float], list[dict]] = {}
         self._asked: dict[tuple[int, str, float], int] = {}  # seeds asked of a point so far
         self._more: list[tuple[Job, Search, float]] = []  # points owed the rest of their seeds
         self.flown: collections.Counter = collections.Counter()  # runs flown, by kind
+        self.seconds: collections.Counter = collections.Counter()  # their time, by kind
         self._started = self._last_line = time.perf_counter()
         self.total = 0
 
@@ -981,36 +989,38 @@ class SearchSet:
                         again |= self._settle(*listener, hit)
                         continue
                     self._waiting[key] = [listener]
-                    self._count(search, plant)
+                    kind = self._kind(search, plant)
+                    self.flown[kind] += 1
                     if together:  # with the points that share everything else
                         shared = repr(sorted(batch_shared(ov).items()))
-                        batches.setdefault((plant, shared), []).append((search, x, ov, key))
+                        batches.setdefault((plant, shared), []).append((ov, key, kind))
                         continue
-                    task = pool.submit(run_point, self._name, ov, plant, seed, stored=False)
-                    self.running[task] = [key]
+                    args = (run_point, self._name, ov, plant, seed)
+                    self.running[pool.submit(timed, *args, stored=False)] = [(key, kind)]
             for (plant, _), points in batches.items():  # one task per MAX_BATCH points
                 for c in range(0, len(points), MAX_BATCH):
                     chunk = points[c : c + MAX_BATCH]
-                    ovs = [p[2] for p in chunk]
-                    task = pool.submit(run_points, self._name, ovs, plant, stored=False)
-                    self.running[task] = [p[3] for p in chunk]
+                    args = (run_points, self._name, [p[0] for p in chunk], plant)
+                    task = pool.submit(timed, *args, stored=False)
+                    self.running[task] = [(p[1], p[2]) for p in chunk]
             again |= bool(self._more)
 
-    def _count(self, search: Search, plant: str) -> None:
-        """One run flown: on JSBSim, on a guided search's locator, or on a cheap plant."""
+    @staticmethod
+    def _kind(search: Search, plant: str) -> str:
+        """What a run is flown for: JSBSim, a guided search's locator, or a cheap plant."""
         from wingman.validation.loop.flight import parse_plant
 
         if isinstance(search, Guided) and plant == search.locator.plant:
-            self.flown["locator"] += 1
-        else:
-            self.flown["jsbsim" if parse_plant(plant)[0] == "jsbsim" else "cheap"] += 1
+            return "locator"
+        return "jsbsim" if parse_plant(plant)[0] == "jsbsim" else "cheap"
 
     def collect(self, task) -> None:
         """A finished task's verdicts to their points (and to the cache)."""
-        keys = self.running.pop(task)
-        verdicts = task.result()
+        runs = self.running.pop(task)
+        verdicts, took_s = task.result()
         verdicts = verdicts if isinstance(verdicts, list) else [verdicts]
-        for key, verdict in zip(keys, verdicts, strict=True):
+        for (key, kind), verdict in zip(runs, verdicts, strict=True):
+            self.seconds[kind] += took_s / len(runs)  # a batch's time shared by its runs
             if self._cache is not None:
                 self._cache.put(key, verdict)
             for listener in self._waiting.pop(key):

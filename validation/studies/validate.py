@@ -537,8 +537,11 @@ def run_tasks(
     cache: ResultCache | None = None,
     searches=None,
     scheduler: str | None = None,
+    seconds: dict[str, float] | None = None,
 ) -> dict:
     """Run tasks on the runner's pool, with progress and ETA on stderr.
+
+    ``seconds``, if given, gets each kind of task's (``key[0]``) time in its worker added to it.
 
     The pool is ``workers`` local processes, or the cluster of a Dask ``scheduler``.
 
@@ -584,6 +587,8 @@ def run_tasks(
                 inflight.discard(task)
                 key = todo[task.index][0]
                 results[key], took = task.result()
+                if seconds is not None:
+                    seconds[key[0]] = seconds.get(key[0], 0.0) + took
                 bar.step(f"{' '.join(str(k) for k in key)} ({took:.1f} s)")
             if searches is not None:
                 searches.feed(pool)
@@ -634,6 +639,7 @@ def margin_rows(searches) -> dict[str, Any]:
         "rows": [r for r in rows if "at" not in r],
         "maps": [r for r in rows if "at" in r],
         "flown": dict(searches.flown),
+        "seconds": dict(searches.seconds),
     }
 
 
@@ -1163,9 +1169,15 @@ def validate(
     timing = {"setup_s": time.perf_counter() - started}
     progress.info("the tasks, and the margins of every axis and plant beside them")
     # each finished one is in the cache
-    results = run_tasks(tasks, workers, cache, searches, scheduler)
+    task_s: dict[str, float] = {}
+    results = run_tasks(tasks, workers, cache, searches, scheduler, task_s)
     timing["tasks_and_margins_s"] = time.perf_counter() - started - timing["setup_s"]
     margins = margin_rows(searches) if searches is not None else {"rows": [], "maps": []}
+    # the time each kind of work took in the workers (what 2 cores divide), this run's only
+    work_s = {
+        "tasks": {k: round(v, 1) for k, v in sorted(task_s.items())},
+        "margin_runs": {k: round(v, 1) for k, v in sorted(margins.get("seconds", {}).items())},
+    }
     table4 = {"paper": paper_table4()}
     for plant in ("ideal", *vset.aircraft):
         rows = {}
@@ -1257,6 +1269,7 @@ def validate(
         "elapsed_s": time.perf_counter() - started,
         "timing_s": timing,
         "work": work_counts(tasks, margins),
+        "work_s": work_s,
         "cache": cache.counts(),
     }
     summary = strict(summary)
