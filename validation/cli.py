@@ -646,7 +646,12 @@ def build_parser() -> argparse.ArgumentParser:
     mar.add_argument(
         "--aircraft", action="append", default=[], help="JSBSim aircraft (default c172p)"
     )
-    mar.add_argument("--seeds", type=int, default=10, help="seeds per point of a stochastic axis")
+    mar.add_argument(
+        "--seeds",
+        type=int,
+        default=10,
+        help="seeds per point of a stochastic axis (the first alone when it holds at no tolerance)",
+    )
     mar.add_argument(
         "--fidelity",
         choices=["multi", "single"],
