@@ -649,8 +649,9 @@ def work_counts(tasks: list[tuple], margins: dict[str, Any]) -> dict[str, int]:
     ``margin_runs_jsbsim`` counts the JSBSim runs the searches flew, ``margin_runs_locator``
     the point-mass runs that located the guided ones (:class:`~validation.studies.margins.
     Guided`), ``margin_runs_cheap`` the runs of the searches on the ideal model and the
-    point mass themselves; ``margin_verdicts`` the verdicts the rows read, more than the runs
-    where a run served several points (no gust, on every gust axis).
+    point mass themselves, all flown by this run (not those read from the cache);
+    ``margin_verdicts`` the verdicts the rows read, more than the runs where a run served
+    several points (no gust, on every gust axis) or came from the cache.
     """
     rows = margins["rows"] + margins["maps"]
     flown = margins.get("flown", {})
