@@ -79,9 +79,11 @@ PROPERTIES = {
     "elevator": "fcs/elevator-cmd-norm",
     "rudder": "fcs/rudder-cmd-norm",
     "throttle": "fcs/throttle-cmd-norm",
-    "elevator_pos_norm": "fcs/elevator-pos-norm",
-    "aileron_pos_norm": "fcs/left-aileron-pos-norm",
-    "rudder_pos_norm": "fcs/rudder-pos-norm",
+    # surface deflections in radians: every model's FCS writes these (the c172x's writes no
+    # fcs/*-pos-norm, which stayed 0 in its logs)
+    "elevator_pos_rad": "fcs/elevator-pos-rad",
+    "aileron_pos_rad": "fcs/left-aileron-pos-rad",
+    "rudder_pos_rad": "fcs/rudder-pos-rad",
     "mixture": "fcs/mixture-cmd-norm",
     "pitch_trim": "fcs/pitch-trim-cmd-norm",
     "engine_running": "propulsion/set-running",
@@ -212,9 +214,9 @@ REPORT_KEYS = (  # what the inner-loop system did over the last period, and the 
     "loops_clipped",
     "loops_clip_mps2",
     "throttle",
-    "elevator_pos_norm",
-    "aileron_pos_norm",
-    "rudder_pos_norm",
+    "elevator_pos_rad",
+    "aileron_pos_rad",
+    "rudder_pos_rad",
     "loops_a_t_c_mps2",
     "loops_n_c",
     "loops_phi_c_rad",
@@ -723,7 +725,8 @@ class JSBSimAircraft:
         """What the inner-loop system did in its last run, in :data:`REPORT_KEYS` order.
 
         Measured specific force (ENU, m/s^2), whether and by how much the envelope clipped the
-        command, the throttle command, the elevator, aileron and rudder positions, the clipped
+        command, the throttle command, the elevator, left aileron and rudder deflections (rad,
+        JSBSim's signs), the clipped
         command (along-track specific force, load factor, bank), sideslip and pitch (rad), and
         the turbulence, total and steady wind (JSBSim's units: ft/s, NED).
         """

@@ -97,10 +97,10 @@ INNER_LOOPS = ("system", "python")
 # report (adapter.REPORT_KEYS), then the sample at the period's start
 LOG_FIELDS = (
     "u_east", "u_north", "u_up", "f_east", "f_north", "f_up", "clipped", "clip_mps2",
-    "throttle", "elevator", "aileron", "rudder", "a_t_c_mps2", "n_c", "phi_c_rad", "beta_rad",
-    "pitch_rad", "turb_east", "turb_north", "turb_up", "wind_east", "wind_north", "wind_up",
-    "steady_east", "steady_north", "steady_up", "airspeed_mps", "alpha_rad", "load_factor",
-    "bank_rad", "cas_mps", "v_east", "v_north", "v_up",
+    "throttle", "elevator_rad", "aileron_rad", "rudder_rad", "a_t_c_mps2", "n_c", "phi_c_rad",
+    "beta_rad", "pitch_rad", "turb_east", "turb_north", "turb_up", "wind_east", "wind_north",
+    "wind_up", "steady_east", "steady_north", "steady_up", "airspeed_mps", "alpha_rad",
+    "load_factor", "bank_rad", "cas_mps", "v_east", "v_north", "v_up",
 )  # fmt: skip
 
 
@@ -344,7 +344,7 @@ class JSBSimPlant:
         Commanded and achieved acceleration (specific force plus the apparent gravity, ENU),
         whether and by how much the envelope clipped the command, the clipped command
         (``a_t_c_mps2``, ``n_c``, ``phi_c_rad``), bank, pitch, alpha, sideslip, load factor,
-        throttle, the surface positions, true and calibrated airspeed, and the wind (ENU,
+        throttle, the surface deflections (rad), true and calibrated airspeed, and the wind (ENU,
         m/s): ``wind_steady_mps``, ``wind_turbulence_mps``, ``wind_gust_mps`` (the rest of the
         total wind: JSBSim's 1-cosine gust).
         """
@@ -367,8 +367,8 @@ class JSBSimPlant:
         out = {"u_mps2": log[..., 0:3], "achieved_mps2": achieved}
         names = (
             "clip_mps2", "bank_rad", "alpha_rad", "load_factor", "throttle", "airspeed_mps",
-            "cas_mps", "beta_rad", "pitch_rad", "elevator", "aileron", "rudder", "a_t_c_mps2",
-            "n_c", "phi_c_rad",
+            "cas_mps", "beta_rad", "pitch_rad", "elevator_rad", "aileron_rad", "rudder_rad",
+            "a_t_c_mps2", "n_c", "phi_c_rad",
         )  # fmt: skip
         out.update({name: col[name] for name in names})
         out["clipped"] = col["clipped"].astype(bool)

@@ -137,6 +137,30 @@ def test_gust_alpha_stays_within_the_protection_on_c172p():
     assert np.degrees(run.extras["alpha_rad"]).max() < c.limits.alpha_max_deg + OVERSHOOT_DEG
 
 
+def nose_down_stop_rad(name: str) -> float:
+    """The elevator's deflection at full nose-down command (rad), read from the model itself."""
+    ac = trimmed(name)
+    ac.fdm["fcs/pitch-trim-cmd-norm"] = 0.0
+    ac.fdm["fcs/elevator-cmd-norm"] = 1.0
+    for _ in range(120):  # 1 s: every model's actuator is at its stop
+        ac.fdm.run()
+    stop = float(ac.fdm["fcs/elevator-pos-rad"])
+    ac.close()
+    return stop
+
+
+@pytest.mark.parametrize("name", AIRCRAFT)
+def test_the_logged_elevator_is_its_deflection_on_every_model(name):
+    """The saved and logged surface positions are radians every model writes (the c172x
+    writes no normalised position: it was logged as 0)."""
+    stop = nose_down_stop_rad(name)
+    assert 0.05 < stop < 0.8  # nose-down is trailing edge down, positive, a few tens of degrees
+    s = load_scenario("small-signal", {"simulation.horizon_s": 2.0, "criterion.cap_s": 2.0})
+    ex = flight.fly_alone(s, load_aircraft(name)).extras
+    assert np.ptp(ex["elevator_rad"][:, 1]) > 1e-4  # the follower's elevator moves
+    assert np.abs(ex["elevator_rad"]).max() <= stop + 1e-9
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", AIRCRAFT)
 def test_no_builtin_scenario_takes_alpha_past_the_protection(name):
@@ -145,6 +169,7 @@ def test_no_builtin_scenario_takes_alpha_past_the_protection(name):
     (what the protection can do is then done: the J3Cub in the paper's gust, at 13.5 m/s)."""
     c = no_failure_checks(load_aircraft(name))
     limit = c.limits.alpha_max_deg + OVERSHOOT_DEG
+    stop = nose_down_stop_rad(name)
     for scenario in builtin_names():
         s = load_scenario(scenario, {"criterion.cap_s": 60.0})
         try:
@@ -155,7 +180,7 @@ def test_no_builtin_scenario_takes_alpha_past_the_protection(name):
         alpha = np.degrees(ex["alpha_rad"])
         for i in np.flatnonzero(alpha.max(axis=0) > limit):  # then the elevator was at its stop
             k = int(np.argmax(alpha[:, i]))  # within the second before the peak
-            assert ex["elevator"][max(0, k - 60) : k + 1, i].max() >= 0.999, (
+            assert ex["elevator_rad"][max(0, k - 60) : k + 1, i].max() >= stop - 1e-3, (
                 scenario,
                 i,
                 alpha[k, i],
@@ -286,7 +311,7 @@ def test_a_saved_run_has_the_columns_to_diagnose_it(tmp_path):
     table = pd.read_csv(tmp_path / "jsbsim.csv")
     for i in range(5):
         for col in ("airspeed_mps", "cas_mps", "alpha_rad", "beta_rad", "bank_rad", "pitch_rad",
-                    "load_factor", "throttle", "elevator", "aileron", "rudder", "n_c",
+                    "load_factor", "throttle", "elevator_rad", "aileron_rad", "rudder_rad", "n_c",
                     "a_t_c_mps2", "phi_c_rad", "wind_steady_north_mps", "wind_gust_up_mps",
                     "wind_turbulence_east_mps"):  # fmt: skip
             assert f"uav{i}_{col}" in table.columns, col

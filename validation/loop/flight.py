@@ -429,7 +429,7 @@ SAVE_FLOAT_FORMAT = "%.6g"  # six significant digits: 1 mm at 1 km, 0.01 deg, 1e
 SAVED_EXTRAS = (  # per aircraft, the plants' logs (aircraft.plant.JSBSimPlant.extras)
     ("airspeed_mps", None), ("cas_mps", None), ("alpha_rad", None), ("beta_rad", None),
     ("bank_rad", None), ("pitch_rad", None), ("load_factor", None), ("throttle", None),
-    ("elevator", None), ("aileron", None), ("rudder", None), ("clipped", None),
+    ("elevator_rad", None), ("aileron_rad", None), ("rudder_rad", None), ("clipped", None),
     ("clip_mps2", None), ("a_t_c_mps2", None), ("n_c", None), ("phi_c_rad", None),
     ("wind_steady_mps", "enu"), ("wind_gust_mps", "enu"), ("wind_turbulence_mps", "enu"),
     ("achieved_mps2", "enu"),
