@@ -940,9 +940,9 @@ class SearchSet:
         self._started = self._last_line = time.perf_counter()
         self.total = 0
 
-    def _key(self, fn: str, ov: dict, plant: str, seed: int | None) -> str:
-        """What identifies a run: the resolved scenario (not the overrides that made it)."""
-        args = (repr(load_scenario(self._name, ov)), plant, seed)
+    def _key(self, fn: str, resolved: str, plant: str, seed: int | None) -> str:
+        """A run's identity: the resolved scenario's repr (not its overrides), plant, seed."""
+        args = (resolved, plant, seed)
         if self._cache is not None:
             return self._cache.key(fn, args)
         return hashlib.sha256(repr((fn, *args)).encode()).hexdigest()
@@ -958,7 +958,7 @@ class SearchSet:
         again = True
         while again:  # points read from the cache may settle a search's next batch
             again = False
-            batches: dict[tuple, list[tuple[Search, float, dict, str]]] = {}
+            batches: dict[tuple, list[tuple[dict, str, str]]] = {}  # (overrides, key, kind)
             asks = [
                 (job, search, x)
                 for job, search in zip(self.jobs, self.searches, strict=True)
@@ -976,10 +976,11 @@ class SearchSet:
                 done = self._asked.get(point, 0)
                 round_ = (min(need, FIRST_SEEDS) if done == 0 else need) if stochastic else 1
                 self._asked[point] = round_
+                resolved = repr(load_scenario(self._name, ov))
                 for k in range(done, round_):
                     seed = self._scenario.simulation.seed + k if stochastic else None
                     fn = "run_points" if together else "run_point"
-                    key = self._key(fn, ov, plant, seed)
+                    key = self._key(fn, resolved, plant, seed)
                     listener = (search, x, need, plant, job)
                     if key in self._waiting:  # in flight for another point: share it
                         self._waiting[key].append(listener)
