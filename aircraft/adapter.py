@@ -445,6 +445,8 @@ class JSBSimAircraft:
         node = self._node
         self._sample = tuple(node(k).get_double_value for k in SAMPLE_KEYS)
         self._report = tuple(node(k).get_double_value for k in REPORT_KEYS)
+        # whether the inner-loop system's envelope clipped its last command (1.0 or 0.0)
+        self.clipped = node("loops_clipped").get_double_value
         self._command = tuple(node(k).set_double_value for k in COMMAND_KEYS)
         self._steady_wind = tuple(node(k).set_double_value for k in STEADY_WIND_KEYS)
         fdm = self.fdm

@@ -137,6 +137,10 @@ class JSBSimPlant:
     mass_factor : float, optional
         Each aircraft's mass over its ``[loading]``: the difference is added to the model's
         first point mass (the pilot's seat).
+    logs : bool, optional
+        Keep the per-step logs of :meth:`extras` (default); ``False`` keeps only whether the
+        envelope clipped each command (``extras()["clipped"]``, all a verdict reads): the
+        inner-loop system's report is not read, a tenth of a margin run's time.
     """
 
     name = "jsbsim"
@@ -155,6 +159,7 @@ class JSBSimPlant:
         reference: LeaderReference | None = None,
         wind: SteadyWind | None = None,
         mass_factor: float = 1.0,
+        logs: bool = True,
     ) -> None:
         ratio = dt_s / fdm_dt_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -210,6 +215,7 @@ class JSBSimPlant:
                 gusted,
             )
         self._k = 0
+        self._logs = logs
         self._log: list[tuple] = []
         self._samples: list[tuple] = []
         self._read()
@@ -310,9 +316,12 @@ class JSBSimPlant:
         if self._front is not None:
             for i in np.flatnonzero(self._front.update(t, self._x[:, :3])):
                 self.aircraft[i].start_gust()
-        reports = self._fly_python(commands) if self.loops else self._fly_system(commands)
-        for u, report, v in zip(commands, reports, self._samples, strict=True):
-            self._log.append((*u, *report, v[7], v[8], v[9], v[10], v[11], v[4], v[5], v[6]))
+        if not self._logs and not self.loops:
+            self._log.append(self._fly_clipped(commands))
+        else:
+            reports = self._fly_python(commands) if self.loops else self._fly_system(commands)
+            for u, report, v in zip(commands, reports, self._samples, strict=True):
+                self._log.append((*u, *report, v[7], v[8], v[9], v[10], v[11], v[4], v[5], v[6]))
         self._k += 1
         self._read()
 
@@ -323,6 +332,14 @@ class JSBSimPlant:
             ac.command(*u)
             ac.run(steps)
         return [ac.loop_report() for ac in self.aircraft]
+
+    def _fly_clipped(self, commands: list) -> list[float]:
+        """:meth:`_fly_system` reporting only whether the envelope clipped each command."""
+        steps = self._steps
+        for ac, u in zip(self.aircraft, commands, strict=True):
+            ac.command(*u)
+            ac.run(steps)
+        return [ac.clipped() for ac in self.aircraft]
 
     def _fly_python(self, commands: list) -> list:
         """The same with the reference Python loops (``inner_loops="python"``)."""
@@ -349,6 +366,8 @@ class JSBSimPlant:
         total wind: JSBSim's 1-cosine gust).
         """
         n = len(self.aircraft)
+        if not self._logs and not self.loops:
+            return {"clipped": np.array(self._log, dtype=float).reshape(-1, n).astype(bool)}
         log = np.array(self._log, dtype=float).reshape(-1, n, len(LOG_FIELDS))
         col = {name: log[..., j] for j, name in enumerate(LOG_FIELDS)}
         velocity = (col["v_east"], col["v_north"], col["v_up"])  # (K, N+1) each

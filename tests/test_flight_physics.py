@@ -137,6 +137,19 @@ def test_gust_alpha_stays_within_the_protection_on_c172p():
     assert np.degrees(run.extras["alpha_rad"]).max() < c.limits.alpha_max_deg + OVERSHOOT_DEG
 
 
+def test_a_run_without_logs_flies_and_clips_as_the_logged_one():
+    """``logs=False`` (the margins' runs) reads only the clipped flags: the same flags, states
+    and verdict as the logged run, on a gust whose protections clip."""
+    c = load_aircraft("c172p")
+    s = load_scenario("gust", {"simulation.horizon_s": 12.0, "criterion.cap_s": 12.0})
+    logged, bare = (flight.fly_alone(s, c, "jsbsim", logs) for logs in (True, False))
+    assert set(bare.extras) == {"clipped"}
+    assert logged.extras["clipped"].any()
+    np.testing.assert_array_equal(bare.extras["clipped"], logged.extras["clipped"])
+    np.testing.assert_array_equal(bare.x, logged.x)
+    assert bare.verdict.as_dict() == logged.verdict.as_dict()
+
+
 def nose_down_stop_rad(name: str) -> float:
     """The elevator's deflection at full nose-down command (rad), read from the model itself."""
     ac = trimmed(name)

@@ -266,12 +266,12 @@ def fly_batch(runs: Sequence[Scenario], config: AircraftConfig) -> list[Run]:
     return simulate_batch(adapted, pointmass_factory(config))
 
 
-def fly_runs(runs: Sequence[Scenario], plant: str) -> list[Run]:
+def fly_runs(runs: Sequence[Scenario], plant: str, logs: bool = True) -> list[Run]:
     """Runs that differ only in what a batch's runs may, each as alone on ``plant``.
 
     ``plant``: ``ideal``, ``NAME`` or ``pointmass:NAME``; one batch where the plant steps runs
     as one array (the ideal model, the point mass; :mod:`validation.loop.batch`), else one by
-    one (JSBSim).
+    one (JSBSim; ``logs=False`` keeps only the clipped flags, see :func:`fly_alone`).
     """
     kind, aircraft = parse_plant(plant)
     if kind == "ideal":
@@ -279,27 +279,40 @@ def fly_runs(runs: Sequence[Scenario], plant: str) -> list[Run]:
     config = load_aircraft(aircraft)
     if kind == "pointmass":
         return fly_batch(runs, config)
-    return [fly_alone(s, config, kind) for s in runs]
+    return [fly_alone(s, config, kind, logs) for s in runs]
 
 
-def plant_factory(scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim"):
-    """The factory of an aircraft plant: ``jsbsim`` (6-DoF) or ``pointmass`` (Appendix A)."""
+def plant_factory(
+    scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim", logs: bool = True
+):
+    """The factory of an aircraft plant: ``jsbsim`` (6-DoF) or ``pointmass`` (Appendix A).
+
+    ``logs=False``: a JSBSim plant keeps only the clipped flags (:class:`JSBSimPlant`).
+    """
     if plant == "pointmass":
         return pointmass_factory(config)
-    return jsbsim_factory(scenario, config)
+    return jsbsim_factory(scenario, config, logs=logs)
 
 
-def fly_alone(scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim") -> Run:
-    """The scenario adapted to the aircraft, flown on one aircraft plant only (no ideal twin)."""
+def fly_alone(
+    scenario: Scenario, config: AircraftConfig, plant: str = "jsbsim", logs: bool = True
+) -> Run:
+    """The scenario adapted to the aircraft, flown on one aircraft plant only (no ideal twin).
+
+    ``logs=False``: on JSBSim, ``extras`` holds only ``clipped`` (what a verdict reads).
+    """
     check_flyable(scenario, config, plant)
     adapted = adapt_to_aircraft(scenario, config)
-    return simulate(adapted, plant_factory(adapted, config, plant))[0]
+    return simulate(adapted, plant_factory(adapted, config, plant, logs))[0]
 
 
-def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str = "system"):
+def jsbsim_factory(
+    scenario: Scenario, config: AircraftConfig, inner_loops: str = "system", logs: bool = True
+):
     """Plant factory for :func:`validation.loop.simulate.simulate` flying ``config`` on JSBSim.
 
-    ``inner_loops`` chooses the JSBSim system (default) or the reference Python loops.
+    ``inner_loops`` chooses the JSBSim system (default) or the reference Python loops;
+    ``logs=False`` keeps only the clipped flags of the per-step logs (:class:`JSBSimPlant`).
     """
     configs = fleet(scenario, config)
 
@@ -321,6 +334,7 @@ def jsbsim_factory(scenario: Scenario, config: AircraftConfig, inner_loops: str 
             p.reference,
             p.wind,
             p.mass_factor,
+            logs,
         )
 
     return factory

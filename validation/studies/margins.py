@@ -379,7 +379,8 @@ def run_point(name: str, overrides: dict, plant: str, seed: int | None) -> dict[
     ov = dict(overrides) if seed is None else {**overrides, "simulation.seed": seed}
     s = load_scenario(name, ov)
     kind, aircraft = parse_plant(plant)
-    run = simulate(s)[0] if kind == "ideal" else fly_alone(s, load_aircraft(aircraft), kind)
+    # a verdict reads no log but the clipped flags: JSBSim keeps no other
+    run = simulate(s)[0] if kind == "ideal" else fly_alone(s, load_aircraft(aircraft), kind, False)
     return _verdict(run, (run.extras or {}).get("clipped"), s.criterion.window_s)
 
 

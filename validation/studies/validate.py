@@ -282,7 +282,7 @@ def task_ensemble(variant: str, plant: str, n: int, spread: str = "near") -> dic
         )
         for k in range(n)
     ]
-    flown = fly_runs(runs, plant)  # they differ in their starts only
+    flown = fly_runs(runs, plant, logs=False)  # they differ in their starts only; summaries
     return {"rows": [_brief(run) for run in flown]}
 
 
