@@ -14,9 +14,13 @@ from typing import Any
 
 import matplotlib
 import numpy as np
+from matplotlib.axis import Axis
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.legend import Legend
 from matplotlib.text import Text
 from matplotlib.ticker import LogFormatter
+from matplotlib.transforms import Bbox
 
 from wingman.folders import OutputFolder
 
@@ -48,7 +52,9 @@ def _literal_text(fig) -> None:
     """Draw every text literally: names from user files may hold ``$``.
 
     Log axes get plain-number tick labels (``0.1``, ``10``, ``1e+04``): matplotlib's default
-    ones are mathtext (``10^{2}`` in dollars), printed raw once parsing is off.
+    ones are mathtext (``10^{2}`` in dollars), printed raw once parsing is off. The texts that
+    exist are set here; the tick labels a draw creates read ``text.parse_math``, which
+    :func:`_saved` turns off.
     """
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", None)):
@@ -56,16 +62,53 @@ def _literal_text(fig) -> None:
                 base = axis.get_transform().base
                 axis.set_major_formatter(_PlainLog(base))
                 axis.set_minor_formatter(_PlainLog(base, labelOnlyBase=False))
-    for text in fig.findobj(Text):
+    for text in _texts(fig):
         text.set_parse_math(False)
+
+
+def _texts(fig) -> list[Text]:
+    """The figure's texts without walking every artist: titles, labels, texts, legends, ticks.
+
+    ``fig.findobj(Text)`` walks each tick's lines too, a seventh of a page's drawing time.
+    """
+    texts: list[Text] = []
+    for child in [*fig.get_children(), *(c for ax in fig.axes for c in ax.get_children())]:
+        if isinstance(child, Text):
+            texts.append(child)
+        elif isinstance(child, Legend):
+            texts += [*child.get_texts(), child.get_title()]
+        elif isinstance(child, Axis):
+            texts += [child.label, child.offsetText]
+            for tick in [*child.majorTicks, *child.minorTicks]:
+                texts += [tick.label1, tick.label2]
+    return texts
+
+
+def _saved(fig, fmt: str, bbox_in: Bbox, rc: dict | None = None) -> bytes:
+    """The figure in ``fmt`` within ``bbox_in`` (inches), with every text literal."""
+    buf = io.BytesIO()
+    with matplotlib.rc_context({**(rc or {}), "text.parse_math": False}):
+        fig.savefig(buf, format=fmt, bbox_inches=bbox_in)
+    return buf.getvalue()
+
+
+def _tight_bbox_in(fig) -> Bbox:
+    """What ``bbox_inches="tight"`` crops to, measured once for every format.
+
+    ``"tight"`` draws the whole figure once more in each format before it measures; the
+    measure alone, on the Agg renderer, is within a point of it (a seventh of a page's time).
+    """
+    with matplotlib.rc_context({"text.parse_math": False}):
+        box = fig.get_tightbbox(FigureCanvasAgg(fig).get_renderer())
+    return box.padded(matplotlib.rcParams["savefig.pad_inches"])
 
 
 def to_data_uri(fig) -> str:
     """Render a figure to a PNG data URI (every text literal, see :func:`_literal_text`)."""
     _literal_text(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+    fig.set_dpi(90)
+    png = _saved(fig, "png", _tight_bbox_in(fig))
+    return "data:image/png;base64," + base64.b64encode(png).decode()
 
 
 def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> str:
@@ -76,17 +119,16 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
     """
     _literal_text(fig)
     out = OutputFolder(folder)  # each file written whole, never through a link
+    box = _tight_bbox_in(fig)
     for fmt in [*dict.fromkeys(f for f in formats if f != "svg"), "svg"]:  # the PDF whole
         if fmt == "svg":
             thin_lines(fig)
-        buf = io.BytesIO()
-        # SVG text as text, not glyph outlines: a quarter of every figure's size, and
-        # searchable in the page (the PDF keeps its embedded fonts and every vertex)
-        svg = {"svg.fonttype": "none", "path.simplify_threshold": SVG_SIMPLIFY_PT}
-        with matplotlib.rc_context(svg if fmt == "svg" else {}):
-            fig.savefig(buf, format=fmt, bbox_inches="tight")
-        data = buf.getvalue()
-        out.write_bytes(f"{name}.{fmt}", compact_paths(data) if fmt == "svg" else data)
+            # SVG text as text, not glyph outlines: a quarter of every figure's size, and
+            # searchable in the page (the PDF keeps its embedded fonts and every vertex)
+            svg = {"svg.fonttype": "none", "path.simplify_threshold": SVG_SIMPLIFY_PT}
+            out.write_bytes(f"{name}.svg", compact_paths(_saved(fig, "svg", box, svg)))
+        else:
+            out.write_bytes(f"{name}.{fmt}", _saved(fig, fmt, box))
     return f"{folder.name}/{name}.svg"
 
 
