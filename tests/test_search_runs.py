@@ -1,8 +1,8 @@
 """What the margin searches fly: a run shared by the points it serves, seeds only where they count.
 
 The searches are driven on a fake pool whose tasks return synthetic verdicts, so these tests
-count runs without flying them; the one flown check is that a gust of zero amplitude is the
-same run whatever its direction.
+count runs without flying them; the flown checks: a gust of zero amplitude is the same run
+whatever its direction, and a seed of a stochastic claim flown alone gives its run's summary.
 """
 
 from __future__ import annotations
@@ -111,3 +111,13 @@ def test_a_stochastic_point_flies_its_other_seeds_only_when_it_may_hold():
     assert held == {1: True, 2: True, 3: False, 4: False, 5: False, 6: False, 7: False}
     assert row["by_tolerance"]["4"]["held_set_text"] == "held on 1-2, 4; not held on 3, 5-7"
     assert {args[3] for args in pool.submitted} == set(range(seed0, seed0 + 10))
+
+
+def test_a_seeds_row_is_the_seeds_run_without_its_twin():
+    """``task_seeds`` flies an aircraft's seeds alone (no ideal twin, series or logs): each row
+    is the summary ``task_run`` gives for that seed, but for the fidelity against the twin."""
+    from wingman.validation.studies.validate import task_run, task_seeds
+
+    (row,) = task_seeds("random-delay", "c172p", 1)["rows"]
+    full = task_run("random-delay", "c172p", {"simulation.seed": 0})["summary"]
+    assert row == {k: v for k, v in full.items() if k != "fidelity"}

@@ -367,10 +367,23 @@ def string_margin(name: str) -> dict[str, Any]:
 
 
 def task_seeds(name: str, plant: str, n: int) -> dict[str, Any]:
-    """A stochastic scenario over seeds 0..n-1 on one plant: each seed's summary."""
+    """A stochastic scenario over seeds 0..n-1 on one plant: each seed's summary.
+
+    The summaries the audit reads (:func:`audit.seeded`): an aircraft's seeds fly without
+    their ideal twin, figure series or logs (``task_run`` gives them for the page of seed 0).
+    """
+    from wingman.validation.loop.flight import adapt_to_aircraft, fly_alone
+
+    kind, aircraft = _plant(plant)
+    config = None if kind == "ideal" else load_aircraft(aircraft)
     rows = []
     for seed in range(n):
-        rows.append(task_run(name, plant, {"simulation.seed": seed})["summary"])
+        s = load_scenario(name, {"simulation.seed": seed})
+        if config is None:
+            rows.append(_summary(simulate(s)[0], s))
+        else:
+            run = fly_alone(s, config, kind, logs=False)
+            rows.append(_summary(run, adapt_to_aircraft(s, config), config.span_m))
     return {"rows": rows}
 
 
