@@ -97,7 +97,6 @@ class ValidationSet:
     sweep: bool = True  # the coupling sweep of Figs 12-13
     laws: tuple[str, ...] = ()  # laws flown beside the paper's (``--law``)
     string_delays: tuple[float, ...] = (1.8, 1.9, 2.0)  # scale's chain: below, near, past
-    stability_checks: bool = True  # the certificate's simulation checks (``wingman stability``)
 
 
 def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> ValidationSet:
@@ -146,7 +145,6 @@ def validation_set(quick: bool, scenarios: list[str], aircraft: list[str]) -> Va
             maps=False,
             bandwidth=(),
             string_delays=(),
-            stability_checks=False,
         )
     return ValidationSet(chosen, fleet)
 
@@ -456,11 +454,6 @@ def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
     }
 
 
-def task_stability(name: str, simulate_checks: bool) -> dict[str, Any]:
-    """The scenario's stability certificate (``wingman stability``), a task like the others."""
-    return stability_result(load_scenario(name), simulate_checks=simulate_checks)
-
-
 def primary(vset: ValidationSet) -> str:
     """The aircraft the one-airframe studies fly: the c172p when it is in the set."""
     return "c172p" if "c172p" in vset.aircraft else vset.aircraft[0]
@@ -473,7 +466,6 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
     tasks: list[tuple] = [
         (("bandwidth", first, b), task_bandwidth, (first, b)) for b in vset.bandwidth
     ]
-    tasks.append((("stability", "paper"), task_stability, ("paper", vset.stability_checks)))
     for ac in vset.aircraft:
         tasks += [(("ladder", name, ac), task_ladder, (name, ac)) for name in vset.ladder]
     tasks += [(("string", tau), task_string, (tau,)) for tau in vset.string_delays]
@@ -1170,7 +1162,6 @@ def validate(
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out)
     out = folder.root
     from wingman.aircraft.adapter import jsbsim_version
-    from wingman.controllers.stability import exact_delay_margin
     from wingman.reports.build import build_report
 
     for name in scenarios or []:
@@ -1182,18 +1173,18 @@ def validate(
     tasks = tasks_for(vset)
     for name in {args[0] for _, fn, args in tasks if fn in (task_run, task_seeds, task_ladder)}:
         load_scenario(name)  # every scenario of the set loads before any work starts
+    progress.info("stability of the paper scenario")
+    stability = stability_result(load_scenario("paper"), simulate_checks=not quick)
     theory = lag_theory(vset.aircraft)
     workers = workers or os.cpu_count() or 1
     cache = ResultCache(cache_dir or out.parent / ".wingman-cache", fresh)
-    # the searches' delay range needs only the exact margin; the certificate is a task
-    exact_s = exact_delay_margin(closed_loop(load_scenario("paper")))[0]
+    exact_s = stability["exact_delay_margin_s"]
     searches = margin_searches(vset, exact_s, cache) if vset.margin_axes else None
     timing = {"setup_s": time.perf_counter() - started}
     progress.info("the tasks, and the margins of every axis and plant beside them")
     # each finished one is in the cache
     task_s: dict[str, float] = {}
     results = run_tasks(tasks, workers, cache, searches, scheduler, task_s)
-    stability = results.pop(("stability", "paper"))
     timing["tasks_and_margins_s"] = time.perf_counter() - started - timing["setup_s"]
     margins = margin_rows(searches) if searches is not None else {"rows": [], "maps": []}
     # the time each kind of work took in the workers (what 2 cores divide), this run's only
