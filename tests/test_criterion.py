@@ -96,6 +96,20 @@ def test_a_burst_that_falls_back_is_not_growing():
     assert v.stability == "flat" and v.residual_max_m == pytest.approx(10.0, rel=1e-3)
 
 
+def test_a_limit_cycle_building_up_is_not_growing():
+    """The c172x's `small-signal`: the transient dies out, then the elevator's hysteresis
+    builds its 1.75 m cycle from about 30 s (+0.008 1/s) until it levels off at 77 s. Judged on
+    the two windows before a check alone (no horizon), it is growing at 70 s; the loop's
+    judgement, which needs two windows after the 60 s horizon, finds it flat."""
+    t = np.arange(0.0, 180.0 + 1e-9, 0.1)
+    amp = 20.0 * np.exp(-0.25 * t) + np.minimum(1.2 * np.exp(0.008 * np.maximum(t - 30, 0)), 1.75)
+    v = sequential(t, amp, amp)
+    assert v.stability == "flat" and v.residual_max_m == pytest.approx(1.75, rel=1e-3), v
+    m = t <= 70.0 + 1e-9
+    early = judge(t[m], amp[m], amp[m], SPEC, False)
+    assert early is not None and early.stability == "growing"
+
+
 def test_a_wide_interval_is_undecided_and_more_data_decide_it():
     # a flat envelope with independent noise per block: 20 s windows cannot tell +-0.0005 1/s,
     # a fit since the horizon over 120 s can

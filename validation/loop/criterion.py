@@ -34,9 +34,12 @@ not resolved; decay is fitted to the envelope itself.
 
 **The classes**, judged every half window from the horizon on:
 
-* ``growing``: ``W``, ``P`` and ``S`` all growing. A burst that more than doubles one window
-  and falls back (turbulence) does not settle it: the growth must persist over the window
-  before and over everything since the horizon.
+* ``growing``: ``W``, ``P`` and ``S`` all growing, and (before the cap) at least two windows
+  run since the horizon. A burst that more than doubles one window and falls back
+  (turbulence) does not settle it: the growth must persist over the window before and over
+  everything since the horizon; nor does an error that grows out of the transient into a
+  limit cycle and levels off (the c172x's elevator hysteresis builds its 1.75 m cycle over
+  30-70 s of `small-signal`: it was called growing at 70 s, flat when watched longer).
 * ``flat``: ``W`` flat, or at the cap ``S`` flat while ``W`` is neither growing nor decaying.
 * ``converging``: ``W`` decaying, and the residual within ``FINE`` x the tolerance (so a held
   reading at any tolerance down to that is shown, not extrapolated), or the run at its cap
@@ -316,7 +319,10 @@ def judge(
         held = stability in STABLE and residual <= tol
         return Verdict(stability, held, f"{why}; {held_text}", rate, **numbers, **extra)
 
-    if trend["W"] == trend["P"] == trend["S"] == "growing":
+    # before the cap, growth must be seen over two windows after the horizon: an error that
+    # grows out of the transient into a limit cycle and levels off is not growing while it builds
+    settled = horizon_s is None or end - horizon_s >= 2 * window - 1e-9
+    if trend["W"] == trend["P"] == trend["S"] == "growing" and (settled or at_cap):
         return verdict("growing", S, f"envelope grows at {_ci(S)} since {S.span_s[0]:.0f} s")
     if trend["Wd"] == "decaying":
         if residual <= FINE * tol or (at_cap and (Sd is None or trend["Sd"] == "decaying")):
@@ -346,6 +352,7 @@ def describe(spec: CriterionSpec) -> str:
         f"held = stable (the envelope's growth rate, {c:.0%} interval, lies inside +-{g:g} 1/s "
         f"(flat) or below -{g:g} 1/s (converging)) and the residual (largest position error "
         f"over the last {spec.window_s:g} s) within {spec.tolerance_m:g} m; growing needs the "
-        f"interval above +{g:g} 1/s over the last window, the one before and since the horizon; "
+        f"interval above +{g:g} 1/s over the last window, the one before and since the horizon, "
+        f"two windows or more after it; "
         f"what is still open at the cap of {spec.cap_s:g} s is undecided (not held)"
     )
