@@ -140,7 +140,8 @@ class JSBSimPlant:
     logs : bool, optional
         Keep the per-step logs of :meth:`extras` (default); ``False`` keeps only whether the
         envelope clipped each command (``extras()["clipped"]``, all a verdict reads): the
-        inner-loop system's report is not read, a tenth of a margin run's time.
+        inner-loop system's report is not read, a tenth of a margin run's time. The Python
+        reference loops (``inner_loops="python"``) always log.
     """
 
     name = "jsbsim"
