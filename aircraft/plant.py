@@ -317,30 +317,25 @@ class JSBSimPlant:
         if self._front is not None:
             for i in np.flatnonzero(self._front.update(t, self._x[:, :3])):
                 self.aircraft[i].start_gust()
-        if not self._logs and not self.loops:
-            self._log.append(self._fly_clipped(commands))
+        if self.loops:
+            reports = self._fly_python(commands)
         else:
-            reports = self._fly_python(commands) if self.loops else self._fly_system(commands)
+            self._fly_system(commands)
+            reports = [ac.loop_report() for ac in self.aircraft] if self._logs else None
+        if reports is None:  # a verdict's run: the clipped flags alone
+            self._log.append([ac.clipped() for ac in self.aircraft])
+        else:
             for u, report, v in zip(commands, reports, self._samples, strict=True):
                 self._log.append((*u, *report, v[7], v[8], v[9], v[10], v[11], v[4], v[5], v[6]))
         self._k += 1
         self._read()
 
-    def _fly_system(self, commands: list) -> list:
-        """Commands to the inner-loop systems, one control period of JSBSim, their reports."""
+    def _fly_system(self, commands: list) -> None:
+        """Commands to the inner-loop systems and one control period of JSBSim."""
         steps = self._steps
         for ac, u in zip(self.aircraft, commands, strict=True):
             ac.command(*u)
             ac.run(steps)
-        return [ac.loop_report() for ac in self.aircraft]
-
-    def _fly_clipped(self, commands: list) -> list[float]:
-        """:meth:`_fly_system` reporting only whether the envelope clipped each command."""
-        steps = self._steps
-        for ac, u in zip(self.aircraft, commands, strict=True):
-            ac.command(*u)
-            ac.run(steps)
-        return [ac.clipped() for ac in self.aircraft]
 
     def _fly_python(self, commands: list) -> list:
         """The same with the reference Python loops (``inner_loops="python"``)."""
