@@ -248,16 +248,29 @@ def error_norms(ideal: dict, jsb: dict | None, title: str) -> Figure:
     _finish(ax, "t (s)", "|sigma_i position| (m)", title)
     if jsb is not None:
         ax = axes[0, 1]
-        k = min(len(jsb["t_s"]), len(ideal["t_s"]))
-        dev = np.linalg.norm(jsb["p_m"][:k] - ideal["p_m"][:k], axis=-1)
+        t, dev = deviation_m(jsb, ideal)
         for i in range(dev.shape[1]):
-            ax.plot(jsb["t_s"][:k], dev[:, i], color=COLORS[i % len(COLORS)], label=f"UAV{i + 1}")
+            ax.plot(t, dev[:, i], color=COLORS[i % len(COLORS)], label=f"UAV{i + 1}")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("|p JSBSim - p ideal| (m)")
         ax.set_title("difference, JSBSim minus ideal")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     return fig
+
+
+def deviation_m(jsb: dict, ideal: dict) -> tuple[np.ndarray, np.ndarray]:
+    """``|p_jsbsim - p_ideal|`` per follower at the JSBSim series' times the ideal run covers.
+
+    The two series are decimated by their own run's length (a run that goes on to its cap keeps
+    fewer samples per second), so their samples are paired by time, the ideal one interpolated.
+    """
+    t = jsb["t_s"][jsb["t_s"] <= ideal["t_s"][-1] + 1e-9]
+    p = ideal["p_m"]
+    at = np.stack(
+        [[np.interp(t, ideal["t_s"], p[:, i, j]) for j in range(3)] for i in range(p.shape[1])]
+    )  # (N, 3, K)
+    return t, np.linalg.norm(jsb["p_m"][: len(t)] - at.transpose(2, 0, 1), axis=-1)
 
 
 def acceleration_tracking(jsb: dict, title: str) -> Figure:

@@ -431,3 +431,20 @@ def test_the_pdf_keeps_every_vertex_the_svg_is_thinned(tmp_path):
     svg = (tmp_path / "noisy.svg").read_text()
     vertices = max(len(re.findall(r"L", d)) for d in re.findall(r' d="([^"]*)"', svg))
     assert vertices < 3000 / 4
+
+
+def test_the_deviation_pairs_the_two_series_by_time():
+    """A 100-s JSBSim series keeps fewer samples per second than its 60-s ideal twin
+    (``figure_series``' point budget): the difference panel pairs them by time, not by index.
+    Two formations flying the same straight line deviate by nothing."""
+    from wingman.reports.figures import deviation_m
+
+    def series(t_end_s, step_s):
+        t = np.arange(0.0, t_end_s + 1e-9, step_s)
+        p = np.zeros((len(t), 2, 3))
+        p[:, :, 0] = 45.0 * t[:, None] + np.array([0.0, 100.0])
+        return {"t_s": t, "p_m": p}
+
+    t, dev = deviation_m(series(100.0, 0.15), series(60.0, 0.1))
+    assert t[-1] <= 60.0 and t[-1] > 59.8
+    assert dev.shape == (len(t), 2) and np.abs(dev).max() < 1e-9
