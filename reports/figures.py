@@ -32,6 +32,11 @@ SVG_SIMPLIFY_PT = 0.5
 # (in the order they come): at the line's own width, what is drawn does not change
 THIN_BIN_PT = 1.0
 _PATH_DATA = re.compile(rb' d="([^"]*)"')
+_INDENT = re.compile(rb"\n +")
+_NO_ROTATION = re.compile(rb' transform="rotate\(-?0 [-\d.e]+ [-\d.e]+\)"')
+# The pages' SVG names the font the figure was measured with and a fallback, not matplotlib's
+# eleven-font list that every text repeats (an eighth of a report's figures)
+SVG_FONTS = ["DejaVu Sans", "Arial", "Helvetica"]
 _DECIMAL = re.compile(rb"-?\d+\.\d+")
 
 
@@ -126,8 +131,12 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
             thin_lines(fig)
             # SVG text as text, not glyph outlines: a quarter of every figure's size, and
             # searchable in the page (the PDF keeps its embedded fonts and every vertex)
-            svg = {"svg.fonttype": "none", "path.simplify_threshold": SVG_SIMPLIFY_PT}
-            out.write_bytes(f"{name}.svg", compact_paths(_saved(fig, "svg", box, svg)))
+            svg = {
+                "svg.fonttype": "none",
+                "path.simplify_threshold": SVG_SIMPLIFY_PT,
+                "font.sans-serif": SVG_FONTS,
+            }
+            out.write_bytes(f"{name}.svg", compact_svg(_saved(fig, "svg", box, svg)))
         else:
             out.write_bytes(f"{name}.{fmt}", _saved(fig, fmt, box))
     return f"{folder.name}/{name}.svg"
@@ -184,6 +193,15 @@ def compact_paths(svg: bytes) -> bytes:
     Matplotlib writes six decimals and a line per vertex.
     """
     return _PATH_DATA.sub(_compact, svg)
+
+
+def compact_svg(svg: bytes) -> bytes:
+    """:func:`compact_paths`, without the indentation and the texts' identity rotations.
+
+    Matplotlib indents every element and gives every text ``rotate(-0 x y)``: together, with
+    the short font list, a fifth of a report's figures.
+    """
+    return _NO_ROTATION.sub(b"", _INDENT.sub(b"\n", compact_paths(svg)))
 
 
 def clipped_spans(t_s: np.ndarray, clipped: np.ndarray, gap_s: float) -> list[tuple[float, float]]:

@@ -363,6 +363,48 @@ def test_compacted_svg_paths_keep_every_vertex_to_a_hundredth_of_a_point():
     assert max(abs(a - b) for p, q in pairs for a, b in zip(p, q, strict=True)) <= 0.005 + 1e-9
 
 
+def test_a_compacted_svg_holds_the_same_elements_texts_and_styles(tmp_path):
+    import re
+    import xml.etree.ElementTree as ET
+
+    from wingman.reports import figures
+
+    fig, ax = figures._new((4, 3))
+    t = np.linspace(1, 10, 300)
+    ax.semilogy(t, np.exp(t), label="UAV1 $x$")
+    ax.set_ylabel("error (m)")  # a rotated text keeps its rotation
+    ax.legend()
+    figures._literal_text(fig)
+    raw = figures._saved(fig, "svg", figures._tight_bbox_in(fig), {"svg.fonttype": "none"})
+    small = figures.compact_svg(raw)
+    assert len(small) < 0.9 * len(raw), (len(small), len(raw))  # 0.83 here
+
+    def elements(svg: bytes) -> list[tuple]:
+        out = []
+        for e in ET.fromstring(svg).iter():
+            attrs = {k: v for k, v in e.attrib.items() if k != "d"}
+            if re.fullmatch(r"rotate\(-?0 \S+ \S+\)", attrs.get("transform", "")):
+                del attrs["transform"]
+            style = attrs.pop("style", "")
+            out.append(
+                (
+                    e.tag,
+                    (e.text or "").strip(),
+                    sorted(attrs.items()),
+                    re.sub(r"font-family:[^;]*", "", style),
+                )
+            )
+        return out
+
+    before, after = elements(raw), elements(small)
+    assert len(before) == len(after)
+    assert before == after
+    assert b"rotate(-90" in small
+    figures.embed(fig, "f", tmp_path)  # the pages' figures name two fallbacks, not ten
+    fonts = b"font-family: 'DejaVu Sans', 'Arial', 'Helvetica', sans-serif"
+    assert fonts in (tmp_path / "f.svg").read_bytes()
+
+
 def test_thinned_lines_keep_every_slices_extremes_and_draw_the_same():
     import io
 
