@@ -17,6 +17,7 @@ import numpy as np
 from jinja2 import Environment, PackageLoader, select_autoescape
 from wingman.reports import figures
 from wingman.reports.numbers import number
+from wingman.validation.studies.margins import LIMITS
 
 from wingman.folders import OutputFolder
 
@@ -239,7 +240,10 @@ def _analysis_figures(
         fig = figures.limit_cycle(dm["figures"], tol, "Residual against delay (limit cycles)")
         figs["delay"].append(figures.embed(fig, "limit-cycle", folder, formats))
     if any(r.get("by_tolerance") for r in summary["margins"]):
-        fig = figures.tolerance_curves(summary["margins"], tol, "Margins against the tolerance")
+        units = {axis: unit for axis, (_, _, unit) in LIMITS.items()}
+        fig = figures.tolerance_curves(
+            summary["margins"], tol, "Margins against the tolerance", units
+        )
         figs["tolerance"].append(figures.embed(fig, "tolerance-curves", folder, formats))
     for key, variants, title in (
         (

@@ -18,6 +18,7 @@ from matplotlib.axis import Axis
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.legend import Legend
+from matplotlib.lines import Line2D
 from matplotlib.text import Text
 from matplotlib.ticker import LogFormatter
 from matplotlib.transforms import Bbox
@@ -619,12 +620,15 @@ def limit_cycle(delay_figures: dict[str, dict], tolerance_m: float, title: str) 
     return fig
 
 
-def tolerance_curves(rows: list[dict], tolerance_m: float, title: str) -> Figure:
+def tolerance_curves(
+    rows: list[dict], tolerance_m: float, title: str, units: dict[str, str] | None = None
+) -> Figure:
     """Each axis's margin read at 0.25-4x the tolerance, one panel per axis, a line per plant.
 
     The margin is the largest value held below the first crossing (``by_tolerance`` of a
     margins row); held over the whole range is an open marker at the top of the range, held
-    nowhere a cross at its bottom.
+    nowhere a cross at its bottom. ``units``: each axis's unit, for the panels' y labels. The
+    legend (plants and markers) takes the first empty panel, or goes below the grid.
     """
     axes = list(
         dict.fromkeys(
@@ -635,7 +639,8 @@ def tolerance_curves(rows: list[dict], tolerance_m: float, title: str) -> Figure
     )
     ncol = 3
     nrow = max(1, -(-len(axes) // ncol))
-    fig, grid = _new((3.3 * ncol, 2.6 * nrow), nrow, ncol, squeeze=False)
+    spare = len(axes) < nrow * ncol
+    fig, grid = _new((3.3 * ncol, 2.6 * nrow + (0 if spare else 0.5)), nrow, ncol, squeeze=False)
     plants = list(dict.fromkeys((r["aircraft"] or "ideal") for r in rows))
     for panel, label in zip(grid.flat, axes, strict=False):
         for r in rows:
@@ -655,6 +660,8 @@ def tolerance_curves(rows: list[dict], tolerance_m: float, title: str) -> Figure
         panel.set_xscale("log", base=2)
         panel.set_title(label, fontsize=9)
         panel.set_xlabel("tolerance (m)", fontsize=8)
+        unit = (units or {}).get(label.split(":")[0], "").strip("()")
+        panel.set_ylabel(f"held up to ({unit})" if unit else "held up to", fontsize=8)
         panel.grid(alpha=0.3)
     for panel in list(grid.flat)[len(axes) :]:
         panel.set_visible(False)
@@ -662,8 +669,19 @@ def tolerance_curves(rows: list[dict], tolerance_m: float, title: str) -> Figure
     for panel in grid.flat:
         for h, lab in zip(*panel.get_legend_handles_labels(), strict=True):
             seen.setdefault(lab, h)
+    grey = {"color": "0.4", "ls": "none"}
+    seen["held up to"] = Line2D([], [], marker=".", **grey)
+    seen["held over the range"] = Line2D([], [], marker="o", mfc="none", **grey)
+    seen["held nowhere"] = Line2D([], [], marker="x", **grey)
+    seen["mission tolerance"] = Line2D([], [], color="k", ls="--", lw=0.6)
     fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    if seen:
-        fig.legend(list(seen.values()), list(seen), loc="lower center", ncol=len(seen), fontsize=8)
+    if spare:
+        fig.tight_layout()
+        legend = grid.flat[len(axes)]
+        legend.set_visible(True)
+        legend.axis("off")
+        legend.legend(list(seen.values()), list(seen), loc="center", fontsize=8, frameon=False)
+    else:
+        fig.tight_layout(rect=(0, 0.5 / fig.get_figheight(), 1, 1))
+        fig.legend(list(seen.values()), list(seen), loc="lower center", ncol=5, fontsize=8)
     return fig

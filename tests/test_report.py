@@ -490,3 +490,29 @@ def test_the_deviation_pairs_the_two_series_by_time():
     t, dev = deviation_m(series(100.0, 0.15), series(60.0, 0.1))
     assert t[-1] <= 60.0 and t[-1] > 59.8
     assert dev.shape == (len(t), 2) and np.abs(dev).max() < 1e-9
+
+
+def test_tolerance_curves_name_their_units_and_markers_inside_the_figure():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from wingman.reports import figures
+
+    def row(axis, aircraft, held_up_to, critical):
+        reads = {k: {"held_up_to": held_up_to, "critical": critical} for k in ("0.5", "1", "2")}
+        return {"axis": axis, "direction": None, "aircraft": aircraft, "range": [0, 2],
+                "by_tolerance": reads}  # fmt: skip
+
+    rows = [
+        row("delay", None, 1.8, 1.81),
+        row("delay", "c172p", None, 0.0),
+        row("count", None, 2, None),
+    ]
+    fig = figures.tolerance_curves(rows, 1.1, "t", {"delay": "s", "count": "followers"})
+    delay, count, legend = fig.axes[:3]
+    assert delay.get_ylabel() == "held up to (s)" and count.get_ylabel() == "held up to (followers)"
+    texts = [t.get_text() for t in legend.get_legend().get_texts()]
+    assert texts == ["ideal", "c172p", "held up to", "held over the range", "held nowhere",
+                     "mission tolerance"]  # fmt: skip
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    inside = fig.bbox.padded(1)  # the legend in the spare panel, within the figure
+    box = legend.get_legend().get_window_extent(renderer)
+    assert inside.containsx(box.x0) and inside.containsx(box.x1) and inside.containsy(box.y0)
