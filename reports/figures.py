@@ -38,6 +38,11 @@ _NO_ROTATION = re.compile(rb' transform="rotate\(-?0 [-\d.e]+ [-\d.e]+\)"')
 # The pages' SVG names the font the figure was measured with and a fallback, not matplotlib's
 # eleven-font list that every text repeats (an eighth of a report's figures)
 SVG_FONTS = ["DejaVu Sans", "Arial", "Helvetica"]
+# The pages show every figure at one scale, so that a 10-pt label is 16 px in each (the text's
+# size), the widest figures (9.6 in) filling the page's column; stretched to the column, a
+# cropped 3-D figure's labels were twice a state figure's
+PAGE_PX_PER_PT = 1.6
+_SVG_SIZE = re.compile(rb'<svg ([^>]*?)width="([\d.]+)pt" height="([\d.]+)pt"')
 _DECIMAL = re.compile(rb"-?\d+\.\d+")
 
 
@@ -137,7 +142,7 @@ def embed(fig, name: str, folder: Path, formats: tuple[str, ...] = ("svg",)) -> 
                 "path.simplify_threshold": SVG_SIMPLIFY_PT,
                 "font.sans-serif": SVG_FONTS,
             }
-            out.write_bytes(f"{name}.svg", compact_svg(_saved(fig, "svg", box, svg)))
+            out.write_bytes(f"{name}.svg", page_sized(compact_svg(_saved(fig, "svg", box, svg))))
         else:
             out.write_bytes(f"{name}.{fmt}", _saved(fig, fmt, box))
     return f"{folder.name}/{name}.svg"
@@ -194,6 +199,16 @@ def compact_paths(svg: bytes) -> bytes:
     Matplotlib writes six decimals and a line per vertex.
     """
     return _PATH_DATA.sub(_compact, svg)
+
+
+def page_sized(svg: bytes, px_per_pt: float = PAGE_PX_PER_PT) -> bytes:
+    """The SVG's displayed size in px at ``px_per_pt`` (its drawing, the viewBox, in pt)."""
+
+    def size(m: re.Match) -> bytes:
+        w, h = (float(v) * px_per_pt for v in m.group(2, 3))
+        return b'<svg %swidth="%.0fpx" height="%.0fpx"' % (m.group(1), w, h)
+
+    return _SVG_SIZE.sub(size, svg, count=1)
 
 
 def compact_svg(svg: bytes) -> bytes:

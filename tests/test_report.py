@@ -401,8 +401,13 @@ def test_a_compacted_svg_holds_the_same_elements_texts_and_styles(tmp_path):
     assert before == after
     assert b"rotate(-90" in small
     figures.embed(fig, "f", tmp_path)  # the pages' figures name two fallbacks, not ten
-    fonts = b"font-family: 'DejaVu Sans', 'Arial', 'Helvetica', sans-serif"
-    assert fonts in (tmp_path / "f.svg").read_bytes()
+    page = (tmp_path / "f.svg").read_bytes()
+    assert b"font-family: 'DejaVu Sans', 'Arial', 'Helvetica', sans-serif" in page
+    # shown at one scale on every page: the px size is PAGE_PX_PER_PT x the drawing's, in pt
+    root = ET.fromstring(page)
+    box = [float(v) for v in root.get("viewBox").split()]
+    shown = [float(root.get(k).removesuffix("px")) for k in ("width", "height")]
+    assert shown == pytest.approx([figures.PAGE_PX_PER_PT * v for v in box[2:]], abs=0.5)
 
 
 def test_thinned_lines_keep_every_slices_extremes_and_draw_the_same():
