@@ -15,3 +15,25 @@ def test_pool_workers_run_one_blas_thread_each():
         counts = [pool.submit(_blas_threads).result() for _ in range(4)]
     # NumPy's and SciPy's OpenBLAS are both loaded by then.
     assert all(len(c) >= 2 and set(c) == {1} for c in counts), counts
+
+
+def _flown(path: str) -> int:
+    with open(path, "a") as f:
+        f.write("flown\n")
+    return sum(1 for _ in open(path))
+
+
+def test_tasks_that_ask_the_same_run_fly_it_once(tmp_path):
+    from wingman.validation.studies.validate import _same_run, run_tasks
+
+    log = str(tmp_path / "log")
+    tasks = [(("run", "traditional"), _flown, (log,)), (("sweep", 0.0), _flown, (log,))]
+    assert run_tasks(tasks, 2) == {("run", "traditional"): 1, ("sweep", 0.0): 1}
+    assert open(log).read() == "flown\n"
+    # the coupling sweep's a = 0 and a = 0.3 are the set's traditional and paper runs
+    gain = "controller.coupling_gain"
+    scenarios = ("paper", "traditional")
+    assert _same_run("paper", {gain: 0.0}, scenarios) == ("traditional", {})
+    assert _same_run("paper", {gain: 0.3}, scenarios) == ("paper", {})
+    assert _same_run("paper", {gain: 0.1}, scenarios) == ("paper", {gain: 0.1})
+    assert _same_run("paper", {gain: 0.0}, ("paper",)) == ("paper", {gain: 0.0})

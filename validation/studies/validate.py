@@ -166,6 +166,21 @@ def _plant(plant: str) -> tuple[str, str | None]:
     return parse_plant(plant)
 
 
+def _same_run(name: str, overrides: dict, scenarios) -> tuple[str, dict]:
+    """``(name, overrides)``, or a scenario of ``scenarios`` that flies the same run, ``{}``.
+
+    The coupling sweep's a = 0 is ``traditional``, its a = 0.3 ``paper``: given as the set's
+    runs, they are flown once (:func:`run_tasks` runs a task once, however many keys ask it).
+    """
+
+    def bare(s):
+        return dataclasses.replace(s, name="", description="")
+
+    run = bare(load_scenario(name, overrides))
+    same = [n for n in scenarios if bare(load_scenario(n)) == run]
+    return (same[0], {}) if same else (name, overrides)
+
+
 def task_run(name: str, plant: str, overrides: dict) -> dict[str, Any]:
     """One run on a plant (``ideal``, an aircraft on JSBSim, ``pointmass:NAME``).
 
@@ -482,8 +497,8 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
         for name in vset.scenarios:
             tasks.append((("run", name, p), task_run, (name, p, {})))
         for a in COUPLING_GAINS if vset.sweep else ():
-            ov = {"controller.coupling_gain": a}
-            tasks.append((("sweep", a, p), task_run, ("paper", p, ov)))
+            name, ov = _same_run("paper", {"controller.coupling_gain": a}, vset.scenarios)
+            tasks.append((("sweep", a, p), task_run, (name, p, ov)))
         for name in vset.beyond:
             if p not in ("ideal", first) or (name == "mixed-fleet" and p != first):
                 continue  # the ideal model and one airframe (a mixed fleet is its own)
@@ -568,12 +583,17 @@ def run_tasks(
     cache = cache or ResultCache(None)
     results: dict = {}
     todo = []
+    twins: dict[str, list] = {}  # a task's cache key -> the later keys that ask the same task
     for key, fn, args in tasks:
-        got = cache.get(cache.key(fn.__name__, args))
-        if got is None:
-            todo.append((key, fn, args))
-        else:
+        at = cache.key(fn.__name__, args)
+        got = cache.get(at)
+        if got is not None:
             results[key] = got
+        elif at in twins:
+            twins[at].append(key)
+        else:
+            twins[at] = []
+            todo.append((key, fn, args))
     if results:
         progress.info(f"{len(results)} of {len(tasks)} tasks reused from the cache")
     pending = iter(enumerate(todo))
@@ -600,6 +620,8 @@ def run_tasks(
                 inflight.discard(task)
                 key = todo[task.index][0]
                 results[key], took = task.result()
+                for twin in twins[task.key]:
+                    results[twin] = results[key]
                 if seconds is not None:
                     seconds[key[0]] = seconds.get(key[0], 0.0) + took
                 bar.step(f"{' '.join(str(k) for k in key)} ({took:.1f} s)")
