@@ -52,7 +52,7 @@ def _timed(workers: int, scheduler: str | None = None) -> dict:
         wall, cpu = time.perf_counter() - start, _cpu_s() - cpu
     timing, work = summary["timing_s"], summary["work"]
     runs = (
-        work["tasks"]
+        work["tasks_distinct"]
         + work["margin_runs_jsbsim"]
         + work["margin_runs_locator"]
         + work["margin_runs_cheap"]
@@ -64,7 +64,7 @@ def _timed(workers: int, scheduler: str | None = None) -> dict:
         "split_s": {**timing, "summary_and_pages_s": wall - sum(timing.values())},
         "work": work,
         "work_s": summary.get("work_s", {}),
-        "tasks_per_s": work["tasks"] / timing["tasks_and_margins_s"],
+        "tasks_per_s": work["tasks_distinct"] / timing["tasks_and_margins_s"],
         "runs_per_s": runs / wall,
         "load_average_1min_before": load,
     }
@@ -124,7 +124,8 @@ def main() -> int:
         )
         print("  split: " + ", ".join(f"{k.removesuffix('_s')} {t:.0f} s" for k, t in s.items()))
         print(
-            f"  {w['tasks']} tasks ({r['tasks_per_s']:.2f}/s), {w['margin_searches']} margin "
+            f"  {w['tasks']} tasks ({w['tasks_distinct']} distinct runs, "
+            f"{r['tasks_per_s']:.2f}/s), {w['margin_searches']} margin "
             f"searches: {w['margin_runs_jsbsim']} JSBSim runs, {w['margin_runs_locator']} "
             f"point-mass locator runs, {w['margin_runs_cheap']} ideal/point-mass runs; "
             f"{r['runs_per_s']:.2f} tasks+runs/s"

@@ -24,12 +24,14 @@ def _flown(path: str) -> int:
 
 
 def test_tasks_that_ask_the_same_run_fly_it_once(tmp_path):
-    from wingman.validation.studies.validate import _same_run, run_tasks
+    from wingman.validation.studies.validate import _same_run, run_tasks, work_counts
 
     log = str(tmp_path / "log")
     tasks = [(("run", "traditional"), _flown, (log,)), (("sweep", 0.0), _flown, (log,))]
     assert run_tasks(tasks, 2) == {("run", "traditional"): 1, ("sweep", 0.0): 1}
     assert open(log).read() == "flown\n"
+    counts = work_counts(tasks, {"rows": [], "maps": []})
+    assert (counts["tasks"], counts["tasks_distinct"]) == (2, 1)
     # the coupling sweep's a = 0 and a = 0.3 are the set's traditional and paper runs
     gain = "controller.coupling_gain"
     scenarios = ("paper", "traditional")

@@ -681,6 +681,8 @@ def margin_rows(searches) -> dict[str, Any]:
 def work_counts(tasks: list[tuple], margins: dict[str, Any]) -> dict[str, int]:
     """What a validate flew: its tasks and its margin searches' runs by plant.
 
+    ``tasks_distinct`` counts the tasks but once each that asks the same run as another
+    (:func:`run_tasks` flies it once).
     ``margin_runs_jsbsim`` counts the JSBSim runs the searches flew, ``margin_runs_locator``
     the point-mass runs that located the guided ones (:class:`~validation.studies.margins.
     Guided`), ``margin_runs_cheap`` the runs of the searches on the ideal model and the
@@ -692,6 +694,7 @@ def work_counts(tasks: list[tuple], margins: dict[str, Any]) -> dict[str, int]:
     flown = margins.get("flown", {})
     return {
         "tasks": len(tasks),
+        "tasks_distinct": len({ResultCache(None).key(fn.__name__, args) for _, fn, args in tasks}),
         "margin_searches": len(rows),
         "margin_runs_jsbsim": flown.get("jsbsim", 0),
         "margin_runs_locator": flown.get("locator", 0),
