@@ -128,3 +128,37 @@ def test_the_guided_search_reports_the_unguided_searchs_brackets(
         assert runs["c172p"] < plain["runs"]
     if jsbsim_below is None and not widened:
         assert runs["c172p"] == 2
+
+
+@pytest.mark.parametrize("cycle_up_to", [None, 18.0])
+def test_a_limit_cycle_the_point_mass_lacks_corrects_its_readings(cycle_up_to):
+    """JSBSim holds a 1.75 m cycle at every point (above 18 m/s a 2.6 m one); the point mass
+    converges to 0.05 m: the low end's 1.7 m raise its residuals, so JSBSim flies the ends
+    (and, with the larger cycle, the widening it needs), with the unguided search's rows."""
+
+    def jsbsim(x):
+        big = cycle_up_to is not None and x > cycle_up_to
+        return [{"verdict": "flat", "residual_max_m": 2.6 if big else 1.75, "tolerance_m": 1.1}]
+
+    def point_mass(x):
+        return [{"verdict": "converging", "residual_max_m": 0.05, "tolerance_m": 1.1}]
+
+    def drive(search):
+        runs = 0
+        while not search.done:
+            todo, plant = search.ask(), search.flying
+            for x in todo:
+                runs += plant == "c172x"
+                search.tell(x, (jsbsim if plant == "c172x" else point_mass)(x))
+        return search.result(), runs
+
+    plain, plain_runs = drive(Search(AXIS, "c172x", None))
+    locator = Search(AXIS, "pointmass:c172x", None, scan=True)
+    guided, runs = drive(Guided(AXIS, "c172x", None, "held", locator))
+    assert {k: guided[k] for k in SAME_KEYS} == {k: plain[k] for k in SAME_KEYS}
+    assert guided["locator"]["residual_offset_m"] == pytest.approx(1.7)
+    assert plain_runs == 9  # nothing changes along the scan: no bisection
+    if cycle_up_to is None:
+        assert runs == 2 and not guided["widened"]
+    else:  # held at 2.2 m up to 18, not above: the corrected locator misses it, JSBSim widens
+        assert guided["widened"] and runs <= plain_runs

@@ -645,8 +645,11 @@ class Guided(Search):
     """A JSBSim search guided by the point mass of the same airframe (multi-fidelity).
 
     The point mass (the ``locator``) flies the coarse scan, all its points in one batch.
-    JSBSim then flies the two ends of the range and both ends of every scan cell in which the
-    point mass's reading changes, at the mission tolerance or at any of
+    JSBSim then flies the two ends of the range; where the two read the low end differently
+    and JSBSim's residual above the point mass's there explains it (:attr:`offset_m`: a limit
+    cycle, a trim offset, which the point mass has not), the point mass's residuals are raised
+    by it at every point; and JSBSim flies both ends of every scan cell in which the point
+    mass's (so corrected) reading changes, at the mission tolerance or at any of
     :data:`TOLERANCE_FACTORS` x it (the brackets a row reports). Where JSBSim reads a scan
     point differently from the point mass, the search widens on JSBSim: it flies that point's
     neighbours on the scan, until every disagreeing point has both flown. It bisects inside
@@ -659,8 +662,9 @@ class Guided(Search):
     (``disagreements``) and whether the search widened (``widened``); ``runs`` counts the
     JSBSim runs.
 
-    The point mass is no cheaper than JSBSim run for run; it pays in a batch, and so it flies
-    only the scan (one batch), not the bisection (a batch per round).
+    The point mass is no cheaper than JSBSim run for run (a 60-s `small-signal` c172p run
+    alone: 1.76 s, JSBSim's without logs 0.87 s); it pays in a batch, and so it flies only the
+    scan (one batch), not the bisection (a batch per round).
     """
 
     def __init__(self, axis: Axis, plant: str, step: float | None, read: str, locator: Search):
@@ -668,6 +672,7 @@ class Guided(Search):
         self.locator = locator
         self._started = False
         self._widened = False
+        self.offset_m: float | None = None  # the locator's residual correction, once known
 
     @property
     def flying(self) -> str:
@@ -691,13 +696,48 @@ class Guided(Search):
             *(reading("held", k * mission)(verdicts) for k in TOLERANCE_FACTORS),
         )
 
+    def located(self, x: float, offset_m: float | None = None) -> list[dict]:
+        """The locator's verdicts at a scan point, the residual raised by ``offset_m``.
+
+        ``offset_m`` defaults to :attr:`offset_m` (0 until it is known).
+        """
+        off = (self.offset_m if offset_m is None else offset_m) or 0.0
+        return [
+            v
+            if v.get("residual_max_m") is None
+            else {**v, "residual_max_m": v["residual_max_m"] + off}
+            for v in self.locator.points[x]
+        ]
+
+    def _correct(self, lo: float) -> float:
+        """JSBSim's residual above the locator's at the low end, where it explains their readings.
+
+        What the point mass has not (a limit cycle, a trim offset), taken to be the same at
+        every point of the range. 0 where the two plants read the low end alike (a small
+        offset would only move the locator's readings at the finest tolerances, which JSBSim
+        would then have to widen on), where JSBSim's run there is not stable or a residual is
+        missing, and for the stability boundary (which reads no residual).
+        """
+        jsb, loc = self.points[lo], self.locator.points[lo]
+        if self.read != "held" or self.signature(jsb) == self.signature(loc):
+            return 0.0
+        res_j = [v.get("residual_max_m") for v in jsb]
+        res_l = [v.get("residual_max_m") for v in loc]
+        if None in res_j or None in res_l or not all(v.get("verdict") in STABLE for v in jsb):
+            return 0.0
+        off = max(0.0, max(res_j) - max(res_l))
+        return off if self.signature(self.located(lo, off)) == self.signature(jsb) else 0.0
+
     def disagreements(self) -> list[float]:
-        """The scan points flown on both plants whose readings differ."""
+        """The scan points flown on both plants whose readings differ.
+
+        The locator's read with its residual corrected by :attr:`offset_m`.
+        """
         loc = self.locator.points
         return [
             x
             for x in sorted(self.points)
-            if x in loc and self.signature(self.points[x]) != self.signature(loc[x])
+            if x in loc and self.signature(self.points[x]) != self.signature(self.located(x))
         ]
 
     def ask(self) -> list[float]:
@@ -709,13 +749,19 @@ class Guided(Search):
         if self.done or self._pending:
             return []
         scan = sorted(self.locator.points)
-        if not self._started:
+        if not self._started:  # the range's ends first: the low end gives the correction
             self._started = True
-            sig = [self.signature(self.locator.points[x]) for x in scan]
             todo = {scan[0], scan[-1]}
+        elif self.offset_m is None:
+            self.offset_m = self._correct(scan[0])
+            sig = [self.signature(self.located(x)) for x in scan]
+            todo = set()
             for i in range(len(scan) - 1):
                 if sig[i] != sig[i + 1]:
                     todo |= {scan[i], scan[i + 1]}
+            todo -= set(self.points)
+            if not todo:  # no cell to fly: go on to the widening
+                return self.ask()
         else:
             todo = set()
             for x in self.disagreements():  # widen: the point's neighbours on the scan
@@ -743,6 +789,7 @@ class Guided(Search):
         row["locator"] = {
             "plant": self.locator.plant,
             "runs": self.locator.runs,
+            "residual_offset_m": self.offset_m,
             **{k: read[k] for k in ("critical", "bracket", "held_set_text")},
         }
         row["disagreements"] = self.disagreements()
