@@ -485,8 +485,8 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
         tasks += [(("ladder", name, ac), task_ladder, (name, ac)) for name in vset.ladder]
     tasks += [(("string", tau), task_string, (tau,)) for tau in vset.string_delays]
     tasks += [(("channels", ac), task_channels, (ac,)) for ac in vset.aircraft]
-    gain = "controller.coupling_gain"
-    sweep = {a: _same_run("paper", {gain: a}, vset.scenarios) for a in COUPLING_GAINS}
+    gain, gains = "controller.coupling_gain", COUPLING_GAINS if vset.sweep else ()
+    sweep = {a: _same_run("paper", {gain: a}, vset.scenarios) for a in gains}
     for p in plants:
         n_starts = vset.ensemble if p == "ideal" else vset.ensemble_aircraft
         for variant in COUPLING_CONTROLS if n_starts and (p == "ideal" or p == first) else ():
@@ -498,7 +498,7 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
                 tasks.append((("seeds", name, p), task_seeds, (name, p, vset.seeds)))
         for name in vset.scenarios:
             tasks.append((("run", name, p), task_run, (name, p, {})))
-        for a in COUPLING_GAINS if vset.sweep else ():
+        for a in gains:
             name, ov = sweep[a]
             tasks.append((("sweep", a, p), task_run, (name, p, ov)))
         for name in vset.beyond:
