@@ -12,7 +12,9 @@ state reads, envelope checks, logs; "plant only"). Every timing starts with the 
 reported.
 ``--json`` prints ``{"closed_loop_steps_per_s", "bare_steps_per_s", "ratio"}`` for the default
 path (steps are aircraft-steps), the same for the Python path, and the two ceilings' ratios
-(``system_floor_ratio``, ``plant_only_ratio``). Target (issue 29): ratio >= 0.45.
+(``system_floor_ratio``, ``plant_only_ratio``), and the closed loop's time per control period
+split into JSBSim, the plant's Python and the loop's (``split_per_period_us``). Target (issue
+29): ratio >= 0.45.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import time
 import numpy as np
 from wingman.aircraft.adapter import JSBSimAircraft
 from wingman.aircraft.inner_loops import system_parameters
+from wingman.aircraft.plant import JSBSimPlant
 from wingman.validation.loop.flight import FDM_DT_S, adapt_to_aircraft, jsbsim_factory
 from wingman.validation.loop.parts import plant_parts
 from wingman.validation.loop.scenario import load_aircraft, load_scenario
@@ -51,6 +54,36 @@ def _closed_s(scenario, config, inner_loops: str) -> float:
     if len(run.t_s) != scenario.n_steps + 1:  # the rates count the horizon's steps
         raise RuntimeError(f"the benchmark run flew {len(run.t_s) - 1} steps, not the horizon's")
     return elapsed
+
+
+def _split_us(scenario, config) -> dict[str, float]:
+    """Microseconds per control period of the closed loop: JSBSim's steps (the inner-loop
+    system in them), the JSBSim plant's Python around them, and the loop (observer, law,
+    delay lines, criterion), from one run with ``run`` and ``advance`` timed."""
+    spent = {"jsbsim": 0.0, "advance": 0.0}
+    run, advance = JSBSimAircraft.run, JSBSimPlant.advance
+
+    def timed_run(ac, steps: int) -> None:
+        t0 = time.perf_counter()
+        run(ac, steps)
+        spent["jsbsim"] += time.perf_counter() - t0
+
+    def timed_advance(plant, u) -> None:
+        t0 = time.perf_counter()
+        advance(plant, u)
+        spent["advance"] += time.perf_counter() - t0
+
+    JSBSimAircraft.run, JSBSimPlant.advance = timed_run, timed_advance
+    try:
+        total = _closed_s(scenario, config, "system")
+    finally:
+        JSBSimAircraft.run, JSBSimPlant.advance = run, advance
+    per = 1e6 / scenario.n_steps
+    return {
+        "jsbsim_us": spent["jsbsim"] * per,
+        "plant_python_us": (spent["advance"] - spent["jsbsim"]) * per,
+        "loop_us": (total - spent["advance"]) * per,
+    }
 
 
 def _trimmed(config, seed: int) -> JSBSimAircraft:
@@ -133,7 +166,9 @@ def measure(
         for path in PATHS:
             times[path].append(_closed_s(s, config, path))
     rate = {name: n_aircraft * steps / statistics.median(t) for name, t in times.items()}
+    splits = [_split_us(s, config) for _ in range(repeats)]
     return {
+        "split_per_period_us": {k: statistics.median(d[k] for d in splits) for k in splits[0]},
         "closed_loop_steps_per_s": rate["system"],
         "bare_steps_per_s": rate["bare"],
         "ratio": rate["system"] / rate["bare"],
@@ -174,6 +209,12 @@ def main() -> int:
     print("  ceilings, fixed command and no observer or controller:")
     print(f"    JSBSim + system            ratio {res['system_floor_ratio']:.2f}")
     print(f"    the whole JSBSim plant     ratio {res['plant_only_ratio']:.2f}")
+    split = res["split_per_period_us"]
+    print(
+        f"  per control period ({1 + load_scenario(args.scenario).n_followers} aircraft): "
+        f"JSBSim {split['jsbsim_us']:.0f} us, the plant's Python {split['plant_python_us']:.0f}, "
+        f"the loop {split['loop_us']:.0f}"
+    )
     return 0
 
 

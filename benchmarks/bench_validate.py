@@ -12,6 +12,15 @@ workers' included), as a shared machine's wall times mean little without them. T
 (issue 29): quick under 75 s, full under 8 min on 2 cores. ``--dask K`` adds the same on a Dask
 LocalCluster of K processes (with its ratio to K local workers). ``--json`` prints one JSON
 object.
+
+The JSBSim share: on the local pool, whose workers are forked from this process, every
+``JSBSimAircraft.run`` (JSBSim's own integration steps, the inner-loop system in them) and
+every JSBSim plant's life (trim, loop and Python around the steps, from construction to
+``close``) are timed in the workers (a meter installed before the pool forks; each worker
+writes its totals to a file every 2000 calls, so at most that many calls per worker are
+missed). What remains of the CPU time is the ideal model, the point mass, the pages and the
+set-up: the floor that no leaner JSBSim step can go under is that plus JSBSim's integration,
+divided by the cores the pool keeps busy.
 """
 
 from __future__ import annotations
@@ -27,6 +36,8 @@ from contextlib import redirect_stderr
 from io import StringIO
 from pathlib import Path
 
+from wingman.aircraft.adapter import JSBSimAircraft
+from wingman.aircraft.plant import JSBSimPlant
 from wingman.validation.studies import validate as v
 
 
@@ -37,14 +48,71 @@ def _cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def _timed(workers: int, scheduler: str | None = None) -> dict:
+class _JSBSimMeter:
+    """Times JSBSim's integration and the JSBSim plants' lives in this process and its forks."""
+
+    KEYS = ("integration_s", "aircraft_steps", "plants_s", "plants_python_s", "plants")
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.totals = dict.fromkeys(self.KEYS, 0.0)
+        self._saved = (JSBSimAircraft.run, JSBSimPlant.__init__, JSBSimPlant.close)
+        self._calls = 0
+
+    def _dump(self) -> None:
+        path = self.folder / f"{os.getpid()}.json"
+        path.write_text(json.dumps(self.totals))
+
+    def __enter__(self) -> _JSBSimMeter:
+        meter, (run, init, close) = self, self._saved
+
+        def timed_run(ac, steps: int) -> None:
+            t0 = time.perf_counter()
+            run(ac, steps)
+            meter.totals["integration_s"] += time.perf_counter() - t0
+            meter.totals["aircraft_steps"] += steps
+            meter._calls += 1
+            if meter._calls % 2000 == 0:
+                meter._dump()
+
+        def timed_init(plant, *args, **kwargs) -> None:
+            plant._metered_from = (time.perf_counter(), meter.totals["integration_s"])
+            init(plant, *args, **kwargs)
+
+        def timed_close(plant) -> None:
+            close(plant)
+            start = plant.__dict__.pop("_metered_from", None)
+            if start is not None:  # one plant at a time per process: its steps are in between
+                life = time.perf_counter() - start[0]
+                meter.totals["plants_s"] += life
+                meter.totals["plants_python_s"] += life - (meter.totals["integration_s"] - start[1])
+                meter.totals["plants"] += 1
+                meter._dump()
+
+        JSBSimAircraft.run, JSBSimPlant.__init__, JSBSimPlant.close = (
+            timed_run,
+            timed_init,
+            timed_close,
+        )
+        return self
+
+    def __exit__(self, *exc) -> None:
+        JSBSimAircraft.run, JSBSimPlant.__init__, JSBSimPlant.close = self._saved
+        self._dump()
+        files = [json.loads(p.read_text()) for p in self.folder.glob("*.json")]
+        self.totals = {k: sum(f[k] for f in files) for k in self.KEYS}
+
+
+def _timed(workers: int, scheduler: str | None = None, full: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         load = os.getloadavg()[0]
+        (Path(tmp) / "meter").mkdir()
+        meter = _JSBSimMeter(Path(tmp) / "meter")
         start, cpu = time.perf_counter(), _cpu_s()
-        with redirect_stderr(StringIO()):
+        with redirect_stderr(StringIO()), meter:
             summary = v.validate(
                 Path(tmp) / "out",
-                quick=True,
+                quick=not full,
                 workers=workers,
                 cache_dir=Path(tmp) / "cache",
                 scheduler=scheduler,
@@ -57,10 +125,22 @@ def _timed(workers: int, scheduler: str | None = None) -> dict:
         + work["margin_runs_locator"]
         + work["margin_runs_cheap"]
     )
+    jsb = meter.totals if scheduler is None else None  # Dask's workers are not forks
+    if jsb is not None:
+        cores = cpu / wall  # what the pool kept busy
+        jsb = {
+            **jsb,
+            "share_of_cpu": jsb["integration_s"] / cpu,
+            "us_per_aircraft_step": 1e6 * jsb["integration_s"] / max(jsb["aircraft_steps"], 1),
+            "rest_cpu_s": cpu - jsb["plants_s"],
+            "floor_wall_s": (cpu - jsb["plants_python_s"]) / cores,
+        }
     return {
+        "set": "full" if full else "quick",
         "workers": workers if scheduler is None else f"dask LocalCluster of {workers}",
         "wall_s": wall,
         "cpu_s": cpu,
+        "jsbsim": jsb,
         "split_s": {**timing, "summary_and_pages_s": wall - sum(timing.values())},
         "work": work,
         "work_s": summary.get("work_s", {}),
@@ -103,8 +183,13 @@ def main() -> int:
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--workers", type=int, nargs="+", default=[2])
     parser.add_argument("--dask", type=int, metavar="K", help="also on a LocalCluster of K")
+    parser.add_argument(
+        "--full", action="store_true", help="also time the full set on 2 workers (about 14 min)"
+    )
     args = parser.parse_args()
     res = {"quick": [_timed(w) for w in args.workers], "full": full_set()}
+    if args.full:
+        res["full"]["timed"] = _timed(2, full=True)
     if len(res["quick"]) > 1:
         walls = {r["workers"]: r["wall_s"] for r in res["quick"]}
         res["speedup"] = walls[min(walls)] / walls[max(walls)]
@@ -116,10 +201,11 @@ def main() -> int:
     if args.json:
         print(json.dumps(res))
         return 0
-    for r in res["quick"]:
+    for r in [*res["quick"], *([res["full"]["timed"]] if args.full else [])]:
         w, s = r["work"], r["split_s"]
+        name, target = ("--quick", "75 s") if r["set"] == "quick" else ("(full)", "8 min")
         print(
-            f"validate --quick, {r['workers']} workers: {r['wall_s']:.0f} s (target < 75 s), "
+            f"validate {name}, {r['workers']} workers: {r['wall_s']:.0f} s (target < {target}), "
             f"CPU {r['cpu_s']:.0f} s (load average {r['load_average_1min_before']:.1f} before)"
         )
         print("  split: " + ", ".join(f"{k.removesuffix('_s')} {t:.0f} s" for k, t in s.items()))
@@ -132,6 +218,15 @@ def main() -> int:
         )
         for part, by_kind in r["work_s"].items():  # time in the workers, by kind of work
             print(f"  {part}: " + ", ".join(f"{k} {t:.0f} s" for k, t in by_kind.items()))
+        if (j := r["jsbsim"]) is not None:
+            print(
+                f"  JSBSim's integration {j['integration_s']:.0f} s of CPU "
+                f"({j['share_of_cpu']:.0%}; {j['aircraft_steps'] / 1e6:.1f} M aircraft-steps at "
+                f"{j['us_per_aircraft_step']:.1f} us), the Python around it in "
+                f"{j['plants']:.0f} JSBSim plants {j['plants_python_s']:.0f} s, the rest "
+                f"(ideal, point mass, pages, set-up) {j['rest_cpu_s']:.0f} s: with no Python "
+                f"around JSBSim's steps at all, {j['floor_wall_s']:.0f} s"
+            )
     if "speedup" in res:
         print(f"  speedup {min(args.workers)} -> {max(args.workers)} workers: {res['speedup']:.2f}")
     if "dask_over_local" in res:

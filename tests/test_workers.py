@@ -39,3 +39,30 @@ def test_tasks_that_ask_the_same_run_fly_it_once(tmp_path):
     assert _same_run("paper", {gain: 0.3}, scenarios) == ("paper", {})
     assert _same_run("paper", {gain: 0.1}, scenarios) == ("paper", {gain: 0.1})
     assert _same_run("paper", {gain: 0.0}, ("paper",)) == ("paper", {gain: 0.0})
+
+
+def test_the_seeds_of_a_stochastic_claim_take_the_seed_its_run_flew():
+    """The seed a scenario's run task flies (its page) is not flown again by its seeds task:
+    the rows the audit reads are the same as with every seed flown."""
+    from wingman.validation.studies.validate import (
+        seed_rows,
+        task_run,
+        task_seeds,
+        tasks_for,
+        validation_set,
+    )
+
+    args = {k: a for k, fn, a in tasks_for(validation_set(False, [], [])) if fn is task_seeds}
+    assert args[("seeds", "random-delay", "ideal")] == ("random-delay", "ideal", 10, 0)
+    assert args[("seeds", "turbulence", "c172p")] == ("turbulence", "c172p", 10, 0)
+    results = {
+        ("seeds", "random-delay", "ideal"): task_seeds("random-delay", "ideal", 3, flown=0),
+        ("run", "random-delay", "ideal"): task_run("random-delay", "ideal", {}),
+    }
+    assert results[("seeds", "random-delay", "ideal")]["seeds"] == [1, 2]
+    assert (
+        seed_rows(results, "random-delay", "ideal")
+        == task_seeds("random-delay", "ideal", 3)["rows"]
+    )
+    del results[("run", "random-delay", "ideal")]  # a run task that failed: no rows, not 2 of 3
+    assert seed_rows(results, "random-delay", "ideal") is None

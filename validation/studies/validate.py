@@ -381,25 +381,40 @@ def string_margin(name: str) -> dict[str, Any]:
     return string_result(loop, s.delay.tau_s, exact_delay_margin(loop)[0])
 
 
-def task_seeds(name: str, plant: str, n: int) -> dict[str, Any]:
+def task_seeds(name: str, plant: str, n: int, flown: int | None = None) -> dict[str, Any]:
     """A stochastic scenario over seeds 0..n-1 on one plant: each seed's summary.
 
     The summaries the audit reads (:func:`audit.seeded`): an aircraft's seeds fly without
-    their ideal twin, figure series or logs (``task_run`` gives them for the page of seed 0).
+    their ideal twin, figure series or logs. ``flown``: a seed the scenario's own run task
+    flies (its page), not flown again (:func:`seed_rows` puts that run's summary in its place).
     """
     from wingman.validation.loop.flight import adapt_to_aircraft, fly_alone
 
     kind, aircraft = _plant(plant)
     config = None if kind == "ideal" else load_aircraft(aircraft)
-    rows = []
-    for seed in range(n):
+    rows, seeds = [], [seed for seed in range(n) if seed != flown]
+    for seed in seeds:
         s = load_scenario(name, {"simulation.seed": seed})
         if config is None:
             rows.append(_summary(simulate(s)[0], s))
         else:
             run = fly_alone(s, config, kind, logs=False)
             rows.append(_summary(run, adapt_to_aircraft(s, config), config.span_m))
-    return {"rows": rows}
+    return {"rows": rows, "seeds": seeds, "flown": flown}
+
+
+def seed_rows(results: dict, name: str, plant: str) -> list[dict] | None:
+    """The summaries of ``task_seeds``, seed by seed, with the run task's in the seed it flew.
+
+    None while either is missing (a task that failed).
+    """
+    got, own = results.get(("seeds", name, plant)), results.get(("run", name, plant))
+    if got is None or (got["flown"] is not None and own is None):
+        return None
+    rows = dict(zip(got["seeds"], got["rows"], strict=True))
+    if got["flown"] is not None:
+        rows[got["flown"]] = own["summary"]
+    return [rows[k] for k in sorted(rows)]
 
 
 def task_bandwidth(aircraft: str, scale: float) -> dict[str, Any]:
@@ -495,7 +510,9 @@ def tasks_for(vset: ValidationSet) -> list[tuple]:
                 tasks.append((key, task_ensemble, (variant, p, n_starts, spread)))
         for name in ("random-delay", "turbulence"):
             if name in vset.scenarios and not (name == "turbulence" and p == "ideal"):
-                tasks.append((("seeds", name, p), task_seeds, (name, p, vset.seeds)))
+                own = load_scenario(name).simulation.seed  # its run task flies it
+                args = (name, p, vset.seeds, own if own < vset.seeds else None)
+                tasks.append((("seeds", name, p), task_seeds, args))
         for name in vset.scenarios:
             tasks.append((("run", name, p), task_run, (name, p, {})))
         for a in gains:
@@ -925,8 +942,7 @@ def judge(
         return None if None in got.values() else {d: r["rows"] for d, r in got.items()}
 
     def seeded(name: str, p: str) -> list | None:
-        res = results.get(("seeds", name, p))
-        return None if res is None else res["rows"]
+        return seed_rows(results, name, p)
 
     def margin_rows(axis: str, p: str) -> list[dict]:
         return [r for r in margins["rows"] if r["axis"] == axis and (r["aircraft"] or "ideal") == p]
