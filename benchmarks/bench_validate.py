@@ -59,6 +59,10 @@ class _JSBSimMeter:
         self._saved = (JSBSimAircraft.run, JSBSimPlant.__init__, JSBSimPlant.close)
         self._calls = 0
 
+    def _reset(self) -> None:  # in a fork: count its own work only, not its parent's
+        self.totals = dict.fromkeys(self.KEYS, 0.0)
+        self._calls = 0
+
     def _dump(self) -> None:
         path = self.folder / f"{os.getpid()}.json"
         path.write_text(json.dumps(self.totals))
@@ -89,6 +93,7 @@ class _JSBSimMeter:
                 meter.totals["plants"] += 1
                 meter._dump()
 
+        os.register_at_fork(after_in_child=self._reset)
         JSBSimAircraft.run, JSBSimPlant.__init__, JSBSimPlant.close = (
             timed_run,
             timed_init,

@@ -1,6 +1,7 @@
 """The benchmarks' own instruments measure what they say."""
 
 import importlib.util
+import os
 from pathlib import Path
 
 from wingman.aircraft.adapter import JSBSimAircraft
@@ -25,6 +26,10 @@ def test_the_jsbsim_meter_counts_every_step_of_a_run_and_puts_the_classes_back(t
     s = load_scenario("small-signal", {"simulation.horizon_s": 2.0, "criterion.cap_s": 2.0})
     with bench._JSBSimMeter(tmp_path) as meter:
         run = fly_alone(s, load_aircraft("c172p"), logs=False)
+        pid = os.fork()  # a pool's worker forked now counts its own work, not this process's
+        if pid == 0:
+            os._exit(0 if meter.totals["aircraft_steps"] == 0 else 1)
+        assert os.waitpid(pid, 0)[1] == 0
     assert (JSBSimAircraft.run, JSBSimPlant.__init__, JSBSimPlant.close) == saved
     t = meter.totals
     periods = len(run.t_s) - 1  # 5 aircraft, 2 JSBSim steps per 60 Hz period
