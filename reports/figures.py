@@ -642,8 +642,9 @@ def tolerance_curves(
 
     The margin is the largest value held below the first crossing (``by_tolerance`` of a
     margins row); held over the whole range is an open marker at the top of the range, held
-    nowhere a cross at its bottom. ``units``: each axis's unit, for the panels' y labels. The
-    legend (plants and markers) takes the first empty panel, or goes below the grid.
+    nowhere a cross at its bottom; each panel's y axis spans the searched range. ``units``:
+    each axis's unit, for the panels' y labels. The legend (plants and markers) takes the
+    first empty panel, or goes below the grid.
     """
     axes = list(
         dict.fromkeys(
@@ -658,10 +659,12 @@ def tolerance_curves(
     fig, grid = _new((3.3 * ncol, 2.6 * nrow + (0 if spare else 0.5)), nrow, ncol, squeeze=False)
     plants = list(dict.fromkeys((r["aircraft"] or "ideal") for r in rows))
     for panel, label in zip(grid.flat, axes, strict=False):
+        span = [np.inf, -np.inf]  # the searched range, the panel's y extent
         for r in rows:
             name = r["axis"] + (f":{r['direction']}" if r["direction"] else "")
             if name != label or not r.get("by_tolerance"):
                 continue
+            span = [min(span[0], r["range"][0]), max(span[1], r["range"][1])]
             color = COLORS[plants.index(r["aircraft"] or "ideal") % len(COLORS)]
             ks = sorted(r["by_tolerance"], key=float)
             x = [float(k) * tolerance_m for k in ks]
@@ -671,6 +674,9 @@ def tolerance_curves(
             for xi, yi, b in zip(x, y, reads, strict=True):
                 marker = "o" if b["critical"] is None else ("x" if b["held_up_to"] is None else ".")
                 panel.plot(xi, yi, marker, color=color, mfc="none" if marker == "o" else color)
+        if span[1] > span[0]:  # a flat line reads against the whole range, not a zoomed noise
+            pad = 0.05 * (span[1] - span[0])
+            panel.set_ylim(span[0] - pad, span[1] + pad)
         panel.axvline(tolerance_m, color="k", ls="--", lw=0.6)
         panel.set_xscale("log", base=2)
         panel.set_title(label, fontsize=9)

@@ -514,6 +514,8 @@ def test_tolerance_curves_name_their_units_and_markers_inside_the_figure():
     fig = figures.tolerance_curves(rows, 1.1, "t", {"delay": "s", "count": "followers"})
     delay, count, legend = fig.axes[:3]
     assert delay.get_ylabel() == "held up to (s)" and count.get_ylabel() == "held up to (followers)"
+    lo, hi = count.get_ylim()  # a flat line against the searched range [0, 2], not zoomed on it
+    assert lo < 0 and hi > 2 and hi - lo < 2.5
     texts = [t.get_text() for t in legend.get_legend().get_texts()]
     assert texts == ["ideal", "c172p", "held up to", "held over the range", "held nowhere",
                      "mission tolerance"]  # fmt: skip
